@@ -1,0 +1,3 @@
+# @package algorithm
+# No ablation delta: the preset as it is.
+{}

@@ -1,0 +1,28 @@
+# qpp primary config. One run:   python -m pipelines.train algorithm=sspfq map=env1 seed=3
+# A paper table (multirun):      python -m pipelines.train -m experiment=table2
+defaults:
+  - base_config         # the typed schema (qpp/config.py): wrong types are refused
+  - algorithm: q        # the variant: a preset of conf/algorithm/ (q, sspfq, dyna_sspfq, ...)
+  - ablation: none      # an optional delta on the preset (ladder_*, loo_*), see conf/ablation/
+  - map: env1           # the grid: conf/map/ (env1, env2, Moving AI maps, movingai, random)
+  - tracking: sqlite    # where runs go: the embedded SQLite store, or server
+  - experiment: null    # a named sweep: conf/experiment/ (table1..table4, ablations, baselines)
+  - _self_
+
+seed: 0
+train:
+  max_episodes: 2000
+  max_steps: null       # null: 10 x free cells
+convergence:
+  patience: 10
+  stop: true
+rerun: false
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${algorithm.name}_${map.name}_s${seed}
+  sweep:
+    dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${algorithm.name}_${map.name}_s${seed}

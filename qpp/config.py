@@ -1,0 +1,307 @@
+"""Config schemas: one dataclass per config node, each field with a one-line docstring.
+
+The YAML files under ``conf/`` hold only values; these dataclasses give them types (Hydra rejects a switch
+given a value of the wrong type) and :func:`validate` adds the range checks, so that a bad config is
+refused with a one-line error naming the key before any run starts.
+
+Paper parameters (Chen & Wang, section 7.1) are the defaults; SPEC sections 3-4 say how each is read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+
+class ConfigError(ValueError):
+    """A user's mistake in a config: one line naming the key."""
+
+
+@dataclass
+class RewardsConfig:
+    move: float = -1.0
+    """Reward of a normal move (paper Eq. 11)."""
+    collide: float = -2.0
+    """Reward of a move into an obstacle or off the grid; the agent stays (paper Eq. 11)."""
+    goal: float = 10.0
+    """Reward on reaching the goal, which terminates the episode (paper Eq. 11)."""
+
+
+@dataclass
+class EpsilonConfig:
+    schedule: str = "inverse"
+    """'inverse' (epsilon = initial / episode, the paper's baseline), 'constant', or 'pathnum' (switch E, Eq. 8)."""
+    initial: float = 1.0
+    """Epsilon of episode 1 (and the constant value for 'constant')."""
+    step_renew: float = 0.05
+    """E: step of the path-number update (Eq. 8)."""
+    n_min: int = 10
+    """E: fewer start-goal chains than this raise epsilon (Eq. 8)."""
+    n_max: int = 50
+    """E: at least this many start-goal chains lower epsilon (Eq. 8)."""
+    f_e: float = 50.0
+    """E: exploration factor; larger means slower decrease (Eq. 8)."""
+
+
+@dataclass
+class LearningRateConfig:
+    schedule: str = "constant"
+    """'constant' (alpha) or 'paper' (switch L: lambda_a / episode^(1/5), Eq. 1)."""
+    lambda_a: float = 0.35
+    """L: the constant of Eq. 1."""
+
+
+@dataclass
+class BacktrackConfig:
+    enabled: bool = False
+    """B: single-chain backtracking (paper 2.1)."""
+    when: str = "step"
+    """'step' (after every step, the paper; O(T^2) an episode) or 'episode' (one sweep at the end)."""
+
+
+@dataclass
+class ChainsConfig:
+    enabled: bool = False
+    """C: SQ update over the episode's single-chain set (paper 3.1-3.2)."""
+    share: bool = False
+    """S: update over the shared single-chain library of all episodes instead (paper 3.3)."""
+
+
+@dataclass
+class SubtargetsConfig:
+    enabled: bool = False
+    """T: sub-targets from the shared library (paper 3.4, Eq. 2-3)."""
+    start_episode: int = 10
+    """T: sub-targets are computed after this episode and every later one."""
+    value_th: float = 0.9
+    """T: a state in at least this fraction of library chains is a sub-target (Eq. 2)."""
+    basic_reward: float = 1.0
+    """T: bonus basic_reward / d^(1/10) on first entering a sub-target in an episode (Eq. 3)."""
+    potential: bool = False
+    """PT: the sub-target potential field of paper 4.2 (Eq. 6-7), once per new sub-target."""
+
+
+@dataclass
+class ApfConfig:
+    enabled: bool = False
+    """P: potential-field initial Q table (paper 4.1, Eq. 4-5)."""
+    per: str = "state"
+    """'state' (every action of s gets the value of s, the paper) or 'successor' (the value of the cell it leads to)."""
+    C_sc: float = 40.0
+    """P, PT: the constant of Eq. 4 and Eq. 6-7."""
+    p_f: float = 1.0 / 30.0
+    """P: attraction gain of Eq. 4 (subtracted: see SPEC 4.1)."""
+    m: float = 2.0
+    """P: exponent of the distance in Eq. 4."""
+    p_r: float = 6.0
+    """P: repulsion gain of Eq. 5 (subtracted: see SPEC 4.1)."""
+    d_0: float = 3.0
+    """P: range of the obstacle repulsion (Eq. 5)."""
+
+
+@dataclass
+class DistanceRewardConfig:
+    enabled: bool = False
+    """R: distance-based reward and discount (paper 5.2, Eq. 9-10)."""
+    k_d: float = 0.5
+    """R: reward -k_d * d(s_new, goal) for a move that does not reach the goal (Eq. 9)."""
+    C_gamma: float = 0.98
+    """R: gamma(s_new) = C_gamma - k_gamma * d(s_new, goal), clipped to [0, 1] (Eq. 10)."""
+    k_gamma: float = 1.0 / 30.0
+    """R: slope of Eq. 10."""
+
+
+@dataclass
+class Dyna2Config:
+    enabled: bool = False
+    """D: the modified Dyna-2 with the known model (paper 6, Algorithm 6.1)."""
+    rollouts: int = 2
+    """D: simulated rollouts from the current state before each real action (our choice; paper silent)."""
+    depth: int = 10
+    """D: maximum steps of one rollout (our choice; paper silent)."""
+
+
+@dataclass
+class ModelConfig:
+    kind: str = "none"
+    """Classical model-based planning: 'none', 'dynaq' (Sutton & Barto 8.2) or 'prioritized' (8.4)."""
+    n: int = 5
+    """Planning updates per real step."""
+    theta: float = 1e-4
+    """Prioritized sweeping: priority threshold."""
+
+
+@dataclass
+class TracesConfig:
+    enabled: bool = False
+    """Watkins's Q(lambda) with replacing traces, cut on exploratory actions (Sutton & Barto 12.10)."""
+    lam: float = 0.9
+    """Trace decay lambda."""
+
+
+@dataclass
+class AlgorithmConfig:
+    name: str = "q"
+    """Preset name, as typed on the command line (conf/algorithm/<name>.yaml)."""
+    alpha: float = 0.3
+    """Learning rate of the baseline update (paper 7.1)."""
+    gamma: float = 0.95
+    """Discount rate (paper 7.1); replaced per state by switch R."""
+    rewards: RewardsConfig = field(default_factory=RewardsConfig)
+    epsilon: EpsilonConfig = field(default_factory=EpsilonConfig)
+    learning_rate: LearningRateConfig = field(default_factory=LearningRateConfig)
+    backtrack: BacktrackConfig = field(default_factory=BacktrackConfig)
+    chains: ChainsConfig = field(default_factory=ChainsConfig)
+    subtargets: SubtargetsConfig = field(default_factory=SubtargetsConfig)
+    apf: ApfConfig = field(default_factory=ApfConfig)
+    distance_reward: DistanceRewardConfig = field(default_factory=DistanceRewardConfig)
+    dyna2: Dyna2Config = field(default_factory=Dyna2Config)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    traces: TracesConfig = field(default_factory=TracesConfig)
+
+
+@dataclass
+class RandomMapConfig:
+    size: int = 16
+    """Side of the square map."""
+    density: float = 0.2
+    """Fraction of blocked cells."""
+    seed: int = 0
+    """Seed of the obstacle draw (independent of the run seed)."""
+
+
+@dataclass
+class MapConfig:
+    name: Optional[str] = None
+    """Map name (defaults to the file stem)."""
+    layout: Optional[str] = None
+    """ASCII layout: '.' free, '#' blocked, 'S' start, 'G' goal."""
+    file: Optional[str] = None
+    """Moving AI .map file; a bare name is looked up among the packaged maps."""
+    start: Optional[list[int]] = None
+    """[row, col] of the start for a .map file."""
+    goal: Optional[list[int]] = None
+    """[row, col] of the goal for a .map file."""
+    scen: Optional[str] = None
+    """Moving AI .scen file giving start, goal and optimal length."""
+    scen_index: Optional[int] = None
+    """Scenario line of `scen`, counted from 0."""
+    moves: int = 4
+    """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting)."""
+    random: Optional[RandomMapConfig] = None
+    """A random square map for the scaling study (instead of layout or file)."""
+
+
+@dataclass
+class TrainConfig:
+    max_episodes: int = 2000
+    """Episodes before a run that has not converged stops (censored)."""
+    max_steps: Optional[int] = None
+    """Steps before an episode is truncated; null means 10 x free cells."""
+
+
+@dataclass
+class ConvergenceConfig:
+    patience: int = 10
+    """K: identical goal-reaching greedy paths in a row that mean convergence (SPEC 2)."""
+    stop: bool = True
+    """Stop at convergence (false trains all max_episodes, still reporting e*)."""
+
+
+def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
+    """Raise ConfigError naming the first key whose value is out of range."""
+
+    def bad(key: str, value: Any, rule: str) -> None:
+        raise ConfigError(f"config key {key}={value!r}: must be {rule}")
+
+    a = algo
+    if not 0.0 < a.alpha <= 1.0:
+        bad("algorithm.alpha", a.alpha, "in (0, 1]")
+    if not 0.0 <= a.gamma <= 1.0:
+        bad("algorithm.gamma", a.gamma, "in [0, 1]")
+    if not 0.0 < a.learning_rate.lambda_a <= 1.0:
+        bad("algorithm.learning_rate.lambda_a", a.learning_rate.lambda_a, "in (0, 1]")
+    choices = {
+        "algorithm.epsilon.schedule": (a.epsilon.schedule, ("inverse", "constant", "pathnum")),
+        "algorithm.learning_rate.schedule": (a.learning_rate.schedule, ("constant", "paper")),
+        "algorithm.backtrack.when": (a.backtrack.when, ("step", "episode")),
+        "algorithm.apf.per": (a.apf.per, ("state", "successor")),
+        "algorithm.model.kind": (a.model.kind, ("none", "dynaq", "prioritized")),
+    }
+    for key, (value, allowed) in choices.items():
+        if value not in allowed:
+            bad(key, value, "one of " + ", ".join(allowed))
+    if not 0.0 <= a.epsilon.initial <= 1.0:
+        bad("algorithm.epsilon.initial", a.epsilon.initial, "in [0, 1]")
+    if a.epsilon.n_min < 0 or a.epsilon.n_max < a.epsilon.n_min:
+        bad("algorithm.epsilon.n_max", a.epsilon.n_max, f">= n_min ({a.epsilon.n_min}) >= 0")
+    if a.epsilon.f_e <= 0:
+        bad("algorithm.epsilon.f_e", a.epsilon.f_e, "> 0")
+    if not 0.0 <= a.subtargets.value_th <= 1.0:
+        bad("algorithm.subtargets.value_th", a.subtargets.value_th, "in [0, 1]")
+    if a.subtargets.start_episode < 1:
+        bad("algorithm.subtargets.start_episode", a.subtargets.start_episode, ">= 1")
+    if a.apf.d_0 <= 0:
+        bad("algorithm.apf.d_0", a.apf.d_0, "> 0")
+    for key, value in (("algorithm.dyna2.rollouts", a.dyna2.rollouts), ("algorithm.dyna2.depth", a.dyna2.depth),
+                       ("algorithm.model.n", a.model.n)):
+        if value < 0:
+            bad(key, value, ">= 0")
+    if a.model.theta < 0:
+        bad("algorithm.model.theta", a.model.theta, ">= 0")
+    if not 0.0 <= a.traces.lam <= 1.0:
+        bad("algorithm.traces.lam", a.traces.lam, "in [0, 1]")
+    if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):
+        bad("algorithm.traces.enabled", True, "used alone (not with model, dyna2 or backtrack)")
+    if train is not None:
+        if train.max_episodes < 1:
+            bad("train.max_episodes", train.max_episodes, ">= 1")
+        if train.max_steps is not None and train.max_steps < 1:
+            bad("train.max_steps", train.max_steps, ">= 1 or null")
+    if convergence is not None and convergence.patience < 1:
+        bad("convergence.patience", convergence.patience, ">= 1")
+
+
+def algorithm_config(overrides: dict | DictConfig | None = None) -> DictConfig:
+    """A typed algorithm config: the defaults merged with `overrides` (for library users and tests)."""
+    base = OmegaConf.structured(AlgorithmConfig)
+    return OmegaConf.merge(base, overrides) if overrides else base
+
+
+@dataclass
+class TrackingConfig:
+    uri: Optional[str] = None
+    """MLflow tracking URI; null means the embedded SQLite store at the project root (absolute sqlite:/// URI)."""
+    experiment: Optional[str] = None
+    """MLflow experiment name; null means the experiment config's name (or 'default' for a single run)."""
+    artifacts: Optional[str] = None
+    """Artifact root for a new experiment on the embedded store; null means <project root>/mlartifacts."""
+
+
+@dataclass
+class Config:
+    """The primary config composed by `conf/config.yaml`."""
+
+    seed: int = 0
+    """Seed of the run's own np.random.Generator."""
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    map: MapConfig = field(default_factory=MapConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    experiment: Any = None
+    """The experiment config (a sweep declaration); see conf/experiment/."""
+    rerun: bool = False
+    """Run even when a FINISHED run with the same run key exists in the experiment."""
+
+
+def register_configs() -> None:
+    """Register the schemas in Hydra's ConfigStore (call before composing)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="base_config", node=Config)
+    cs.store(group="algorithm", name="algorithm_schema", node=AlgorithmConfig)
+    cs.store(group="map", name="map_schema", node=MapConfig)

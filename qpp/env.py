@@ -1,0 +1,141 @@
+"""The grid world as tables (SPEC section 1), built once per map, and a gymnasium adapter.
+
+States are cell indices ``r * W + c`` (blocked cells included, never visited). For every state and action
+the tables hold the successor, whether the move collided (the agent stays in place), and the reward, so
+that the learning kernels never call Python per step. The episode terminates on reaching the goal;
+truncation at ``max_steps`` is not termination, and no update treats it as terminal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from qpp.maps import Grid, actions_of
+
+
+@dataclass(frozen=True, eq=False)
+class EnvTables:
+    """Transition and reward tables of one grid, ready for the kernels."""
+
+    grid: Grid
+    next_state: np.ndarray
+    """int64 (S, A): successor state of each state and action."""
+    collide: np.ndarray
+    """bool (S, A): the move hit an obstacle or the border (the agent stayed)."""
+    reward: np.ndarray
+    """float64 (S, A): reward of each state and action."""
+    gamma: np.ndarray
+    """float64 (S,): discount applied when bootstrapping from each successor state."""
+    dist_goal: np.ndarray
+    """float64 (S,): Euclidean distance of each cell centre to the goal."""
+    free: np.ndarray
+    """bool (S,): the cell is free."""
+    start: int
+    goal: int
+
+    @property
+    def n_states(self) -> int:
+        return self.next_state.shape[0]
+
+    @property
+    def n_actions(self) -> int:
+        return self.next_state.shape[1]
+
+
+def transition_tables(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
+    """Successor and collision flag of every (state, action): the map's deterministic dynamics."""
+    n_actions = len(actions_of(grid.moves))
+    next_state = np.empty((grid.n_cells, n_actions), dtype=np.int64)
+    collide = np.zeros((grid.n_cells, n_actions), dtype=np.bool_)
+    for s in range(grid.n_cells):
+        cell = grid.cell(s)
+        for a in range(n_actions):
+            nxt = grid.step(cell, a)
+            next_state[s, a] = grid.index(nxt)
+            collide[s, a] = nxt == cell
+    return next_state, collide
+
+
+def distances_to(grid: Grid, cell: tuple[int, int]) -> np.ndarray:
+    """Euclidean distance of every cell centre to `cell`, flattened to states."""
+    rows, cols = np.indices((grid.H, grid.W))
+    return np.hypot(rows - cell[0], cols - cell[1]).ravel().astype(np.float64)
+
+
+def build_env(grid: Grid, algo) -> EnvTables:
+    """Tables for `grid` under the algorithm config's rewards, discount and switch R.
+
+    Paper rewards (Eq. 11): `rewards.move` for a normal move, `rewards.collide` for a collision,
+    `rewards.goal` on reaching the goal. With switch R (paper 5.2, Eq. 9-10, SPEC 4 R), a move that does
+    not reach the goal into s_new earns -k_d d(s_new, goal), plus (collide - move) more on a collision, and
+    bootstrapping from s_new is discounted by clip(C_gamma - k_gamma d(s_new, goal), 0, 1).
+    """
+    next_state, collide = transition_tables(grid)
+    dist_goal = distances_to(grid, grid.goal)
+    goal = grid.index(grid.goal)
+    rw = algo.rewards
+    dr = algo.distance_reward
+    if dr.enabled:
+        reward = -dr.k_d * dist_goal[next_state] + np.where(collide, rw.collide - rw.move, 0.0)
+        gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, 0.0, 1.0)
+    else:
+        reward = np.where(collide, rw.collide, rw.move).astype(np.float64)
+        gamma = np.full(grid.n_cells, float(algo.gamma))
+    reward = np.where(next_state == goal, rw.goal, reward).astype(np.float64)
+    # A state cannot move into the goal by colliding, so only true arrivals earn the goal reward;
+    # the goal itself is terminal and never acted from.
+    return EnvTables(
+        grid=grid,
+        next_state=next_state,
+        collide=collide,
+        reward=np.ascontiguousarray(reward),
+        gamma=np.ascontiguousarray(gamma, dtype=np.float64),
+        dist_goal=dist_goal,
+        free=~np.asarray(grid.blocked).ravel(),
+        start=grid.index(grid.start),
+        goal=goal,
+    )
+
+
+def make_gym_env(grid: Grid, algo=None, max_steps: int | None = None):
+    """A gymnasium.Env over the same tables (observation: state index; action: move index)."""
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    from qpp.config import algorithm_config
+
+    tables = build_env(grid, algo if algo is not None else algorithm_config())
+    limit = int(max_steps) if max_steps is not None else 10 * grid.n_free
+
+    class GridPathEnv(gym.Env):
+        """Deterministic grid path planning: reward per SPEC 1, terminated at the goal, truncated at max_steps."""
+
+        metadata = {"render_modes": []}
+
+        def __init__(self) -> None:
+            self.observation_space = spaces.Discrete(tables.n_states)
+            self.action_space = spaces.Discrete(tables.n_actions)
+            self.tables = tables
+            self._state = tables.start
+            self._t = 0
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            self._state = tables.start
+            self._t = 0
+            return int(self._state), {}
+
+        def step(self, action):
+            a = int(action)
+            s = self._state
+            s2 = int(tables.next_state[s, a])
+            r = float(tables.reward[s, a])
+            self._state = s2
+            self._t += 1
+            terminated = s2 == tables.goal
+            truncated = (not terminated) and self._t >= limit
+            return s2, r, terminated, truncated, {"collided": bool(tables.collide[s, a])}
+
+    return GridPathEnv()

@@ -1,0 +1,32 @@
+"""Switch D: the modified Dyna-2 with the known model (paper section 6, Algorithm 6.1).
+
+The map is known, so the "virtual environment" is the real one's tables, and simulated experience updates
+the one (permanent) Q table. Before each real action, Search(s) runs `rollouts` simulated rollouts of at
+most `depth` steps from s, acting epsilon-greedily with the episode's epsilon, and applies the variant's
+one-step update (its rewards, discount and learning rate). Our readings (SPEC 4 D): the paper gives no
+rollout count or depth (config keys, defaults ours); simulated steps earn no sub-target bonus (the bonus
+belongs to real visits); simulated steps are counted as planning updates, never as episodes.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from qpp.learn.core import epsilon_greedy, q_update
+
+
+@njit(cache=True)
+def search(Q, next_state, reward, gamma, goal, s, rollouts, depth, eps, lr, rng):
+    """Search(s) of Algorithm 6.1; returns the number of simulated updates."""
+    updates = 0
+    for _ in range(rollouts):
+        x = s
+        for _ in range(depth):
+            b = epsilon_greedy(Q, x, eps, rng)
+            x2 = next_state[x, b]
+            q_update(Q, x, b, x2, reward[x, b], gamma, goal, lr)
+            updates += 1
+            if x2 == goal:
+                break
+            x = x2
+    return updates

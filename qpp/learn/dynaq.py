@@ -1,0 +1,40 @@
+"""Classical baseline: tabular Dyna-Q (Sutton & Barto, 2nd ed., section 8.2).
+
+Unlike the paper's Dyna-2 (switch D), the model is learned: after each real step the deterministic model
+records Model(s, a) = (r, s'), and n planning updates follow, each on a previously observed (s, a) drawn
+uniformly at random, with the same one-step Q-learning update.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from qpp.learn.core import q_update
+
+
+@njit(cache=True)
+def observe(m_next, m_reward, obs_list, obs_count, s, a, s2, r):
+    """Model(s, a) <- (r, s2); remember first-seen pairs for uniform sampling."""
+    if m_next[s, a] < 0:
+        obs_list[obs_count[0]] = s * m_next.shape[1] + a
+        obs_count[0] += 1
+    m_next[s, a] = s2
+    m_reward[s, a] = r
+
+
+@njit(cache=True)
+def plan(Q, m_next, m_reward, obs_list, obs_count, n, gamma, goal, lr, rng):
+    """n planning updates on uniformly sampled observed pairs; returns the number done."""
+    count = obs_count[0]
+    if count == 0:
+        return 0
+    n_actions = Q.shape[1]
+    for _ in range(n):
+        k = int(rng.random() * count)
+        if k >= count:
+            k = count - 1
+        idx = obs_list[k]
+        s = idx // n_actions
+        a = idx % n_actions
+        q_update(Q, s, a, m_next[s, a], m_reward[s, a], gamma, goal, lr)
+    return n

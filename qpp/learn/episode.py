@@ -1,0 +1,95 @@
+"""One real episode in a single numba kernel: the training loop every variant shares.
+
+A variant differs from its baseline only in the pieces it switches on; each piece is a small kernel in its
+own module (backtracking, dyna2, dynaq, prioritized, watkins) called from here, and the episode-level
+pieces (chains, sub-targets, path-number epsilon) run between episodes in ``qpp.learn.loop``.
+
+Per step: [D: Search(s)] -> epsilon-greedy action -> table lookup of successor and reward [T: + sub-target
+bonus on the first entry of a sub-target in this episode] -> the variant's update -> [B: backtracking
+sweep] -> [Dyna-Q: model + n planning updates]. The episode ends at the goal (terminated) or after
+`max_steps` steps (truncated, never treated as terminal).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from qpp.learn import backtracking, dyna2, dynaq, prioritized, watkins
+from qpp.learn.core import epsilon_greedy, q_update
+
+MODEL_NONE = 0
+MODEL_DYNAQ = 1
+MODEL_PRIORITIZED = 2
+
+# stats array written by run_episode
+STEPS, REACHED, Q_UPDATES, PLANNING_UPDATES = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, rng,
+                bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
+                model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
+                pred, pred_count, heap_p, heap_i, heap_size, queued,
+                lam, tr_idx, tr_val, tr_pos, tr_count,
+                traj_s, traj_a, traj_r, obs_reward, stats):
+    """Run one episode in place on Q; returns its return. traj_* receive the trajectory (traj_s[T] = last state)."""
+    s = start
+    ret = 0.0
+    q_up = 0
+    plan_up = 0
+    reached = False
+    seen = np.zeros(bonus.shape[0] if has_bonus else 1, dtype=np.bool_)
+    pending = -1
+    if lam >= 0.0:
+        watkins.clear(tr_idx, tr_pos, tr_count)
+        pending = epsilon_greedy(Q, s, eps, rng)
+    t = 0
+    while t < max_steps:
+        if d2_rollouts > 0:
+            plan_up += dyna2.search(Q, next_state, reward, gamma, goal, s, d2_rollouts, d2_depth, eps, lr, rng)
+        if pending >= 0:
+            a = pending
+        else:
+            a = epsilon_greedy(Q, s, eps, rng)
+        s2 = next_state[s, a]
+        r = reward[s, a]
+        if has_bonus and bonus[s2] > 0.0 and not seen[s2]:
+            r += bonus[s2]
+            seen[s2] = True
+        traj_s[t] = s
+        traj_a[t] = a
+        traj_r[t] = r
+        obs_reward[s, a] = r
+        ret += r
+        if lam >= 0.0:
+            pending = epsilon_greedy(Q, s2, eps, rng) if s2 != goal else 0
+            q_up += watkins.trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, pending, r,
+                                       gamma, goal, lr, lam)
+        elif model_kind == MODEL_PRIORITIZED:
+            prioritized.learn_predecessor(m_next, pred, pred_count, s, a, s2)
+            m_next[s, a] = s2
+            m_reward[s, a] = r
+            plan_up += prioritized.sweep(Q, m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size,
+                                         queued, s, a, model_n, theta, gamma, goal, lr)
+        else:
+            q_update(Q, s, a, s2, r, gamma, goal, lr)
+            q_up += 1
+            if bt_mode == backtracking.STEP:
+                q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
+            if model_kind == MODEL_DYNAQ:
+                dynaq.observe(m_next, m_reward, obs_list, obs_count, s, a, s2, r)
+                plan_up += dynaq.plan(Q, m_next, m_reward, obs_list, obs_count, model_n, gamma, goal, lr, rng)
+        t += 1
+        s = s2
+        if s2 == goal:
+            reached = True
+            break
+    traj_s[t] = s
+    if bt_mode == backtracking.EPISODE:
+        q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
+    stats[STEPS] = t
+    stats[REACHED] = 1 if reached else 0
+    stats[Q_UPDATES] = q_up
+    stats[PLANNING_UPDATES] = plan_up
+    return ret

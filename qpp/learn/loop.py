@@ -1,0 +1,288 @@
+"""The shared training loop: episodes of the numba kernel, then the episode-level pieces, then convergence.
+
+SPEC 2 convergence: after each episode the greedy path (lowest action index on ties) is taken from the
+start; a run has converged at episode e* when the greedy paths after episodes e*, ..., e*+K-1 all reach the
+goal and are identical (K = ``convergence.patience``). Training stops at e*+K-1 (or trains on with
+``convergence.stop: false``), or at ``train.max_episodes``: then the run is censored (converged = false,
+episodes_to_convergence = None), never counted as max_episodes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from qpp.chains import single_chain_set
+from qpp.env import EnvTables, build_env
+from qpp.learn import backtracking, episode as ep
+from qpp.learn.core import greedy_path
+from qpp.learn.learning_rate import learning_rate
+from qpp.learn.pathnum import epsilon_for
+from qpp.learn.potential_field import initial_q
+from qpp.learn.prioritized import make_queue
+from qpp.learn.share_set import ChainStore, sq_update
+from qpp.learn.subtargets import bonus_table, find_subtargets, subtarget_field
+from qpp.maps import Grid
+from qpp.planning import path_length, shortest_path
+
+RECORD_FIELDS = (
+    "episode", "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates",
+    "greedy_path_length", "reached_goal", "share_set_size", "share_set_length", "subtargets",
+)
+"""Per-episode records of every run (greedy_path_length is NaN when the greedy path misses the goal)."""
+
+
+@dataclass
+class RunResult:
+    """Everything one training run produced."""
+
+    episodes_to_convergence: int | None
+    converged: bool
+    path: list[tuple[int, int]]
+    """The final greedy path, start first (cells)."""
+    path_steps: int
+    path_length: float
+    """Length of the final greedy path: steps for 4 moves, octile length for 8 moves."""
+    reached_goal: bool
+    optimal_length: float
+    """The planner's optimal length (for 8 moves from a scenario: the scenario's own)."""
+    path_optimal: bool
+    train_seconds: float
+    """Wall time of the training loop only (kernels compiled beforehand)."""
+    env_steps: int
+    q_updates: int
+    planning_updates: int
+    n_episodes: int
+    episodes: dict[str, np.ndarray]
+    q_table: np.ndarray
+    share_set_size: int = 0
+    share_set_length: int = 0
+    subtargets: list[tuple[int, int]] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        """The summary metrics, as plain numbers (episodes_to_convergence is None when censored)."""
+        return {
+            "episodes_to_convergence": self.episodes_to_convergence,
+            "converged": int(self.converged),
+            "path_length": self.path_length,
+            "path_steps": self.path_steps,
+            "optimal_length": self.optimal_length,
+            "path_optimal": int(self.path_optimal),
+            "path_over_optimal": self.path_length / self.optimal_length if self.reached_goal else math.nan,
+            "train_seconds": self.train_seconds,
+            "env_steps": self.env_steps,
+            "q_updates": self.q_updates,
+            "planning_updates": self.planning_updates,
+            "n_episodes": self.n_episodes,
+            "share_set_size": self.share_set_size,
+            "share_set_length": self.share_set_length,
+            "n_subtargets": len(self.subtargets),
+        }
+
+
+_WARM = False
+
+
+def warmup() -> None:
+    """Compile (or load from cache) every kernel on a tiny map, so that train_seconds times learning only."""
+    global _WARM
+    if _WARM:
+        return
+    _WARM = True
+    from qpp.config import algorithm_config
+    from qpp.maps import parse_layout
+
+    grid = parse_layout("S.#\n...\n#.G", name="warmup")
+    tiny = {"max_episodes": 3, "max_steps": 50}
+    conv = {"patience": 1, "stop": True}
+    for overrides in (
+        {"backtrack": {"enabled": True}, "chains": {"enabled": True, "share": True},
+         "subtargets": {"enabled": True, "start_episode": 1, "potential": True}, "apf": {"enabled": True},
+         "dyna2": {"enabled": True}, "epsilon": {"schedule": "pathnum"}},
+        {"backtrack": {"enabled": True, "when": "episode"}, "model": {"kind": "dynaq"}},
+        {"model": {"kind": "prioritized"}},
+        {"traces": {"enabled": True}},
+    ):
+        train(algorithm_config(overrides), grid, seed=0, train_cfg=tiny, convergence_cfg=conv)
+
+
+def _get(cfg, key, default=None):
+    if cfg is None:
+        return default
+    value = cfg.get(key, default) if hasattr(cfg, "get") else getattr(cfg, key, default)
+    return default if value is None else value
+
+
+def train(
+    algo,
+    grid: Grid,
+    seed: int,
+    train_cfg=None,
+    convergence_cfg=None,
+    init_q: np.ndarray | None = None,
+    progress: Callable[[int, dict], None] | None = None,
+    tables: EnvTables | None = None,
+) -> RunResult:
+    """One training run of the variant `algo` (an AlgorithmConfig) on `grid` with its own generator.
+
+    `init_q` starts from a given Q table (the transfer experiment) instead of zeros or the potential
+    field; every schedule restarts at episode 1. The same config and seed give the identical result.
+    """
+    tables = tables if tables is not None else build_env(grid, algo)
+    max_episodes = int(_get(train_cfg, "max_episodes", 2000))
+    max_steps = int(_get(train_cfg, "max_steps", 10 * grid.n_free))
+    patience = int(_get(convergence_cfg, "patience", 10))
+    stop = bool(_get(convergence_cfg, "stop", True))
+    rng = np.random.default_rng(seed)
+
+    S, A = tables.n_states, tables.n_actions
+    if init_q is not None:
+        if init_q.shape != (S, A):
+            raise ValueError(f"init_q has shape {init_q.shape}, expected {(S, A)}")
+        Q = np.array(init_q, dtype=np.float64, copy=True)
+    elif algo.apf.enabled:
+        Q = initial_q(algo.apf, tables)
+    else:
+        Q = np.zeros((S, A), dtype=np.float64)
+
+    eps_cfg = algo.epsilon
+    uses_chains = bool(algo.chains.enabled)
+    sub_cfg = algo.subtargets
+    need_library = uses_chains or sub_cfg.enabled or eps_cfg.schedule == "pathnum"
+    library = ChainStore(tables.next_state, tables.start) if need_library else None
+
+    # kernel workspaces
+    traj_s = np.zeros(max_steps + 1, dtype=np.int64)
+    traj_a = np.zeros(max_steps, dtype=np.int64)
+    traj_r = np.zeros(max_steps, dtype=np.float64)
+    obs_reward = np.array(tables.reward, copy=True)
+    stats = np.zeros(4, dtype=np.int64)
+    bonus = np.zeros(S, dtype=np.float64)
+    has_bonus = False
+    ever_sub = np.zeros(S, dtype=np.bool_)
+    model_kind = {"none": ep.MODEL_NONE, "dynaq": ep.MODEL_DYNAQ, "prioritized": ep.MODEL_PRIORITIZED}[algo.model.kind]
+    m_next = np.full((S, A), -1, dtype=np.int64)
+    m_reward = np.zeros((S, A), dtype=np.float64)
+    obs_list = np.zeros(S * A, dtype=np.int64)
+    obs_count = np.zeros(1, dtype=np.int64)
+    pred = np.zeros((S, 2 * A), dtype=np.int64)
+    pred_count = np.zeros(S, dtype=np.int64)
+    heap_p, heap_i, heap_size, queued = make_queue(S * A)
+    lam = float(algo.traces.lam) if algo.traces.enabled else -1.0
+    tr_idx = np.zeros(S * A, dtype=np.int64)
+    tr_val = np.zeros(S * A, dtype=np.float64)
+    tr_pos = np.full(S * A, -1, dtype=np.int64)
+    tr_count = np.zeros(1, dtype=np.int64)
+    bt_mode = backtracking.mode_of(algo.backtrack)
+    d2_rollouts = int(algo.dyna2.rollouts) if algo.dyna2.enabled else 0
+    d2_depth = int(algo.dyna2.depth)
+    path_buf = np.zeros(min(max_steps, S) + 2, dtype=np.int64)
+
+    rec = {k: np.zeros(max_episodes, dtype=np.float64) for k in RECORD_FIELDS}
+    prev_path: np.ndarray | None = None
+    streak_start, streak = 0, 0
+    e_star: int | None = None
+    env_steps = q_total = plan_total = 0
+    eps = float(eps_cfg.initial)
+    n_done = 0
+
+    t0 = time.perf_counter()
+    for e in range(1, max_episodes + 1):
+        lr = learning_rate(algo.learning_rate, algo.alpha, e)
+        if e > 1 or eps_cfg.schedule != "pathnum":
+            eps = epsilon_for(eps_cfg, e, eps, library.n_joining if library else 0, e - 1)
+        ret = ep.run_episode(
+            Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, eps, lr, rng,
+            bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
+            model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
+            pred, pred_count, heap_p, heap_i, heap_size, queued,
+            lam, tr_idx, tr_val, tr_pos, tr_count,
+            traj_s, traj_a, traj_r, obs_reward, stats,
+        )
+        steps, reached = int(stats[ep.STEPS]), bool(stats[ep.REACHED])
+        q_up, plan_up = int(stats[ep.Q_UPDATES]), int(stats[ep.PLANNING_UPDATES])
+
+        if reached and library is not None:
+            chains = single_chain_set(traj_s[: steps + 1].tolist())
+            library.add(chains)
+            if uses_chains:
+                store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
+                if store is not library:
+                    store.add(chains)
+                states, actions, offsets = store.arrays()
+                q_up += sq_update(Q, states, actions, offsets, 0, len(store), obs_reward, tables.gamma,
+                                  tables.goal, lr)
+        if sub_cfg.enabled and library is not None and e >= sub_cfg.start_episode:
+            mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal, tables.free)
+            bonus = bonus_table(sub_cfg, mask, tables.dist_goal)
+            has_bonus = bool(mask.any())
+            if sub_cfg.potential:
+                for sub in np.flatnonzero(mask & ~ever_sub):
+                    q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc))
+            ever_sub |= mask
+
+        n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
+        path = path_buf[:n]
+        if ok:
+            if prev_path is not None and streak > 0 and np.array_equal(path, prev_path):
+                streak += 1
+            else:
+                streak_start, streak = e, 1
+            prev_path = path.copy()
+        else:
+            streak, prev_path = 0, None
+
+        env_steps += steps
+        q_total += q_up
+        plan_total += plan_up
+        i = e - 1
+        rec["episode"][i] = e
+        rec["steps"][i] = steps
+        rec["return"][i] = ret
+        rec["epsilon"][i] = eps
+        rec["learning_rate"][i] = lr
+        rec["q_updates"][i] = q_up
+        rec["planning_updates"][i] = plan_up
+        rec["greedy_path_length"][i] = (n - 1) if ok else math.nan
+        rec["reached_goal"][i] = float(reached)
+        rec["share_set_size"][i] = len(library) if library is not None else 0
+        rec["share_set_length"][i] = library.total_length if library is not None else 0
+        rec["subtargets"][i] = float(np.count_nonzero(bonus)) if sub_cfg.enabled else 0.0
+        n_done = e
+        if progress is not None:
+            progress(e, {"steps": steps, "epsilon": eps})
+        if e_star is None and streak >= patience:
+            e_star = streak_start
+            if stop:
+                break
+    train_seconds = time.perf_counter() - t0
+
+    n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
+    cells = [grid.cell(int(s)) for s in path_buf[:n]]
+    length = path_length(cells) if ok else math.nan
+    plan = shortest_path(grid)
+    optimal = float(grid.optimal_length) if (grid.moves == 8 and grid.optimal_length) else float(plan.length)
+    return RunResult(
+        episodes_to_convergence=e_star,
+        converged=e_star is not None,
+        path=cells,
+        path_steps=n - 1,
+        path_length=length,
+        reached_goal=bool(ok),
+        optimal_length=optimal,
+        path_optimal=bool(ok) and abs(length - optimal) < 1e-4,
+        train_seconds=train_seconds,
+        env_steps=env_steps,
+        q_updates=q_total,
+        planning_updates=plan_total,
+        n_episodes=n_done,
+        episodes={k: v[:n_done].copy() for k, v in rec.items()},
+        q_table=Q,
+        share_set_size=len(library) if library is not None else 0,
+        share_set_length=library.total_length if library is not None else 0,
+        subtargets=[grid.cell(int(s)) for s in np.flatnonzero(ever_sub)],
+    )

@@ -1,0 +1,46 @@
+"""Switch P: the potential-field initial Q table (paper section 4.1, Eq. 4-5).
+
+    U(s) = C_sc - p_f d(s, goal)^m - rep(s),
+    rep(s) = p_r (1/d_o - 1/d_0) if d_o <= d_0 else 0,
+d_o = Euclidean distance from s to the nearest blocked cell (cells off the grid do not count). Reading (SPEC
+4.1): the paper prints both terms with a plus sign; with its parameters that field would rise away from the
+goal and toward obstacles, the opposite of the attraction and repulsion its text describes, so we subtract
+them. ``per: state`` gives every action of s the value U(s) (the paper); ``per: successor`` gives Q(s, a)
+the value U of the cell that a leads to.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def obstacle_distance(blocked: np.ndarray) -> np.ndarray:
+    """Distance of every cell centre to the nearest blocked cell (inf on a map without obstacles)."""
+    from scipy.spatial import cKDTree
+
+    obstacles = np.argwhere(blocked)
+    rows, cols = np.indices(blocked.shape)
+    cells = np.column_stack([rows.ravel(), cols.ravel()])
+    if len(obstacles) == 0:
+        return np.full(blocked.size, np.inf)
+    dist, _ = cKDTree(obstacles).query(cells)
+    return dist.astype(np.float64)
+
+
+def potential(cfg, dist_goal: np.ndarray, dist_obstacle: np.ndarray) -> np.ndarray:
+    """U(s) of Eq. 4-5 for every state (signs: SPEC 4.1)."""
+    attraction = cfg.p_f * dist_goal ** cfg.m
+    with np.errstate(divide="ignore"):
+        rep = np.where(dist_obstacle <= cfg.d_0, cfg.p_r * (1.0 / dist_obstacle - 1.0 / cfg.d_0), 0.0)
+    return cfg.C_sc - attraction - rep
+
+
+def initial_q(cfg, tables) -> np.ndarray:
+    """The initial Q table: U(s) for every action (per state) or U(successor) (per successor)."""
+    u = potential(cfg, tables.dist_goal, obstacle_distance(np.asarray(tables.grid.blocked)))
+    u = np.where(tables.free, u, 0.0)  # blocked cells are never visited; keep their rows finite
+    if cfg.per == "successor":
+        q = u[tables.next_state]
+    else:
+        q = np.repeat(u[:, None], tables.n_actions, axis=1)
+    return np.ascontiguousarray(q, dtype=np.float64)

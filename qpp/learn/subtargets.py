@@ -1,0 +1,57 @@
+"""Switches T and PT: sub-targets from the share-set (paper 3.4, Eq. 2-3) and their potential field (4.2, Eq. 6-7).
+
+T (SPEC 4 T): from episode `start_episode` (10) on, after each episode, value(s) = (chains of the share-set
+that contain s) / (chains in the share-set) (Eq. 2). A state other than start and goal with
+value >= value_th is a sub-target. Entering a sub-target for the first time in an episode adds
+basic_reward / d^(1/10) to that step's reward, d = distance from the sub-target to the goal (Eq. 3).
+
+PT (SPEC 4 PT): when a state becomes a sub-target for the first time, for every free cell s_x in the
+rectangle with corners start and sub-target (inclusive) and every action a_x whose successor is strictly
+closer to the sub-target than s_x: Q(s_x, a_x) += C_sc + p d(s_x, sub), p = -C_sc / D, D = d(start, sub)
+(Eq. 6-7). Once per sub-target.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qpp.env import distances_to
+
+
+def find_subtargets(cfg, holding: np.ndarray, n_chains: int, start: int, goal: int, free: np.ndarray) -> np.ndarray:
+    """Boolean mask of the current sub-targets (Eq. 2)."""
+    if n_chains == 0:
+        return np.zeros_like(free)
+    value = holding / n_chains
+    mask = (value >= cfg.value_th) & free
+    mask[start] = False
+    mask[goal] = False
+    return mask
+
+
+def bonus_table(cfg, mask: np.ndarray, dist_goal: np.ndarray) -> np.ndarray:
+    """The Eq. 3 bonus of each sub-target state (0 elsewhere)."""
+    bonus = np.zeros(mask.shape[0], dtype=np.float64)
+    bonus[mask] = cfg.basic_reward / dist_goal[mask] ** 0.1
+    return bonus
+
+
+def subtarget_field(Q: np.ndarray, tables, sub: int, C_sc: float) -> int:
+    """Apply the Eq. 6-7 field of sub-target state `sub` to Q in place; returns the number of values changed."""
+    grid = tables.grid
+    (r0, c0), (r1, c1) = grid.start, grid.cell(sub)
+    d_sub = distances_to(grid, (r1, c1))
+    D = d_sub[tables.start]
+    if D <= 0.0:
+        return 0
+    p = -C_sc / D
+    changed = 0
+    for r in range(min(r0, r1), max(r0, r1) + 1):
+        for c in range(min(c0, c1), max(c0, c1) + 1):
+            s = grid.index((r, c))
+            if not tables.free[s]:
+                continue
+            closer = d_sub[tables.next_state[s]] < d_sub[s]
+            Q[s, closer] += C_sc + p * d_sub[s]
+            changed += int(closer.sum())
+    return changed

@@ -1,0 +1,50 @@
+"""Classical baseline: Watkins's Q(lambda) with replacing traces (Sutton & Barto, 2nd ed., section 12.10).
+
+After the step (S, A) -> (R, S'), the next action A' is chosen epsilon-greedily and A* = argmax Q(S', .)
+(A* = A' when A' ties for the max). delta = R + gamma Q(S', A*) - Q(S, A) (R at the goal); the trace of
+(S, A) is replaced by 1; every traced pair moves by lr * delta * e; then traces decay by gamma * lambda if
+A' was greedy and are cut to zero otherwise. Live traces are kept in a list, so a step costs the number of
+traced pairs, not the table size.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from qpp.learn.core import max_q
+
+
+@njit(cache=True)
+def trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, a2, r, gamma, goal, lr, lam):
+    """One Q(lambda) update; returns the number of Q values changed."""
+    n_actions = Q.shape[1]
+    if s2 == goal:
+        delta = r - Q[s, a]
+        greedy = False
+    else:
+        best = max_q(Q, s2)
+        delta = r + gamma[s2] * best - Q[s, a]
+        greedy = Q[s2, a2] == best
+    idx = s * n_actions + a
+    if tr_pos[idx] < 0:
+        tr_pos[idx] = tr_count[0]
+        tr_idx[tr_count[0]] = idx
+        tr_count[0] += 1
+    tr_val[tr_pos[idx]] = 1.0
+    count = tr_count[0]
+    decay = gamma[s2] * lam
+    for k in range(count):
+        j = tr_idx[k]
+        Q[j // n_actions, j % n_actions] += lr * delta * tr_val[k]
+        tr_val[k] *= decay
+    if not greedy:
+        clear(tr_idx, tr_pos, tr_count)
+    return count
+
+
+@njit(cache=True)
+def clear(tr_idx, tr_pos, tr_count):
+    """Cut every trace (exploratory action, or a new episode)."""
+    for k in range(tr_count[0]):
+        tr_pos[tr_idx[k]] = -1
+    tr_count[0] = 0
