@@ -30,8 +30,9 @@ def obstacle_distance(blocked: np.ndarray) -> np.ndarray:
 def potential(cfg, dist_goal: np.ndarray, dist_obstacle: np.ndarray) -> np.ndarray:
     """U(s) of Eq. 4-5 for every state (signs: SPEC 4.1)."""
     attraction = cfg.p_f * dist_goal ** cfg.m
-    with np.errstate(divide="ignore"):
-        rep = np.where(dist_obstacle <= cfg.d_0, cfg.p_r * (1.0 / dist_obstacle - 1.0 / cfg.d_0), 0.0)
+    near = (dist_obstacle <= cfg.d_0) & (dist_obstacle > 0)  # d_o = 0 only on blocked cells themselves
+    rep = np.zeros_like(dist_obstacle, dtype=np.float64)
+    rep[near] = cfg.p_r * (1.0 / dist_obstacle[near] - 1.0 / cfg.d_0)
     return cfg.C_sc - attraction - rep
 
 

@@ -1,0 +1,45 @@
+"""A straightforward pure-Python loop of baseline Q-learning (SPEC 3), for tests and the kernel benchmark.
+
+It draws random numbers exactly as the kernels do, so on the same seed it reproduces ``train`` of the
+``q`` preset bit for bit (episode steps and the Q table). It is deliberately plain Python lists and floats:
+the benchmark measures the kernel against it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def q_learning_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, eps_initial: float = 1.0):
+    """Run `episodes` episodes of Q-learning with epsilon = eps_initial / episode; returns (Q, steps per episode)."""
+    rng = np.random.default_rng(seed)
+    rand = rng.random
+    next_state = tables.next_state.tolist()
+    reward = tables.reward.tolist()
+    gamma = tables.gamma.tolist()
+    n_actions = tables.n_actions
+    goal, start = tables.goal, tables.start
+    Q = [[0.0] * n_actions for _ in range(tables.n_states)]
+    steps_per_episode = []
+    for e in range(1, episodes + 1):
+        eps = eps_initial / e
+        s = start
+        t = 0
+        while t < max_steps:
+            q = Q[s]
+            if rand() < eps:
+                a = min(int(rand() * n_actions), n_actions - 1)
+            else:
+                best = max(q)
+                ties = [i for i in range(n_actions) if q[i] == best]
+                a = ties[0] if len(ties) == 1 else ties[min(int(rand() * len(ties)), len(ties) - 1)]
+            s2 = next_state[s][a]
+            r = reward[s][a]
+            target = r if s2 == goal else r + gamma[s2] * max(Q[s2])
+            q[a] += alpha * (target - q[a])
+            t += 1
+            s = s2
+            if s2 == goal:
+                break
+        steps_per_episode.append(t)
+    return np.array(Q), steps_per_episode

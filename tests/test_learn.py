@@ -1,0 +1,113 @@
+"""The shared training loop: kernel against the pure-Python loop, closed-form values, determinism, convergence."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from qpp.config import algorithm_config
+from qpp.env import build_env
+from qpp.learn import train
+from qpp.learn.reference import q_learning_python
+from qpp.maps import load_map, parse_layout
+
+ENV1 = OmegaConf.load("conf/map/env1.yaml")
+
+
+def corridor(n: int):
+    return parse_layout("S" + "." * (n - 2) + "G", name=f"corridor{n}")
+
+
+def test_kernel_equals_pure_python_loop():
+    """The numba episode kernel gives bit-identical Q tables and steps to the plain Python loop on the same seed."""
+    grid = load_map(ENV1)
+    algo = algorithm_config()
+    tables = build_env(grid, algo)
+    res = train(algo, grid, seed=7, train_cfg={"max_episodes": 40, "max_steps": 3140},
+                convergence_cfg={"stop": False})
+    q_ref, steps_ref = q_learning_python(tables, seed=7, episodes=40, max_steps=3140, alpha=0.3)
+    assert res.episodes["steps"].astype(int).tolist() == steps_ref
+    assert np.array_equal(res.q_table, q_ref)
+
+
+def test_corridor_converges_to_closed_form_q():
+    """On a 1 x N corridor Q(s, right) converges to -sum_{i<d-1} gamma^i + 10 gamma^(d-1), d = distance to goal."""
+    n, gamma = 6, 0.95
+    grid = corridor(n)
+    algo = algorithm_config({"epsilon": {"schedule": "constant", "initial": 0.5}})
+    res = train(algo, grid, seed=0, train_cfg={"max_episodes": 3000}, convergence_cfg={"stop": False})
+    right = 1
+    for col in range(n - 1):
+        d = n - 1 - col
+        expected = -sum(gamma**i for i in range(d - 1)) + 10 * gamma ** (d - 1)
+        assert res.q_table[col, right] == pytest.approx(expected, abs=1e-6)
+    # a collision at the left end: -2 + gamma * V(start)
+    v0 = res.q_table[0].max()
+    assert res.q_table[0, 3] == pytest.approx(-2 + gamma * v0, abs=1e-6)
+
+
+def test_same_seed_same_result_and_seeds_differ():
+    """The same config and seed give identical results; another seed gives another run."""
+    grid = load_map(ENV1)
+    algo = algorithm_config({"chains": {"enabled": True, "share": True}, "learning_rate": {"schedule": "paper"}})
+    a = train(algo, grid, seed=3)
+    b = train(algo, grid, seed=3)
+    c = train(algo, grid, seed=4)
+    assert np.array_equal(a.q_table, b.q_table)
+    for key in a.episodes:
+        assert np.array_equal(a.episodes[key], b.episodes[key], equal_nan=True)
+    assert a.episodes_to_convergence == b.episodes_to_convergence
+    assert not np.array_equal(a.episodes["steps"][:20], c.episodes["steps"][:20])
+
+
+def test_baseline_converges_on_optimal_path_env1():
+    """Baseline Q-learning converges on env1 and reports an episodes count, path length and optimal length."""
+    grid = load_map(ENV1)
+    res = train(algorithm_config(), grid, seed=0)
+    assert res.converged and res.episodes_to_convergence is not None
+    assert res.n_episodes == res.episodes_to_convergence + 10 - 1
+    assert res.reached_goal and res.path[0] == grid.start and res.path[-1] == grid.goal
+    assert res.path_length >= res.optimal_length
+    assert res.env_steps == int(res.episodes["steps"].sum())
+    assert res.q_updates == res.env_steps  # one update per real step for the baseline
+
+
+def test_censored_run_is_not_counted_as_converged():
+    """A run that hits max_episodes before convergence is censored: converged false, no episode count."""
+    grid = load_map(ENV1)
+    res = train(algorithm_config(), grid, seed=0, train_cfg={"max_episodes": 5})
+    assert not res.converged and res.episodes_to_convergence is None and res.n_episodes == 5
+
+
+def test_convergence_stop_false_trains_all_episodes_and_reports_e_star():
+    """convergence.stop=false trains all max_episodes but still reports the same e*."""
+    grid = corridor(5)
+    algo = algorithm_config()
+    stopped = train(algo, grid, seed=1, train_cfg={"max_episodes": 300})
+    full = train(algo, grid, seed=1, train_cfg={"max_episodes": 300}, convergence_cfg={"stop": False})
+    assert full.n_episodes == 300
+    assert full.episodes_to_convergence == stopped.episodes_to_convergence is not None
+
+
+def test_patience_counts_identical_goal_reaching_paths():
+    """e* is the first episode of K identical goal-reaching greedy paths: larger K never converges earlier."""
+    grid = load_map(ENV1)
+    algo = algorithm_config()
+    e = [train(algo, grid, seed=2, convergence_cfg={"patience": k}).episodes_to_convergence for k in (1, 10, 40)]
+    assert e[0] <= e[1] <= e[2]
+    res = train(algo, grid, seed=2, convergence_cfg={"patience": 10})
+    lengths = res.episodes["greedy_path_length"][res.episodes_to_convergence - 1:]
+    assert len(lengths) == 10 and np.all(lengths == lengths[0]) and not math.isnan(lengths[0])
+
+
+def test_records_have_one_row_per_episode():
+    """Every per-episode record has n_episodes entries, epsilon follows 1/episode for the baseline."""
+    grid = load_map(ENV1)
+    res = train(algorithm_config(), grid, seed=0, train_cfg={"max_episodes": 30}, convergence_cfg={"stop": False})
+    for key, values in res.episodes.items():
+        assert len(values) == 30, key
+    assert np.allclose(res.episodes["epsilon"], 1.0 / np.arange(1, 31))
+    assert np.all(res.episodes["learning_rate"] == 0.3)
