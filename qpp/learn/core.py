@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def max_q(Q, s):
     """max_a Q(s, a)."""
     best = Q[s, 0]
@@ -26,22 +26,20 @@ def greedy_random_ties(Q, s, rng):
     """argmax_a Q(s, a), ties broken uniformly at random (one draw only when there is a tie)."""
     n_actions = Q.shape[1]
     best = Q[s, 0]
+    best_a = 0
     count = 1
     for a in range(1, n_actions):
         q = Q[s, a]
         if q > best:
             best = q
+            best_a = a
             count = 1
         elif q == best:
             count += 1
     if count == 1:
-        for a in range(n_actions):
-            if Q[s, a] == best:
-                return a
-    k = int(rng.random() * count)
-    if k >= count:
-        k = count - 1
-    for a in range(n_actions):
+        return best_a
+    k = min(int(rng.random() * count), count - 1)
+    for a in range(best_a, n_actions):
         if Q[s, a] == best:
             if k == 0:
                 return a
@@ -51,15 +49,16 @@ def greedy_random_ties(Q, s, rng):
 
 @njit(cache=True)
 def epsilon_greedy(Q, s, eps, rng):
-    """Epsilon-greedy action: one draw decides; a second picks the random action or breaks a tie."""
+    """Epsilon-greedy action from one draw u: u < eps explores with action floor(u / eps * A) (uniform, since
+    u / eps is uniform on [0, 1) given u < eps); otherwise greedy with random tie-breaking."""
     n_actions = Q.shape[1]
-    if rng.random() < eps:
-        a = int(rng.random() * n_actions)
-        return a if a < n_actions else n_actions - 1
+    u = rng.random()
+    if u < eps:
+        return min(int(u / eps * n_actions), n_actions - 1)
     return greedy_random_ties(Q, s, rng)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def td_target(Q, s2, r, gamma, goal):
     """r + gamma(s2) max_a Q(s2, a); no bootstrap past the goal (SPEC 3)."""
     if s2 == goal:
@@ -67,7 +66,7 @@ def td_target(Q, s2, r, gamma, goal):
     return r + gamma[s2] * max_q(Q, s2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def q_update(Q, s, a, s2, r, gamma, goal, lr):
     """Q(s, a) <- (1 - lr) Q(s, a) + lr (r + gamma max Q(s2, .)): the update of every variant."""
     Q[s, a] += lr * (td_target(Q, s2, r, gamma, goal) - Q[s, a])

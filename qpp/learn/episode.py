@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.learn import backtracking, dyna2, dynaq, prioritized, watkins
+from qpp.learn import backtracking, convergence, dyna2, dynaq, learning_rate, pathnum, prioritized, watkins
 from qpp.learn.core import epsilon_greedy, q_update
 
 MODEL_NONE = 0
@@ -93,3 +93,49 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
     stats[Q_UPDATES] = q_up
     stats[PLANNING_UPDATES] = plan_up
     return ret
+
+
+# record rows written by run_block (the order of qpp.learn.loop.RECORD_FIELDS)
+(R_EPISODE, R_STEPS, R_RETURN, R_EPSILON, R_LR, R_Q_UPDATES, R_PLANNING, R_GREEDY, R_REACHED,
+ R_SHARE_SIZE, R_SHARE_LENGTH, R_SUBTARGETS) = range(12)
+
+
+@njit(cache=True)
+def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, eps_given, patience, stop,
+              judge, Q, next_state, reward, gamma, start, goal, max_steps, rng,
+              bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
+              model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
+              pred, pred_count, heap_p, heap_i, heap_size, queued,
+              lam, tr_idx, tr_val, tr_pos, tr_count,
+              traj_s, traj_a, traj_r, obs_reward, stats, rec, path_buf, prev_path, conv):
+    """Episodes e_first..e_last with their schedules and records; returns the last episode run.
+
+    With `judge` the greedy path and convergence follow each episode here (variants without episode-level
+    Python pieces run whole in one call, stopping at convergence when `stop`); without it the caller does
+    its share-set work first and then calls ``convergence.after_episode`` itself.
+    """
+    for e in range(e_first, e_last + 1):
+        lr = learning_rate.rate(lr_mode, alpha, lambda_a, e)
+        eps = pathnum.scheduled(eps_mode, eps_initial, e, eps_given)
+        ret = run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, rng,
+                          bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
+                          model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
+                          pred, pred_count, heap_p, heap_i, heap_size, queued,
+                          lam, tr_idx, tr_val, tr_pos, tr_count,
+                          traj_s, traj_a, traj_r, obs_reward, stats)
+        i = e - 1
+        rec[R_EPISODE, i] = e
+        rec[R_STEPS, i] = stats[STEPS]
+        rec[R_RETURN, i] = ret
+        rec[R_EPSILON, i] = eps
+        rec[R_LR, i] = lr
+        rec[R_Q_UPDATES, i] = stats[Q_UPDATES]
+        rec[R_PLANNING, i] = stats[PLANNING_UPDATES]
+        rec[R_REACHED, i] = stats[REACHED]
+        if judge:
+            g = convergence.after_episode(Q, next_state, start, goal, max_steps, path_buf, prev_path, conv, e,
+                                          patience)
+            rec[R_GREEDY, i] = g if g >= 0 else np.nan
+            if stop and conv[convergence.E_STAR] >= 0:
+                return e
+    return e_last

@@ -9,6 +9,7 @@ episodes_to_convergence = None), never counted as max_episodes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -18,10 +19,11 @@ import numpy as np
 
 from qpp.chains import single_chain_set
 from qpp.env import EnvTables, build_env
-from qpp.learn import backtracking, episode as ep
+from qpp.learn import backtracking, convergence, episode as ep
+from qpp.learn import learning_rate as lr_schedule
+from qpp.learn import pathnum
 from qpp.learn.core import greedy_path
-from qpp.learn.learning_rate import learning_rate
-from qpp.learn.pathnum import epsilon_for
+from qpp.learn.pathnum import path_number_update
 from qpp.learn.potential_field import initial_q
 from qpp.learn.prioritized import make_queue
 from qpp.learn.share_set import ChainStore, sq_update
@@ -110,6 +112,21 @@ def warmup() -> None:
         train(algorithm_config(overrides), grid, seed=0, train_cfg=tiny, convergence_cfg=conv)
 
 
+def plain(cfg):
+    """A plain, fast read-only view of a config (DictConfig, dataclass or dict) with attribute access."""
+    from types import SimpleNamespace
+
+    from omegaconf import DictConfig, OmegaConf
+
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    elif dataclasses.is_dataclass(cfg):
+        cfg = dataclasses.asdict(cfg)
+    if isinstance(cfg, dict):
+        return SimpleNamespace(**{k: plain(v) for k, v in cfg.items()})
+    return cfg
+
+
 def _get(cfg, key, default=None):
     if cfg is None:
         return default
@@ -132,6 +149,7 @@ def train(
     `init_q` starts from a given Q table (the transfer experiment) instead of zeros or the potential
     field; every schedule restarts at episode 1. The same config and seed give the identical result.
     """
+    algo = plain(algo)  # attribute access on OmegaConf nodes costs microseconds: read them once
     tables = tables if tables is not None else build_env(grid, algo)
     max_episodes = int(_get(train_cfg, "max_episodes", 2000))
     max_steps = int(_get(train_cfg, "max_steps", 10 * grid.n_free))
@@ -182,84 +200,76 @@ def train(
     d2_depth = int(algo.dyna2.depth)
     path_buf = np.zeros(min(max_steps, S) + 2, dtype=np.int64)
 
-    rec = {k: np.zeros(max_episodes, dtype=np.float64) for k in RECORD_FIELDS}
-    prev_path: np.ndarray | None = None
-    streak_start, streak = 0, 0
-    e_star: int | None = None
-    env_steps = q_total = plan_total = 0
+    rec = np.zeros((len(RECORD_FIELDS), max_episodes), dtype=np.float64)
+    prev_path = np.zeros_like(path_buf)
+    conv = convergence.new_state()
+    lr_mode, eps_mode = lr_schedule.mode_of(algo.learning_rate), pathnum.mode_of(eps_cfg)
     eps = float(eps_cfg.initial)
-    n_done = 0
 
-    t0 = time.perf_counter()
-    for e in range(1, max_episodes + 1):
-        lr = learning_rate(algo.learning_rate, algo.alpha, e)
-        if e > 1 or eps_cfg.schedule != "pathnum":
-            eps = epsilon_for(eps_cfg, e, eps, library.n_joining if library else 0, e - 1)
-        ret = ep.run_episode(
-            Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, eps, lr, rng,
+    def block(e_first: int, e_last: int, judge: bool) -> int:
+        return ep.run_block(
+            e_first, e_last, lr_mode, float(algo.alpha), float(algo.learning_rate.lambda_a), eps_mode,
+            float(eps_cfg.initial), eps, patience, stop, judge,
+            Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, rng,
             bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
             model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
             pred, pred_count, heap_p, heap_i, heap_size, queued,
             lam, tr_idx, tr_val, tr_pos, tr_count,
-            traj_s, traj_a, traj_r, obs_reward, stats,
+            traj_s, traj_a, traj_r, obs_reward, stats, rec, path_buf, prev_path, conv,
         )
-        steps, reached = int(stats[ep.STEPS]), bool(stats[ep.REACHED])
-        q_up, plan_up = int(stats[ep.Q_UPDATES]), int(stats[ep.PLANNING_UPDATES])
 
-        if reached and library is not None:
-            chains = single_chain_set(traj_s[: steps + 1].tolist())
-            library.add(chains)
-            if uses_chains:
-                store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
-                if store is not library:
-                    store.add(chains)
-                states, actions, offsets = store.arrays()
-                q_up += sq_update(Q, states, actions, offsets, 0, len(store), obs_reward, tables.gamma,
-                                  tables.goal, lr)
-        if sub_cfg.enabled and library is not None and e >= sub_cfg.start_episode:
-            mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal, tables.free)
-            bonus = bonus_table(sub_cfg, mask, tables.dist_goal)
-            has_bonus = bool(mask.any())
-            if sub_cfg.potential:
-                for sub in np.flatnonzero(mask & ~ever_sub):
-                    q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc))
-            ever_sub |= mask
-
-        n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
-        path = path_buf[:n]
-        if ok:
-            if prev_path is not None and streak > 0 and np.array_equal(path, prev_path):
-                streak += 1
+    t0 = time.perf_counter()
+    if library is None and progress is None:
+        # nothing happens between episodes in Python: the whole run is one kernel call
+        n_done = block(1, max_episodes, True)
+    else:
+        n_done = 0
+        for e in range(1, max_episodes + 1):
+            if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
+                eps = path_number_update(eps_cfg, eps, library.n_joining, e - 1)
+            if library is None:
+                block(e, e, True)
             else:
-                streak_start, streak = e, 1
-            prev_path = path.copy()
-        else:
-            streak, prev_path = 0, None
-
-        env_steps += steps
-        q_total += q_up
-        plan_total += plan_up
-        i = e - 1
-        rec["episode"][i] = e
-        rec["steps"][i] = steps
-        rec["return"][i] = ret
-        rec["epsilon"][i] = eps
-        rec["learning_rate"][i] = lr
-        rec["q_updates"][i] = q_up
-        rec["planning_updates"][i] = plan_up
-        rec["greedy_path_length"][i] = (n - 1) if ok else math.nan
-        rec["reached_goal"][i] = float(reached)
-        rec["share_set_size"][i] = len(library) if library is not None else 0
-        rec["share_set_length"][i] = library.total_length if library is not None else 0
-        rec["subtargets"][i] = float(np.count_nonzero(bonus)) if sub_cfg.enabled else 0.0
-        n_done = e
-        if progress is not None:
-            progress(e, {"steps": steps, "epsilon": eps})
-        if e_star is None and streak >= patience:
-            e_star = streak_start
-            if stop:
+                block(e, e, False)
+                steps = int(stats[ep.STEPS])
+                q_up = 0
+                if stats[ep.REACHED]:
+                    chains = single_chain_set(traj_s[: steps + 1].tolist())
+                    library.add(chains)
+                    if uses_chains:
+                        store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
+                        if store is not library:
+                            store.add(chains)
+                        states, actions, offsets = store.arrays()
+                        q_up += sq_update(Q, states, actions, offsets, 0, len(store), obs_reward, tables.gamma,
+                                          tables.goal, float(rec[ep.R_LR, e - 1]))
+                if sub_cfg.enabled and e >= sub_cfg.start_episode:
+                    mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal,
+                                           tables.free)
+                    bonus = bonus_table(sub_cfg, mask, tables.dist_goal)
+                    has_bonus = bool(mask.any())
+                    if sub_cfg.potential:
+                        for sub in np.flatnonzero(mask & ~ever_sub):
+                            q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc))
+                    ever_sub |= mask
+                    rec[ep.R_SUBTARGETS, e - 1] = np.count_nonzero(mask)
+                rec[ep.R_Q_UPDATES, e - 1] += q_up
+                rec[ep.R_SHARE_SIZE, e - 1] = len(library)
+                rec[ep.R_SHARE_LENGTH, e - 1] = library.total_length
+                g = convergence.after_episode(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf,
+                                              prev_path, conv, e, patience)
+                rec[ep.R_GREEDY, e - 1] = g if g >= 0 else math.nan
+            n_done = e
+            if progress is not None:
+                progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
+            if stop and conv[convergence.E_STAR] >= 0:
                 break
     train_seconds = time.perf_counter() - t0
+    e_star = int(conv[convergence.E_STAR]) if conv[convergence.E_STAR] >= 0 else None
+    episodes = {k: rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
+    env_steps = int(episodes["steps"].sum())
+    q_total = int(episodes["q_updates"].sum())
+    plan_total = int(episodes["planning_updates"].sum())
 
     n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
     cells = [grid.cell(int(s)) for s in path_buf[:n]]
@@ -280,7 +290,7 @@ def train(
         q_updates=q_total,
         planning_updates=plan_total,
         n_episodes=n_done,
-        episodes={k: v[:n_done].copy() for k, v in rec.items()},
+        episodes=episodes,
         q_table=Q,
         share_set_size=len(library) if library is not None else 0,
         share_set_length=library.total_length if library is not None else 0,

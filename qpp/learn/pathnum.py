@@ -12,24 +12,40 @@ The other schedules: 'inverse' (epsilon = initial / e, the paper's baseline) and
 
 from __future__ import annotations
 
+from numba import njit
 
-def initial_epsilon(cfg) -> float:
-    """Epsilon of episode 1."""
-    return float(cfg.initial)
+INVERSE = 0
+CONSTANT = 1
+PATHNUM = 2
 
 
-def epsilon_for(cfg, episode: int, previous: float, n_paths: int, prev_episode: int) -> float:
-    """Epsilon of `episode` (1-based), given the previous episode's epsilon and its path count.
+def mode_of(cfg) -> int:
+    """Kernel code of the epsilon schedule."""
+    return {"inverse": INVERSE, "constant": CONSTANT, "pathnum": PATHNUM}[cfg.schedule]
 
-    For 'pathnum' the update uses prev_episode = episode - 1, the episode that just ended.
-    """
-    if cfg.schedule == "constant":
-        return float(cfg.initial)
-    if cfg.schedule == "inverse":
-        return float(cfg.initial) / episode
+
+@njit(cache=True)
+def scheduled(mode, initial, episode, previous):
+    """Epsilon of `episode` for the schedules that need no share-set ('pathnum' keeps `previous`)."""
+    if mode == INVERSE:
+        return initial / episode
+    if mode == CONSTANT:
+        return initial
+    return previous
+
+
+def path_number_update(cfg, previous: float, n_paths: int, episode: int) -> float:
+    """Eq. 8 after episode `episode` ended with `n_paths` start-goal chains in the share-set."""
     eps = previous
     if n_paths < cfg.n_min:
         eps += cfg.step_renew * (cfg.n_min - n_paths)
     elif n_paths >= cfg.n_max:
-        eps -= cfg.step_renew * prev_episode / cfg.f_e
+        eps -= cfg.step_renew * episode / cfg.f_e
     return min(1.0, max(0.0, eps))
+
+
+def epsilon_for(cfg, episode: int, previous: float, n_paths: int, prev_episode: int) -> float:
+    """Epsilon of `episode` (1-based) given the previous episode's epsilon and its path count."""
+    if cfg.schedule == "pathnum":
+        return path_number_update(cfg, previous, n_paths, prev_episode)
+    return float(scheduled(mode_of(cfg), float(cfg.initial), episode, previous))

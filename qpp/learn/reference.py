@@ -27,8 +27,9 @@ def q_learning_python(tables, seed: int, episodes: int, max_steps: int, alpha: f
         t = 0
         while t < max_steps:
             q = Q[s]
-            if rand() < eps:
-                a = min(int(rand() * n_actions), n_actions - 1)
+            u = rand()
+            if u < eps:
+                a = min(int(u / eps * n_actions), n_actions - 1)
             else:
                 best = max(q)
                 ties = [i for i in range(n_actions) if q[i] == best]

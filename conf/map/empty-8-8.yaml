@@ -1,0 +1,12 @@
+# Moving AI benchmark map empty-8-8 (packaged in qpp/data/maps/; see ATTRIBUTION.md there).
+# Start and goal come from line scen_index (from 0) of the scenario file (default: a mid-length
+# problem, 6-22 octile steps, so a preset trains in seconds); map.moves=8 matches the
+# scenario's octile optimal length, with 4 moves that length is only a lower bound.
+name: empty-8-8
+layout: null
+file: empty-8-8.map
+start: null
+goal: null
+scen: empty-8-8-even-1.scen
+scen_index: 2
+moves: 4
