@@ -453,7 +453,7 @@ def test_benchmark_config_switches_to_8_moves():
     cfg = conf("room-32-32-4")
     cfg.moves = 8
     g = load_map(cfg)
-    assert g.moves == 8 and g.optimal_length == pytest.approx(39.89949493)
+    assert g.moves == 8 and g.optimal_length == pytest.approx(22.24264069)  # scen line 3
 
 
 # ---------------------------------------------------------------------------------------------- env1, env2
