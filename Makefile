@@ -1,0 +1,50 @@
+# qpp: `make reproduce` reruns the paper (Tables 1-4 and the report); `make test` runs the test suite.
+# Both create .venv on first use, so a fresh clone needs only Python 3.11, pip and git.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+export MLFLOW_DISABLE_TELEMETRY := true
+
+.PHONY: install reproduce report test test-slow test-all bench mlflow-ui mlflow-server clean-cache clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+install: $(VENV)/.installed
+
+reproduce: install  ## Tables 1-4 (50 seeds each, parallel workers) into the embedded store, then the report
+	$(BIN)/python -m pipelines.reproduce
+
+report: install  ## regenerate reports/ from the runs in the store
+	$(BIN)/python -m pipelines.report
+
+test: install  ## the fast suite (slow tests are marked and skipped)
+	$(BIN)/python -m pytest -q
+
+test-slow: install  ## only the slow tests
+	$(BIN)/python -m pytest -q -m slow
+
+test-all: install
+	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+bench: install  ## every benchmark of benchmarks/, each prints its figures
+	$(BIN)/python benchmarks/kernel.py
+	$(BIN)/python benchmarks/presets.py
+
+mlflow-ui: install  ## browse the embedded store at http://127.0.0.1:5000
+	$(BIN)/mlflow ui --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$(CURDIR)/mlflow.db
+
+mlflow-server: install  ## a tracking server on 127.0.0.1:5000 for sweeps with tracking=server
+	$(BIN)/mlflow server --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$(CURDIR)/mlflow-server.db \
+		--artifacts-destination $(CURDIR)/mlartifacts-server
+
+clean-cache:  ## drop numba's compiled-kernel cache (it does not track edits of imported kernels)
+	find qpp -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-cache
+	rm -rf $(VENV) outputs multirun

@@ -1,0 +1,63 @@
+"""The main job: the paper's Tables 1-4 (50 seeds each) into the embedded MLflow store, then the report.
+
+    python -m pipelines.reproduce [--experiments table1 table2 table3 table4] [--jobs N] [--serial]
+                                  [-- extra Hydra overrides for every sweep]
+
+Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
+launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
+so an interrupted reproduction resumes where it stopped. The report stage then rewrites ``reports/``.
+Prints the wall time of every stage and where the report is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TABLES = ["table1", "table2", "table3", "table4"]
+
+
+def run(cmd: list[str]) -> int:
+    print("+ " + " ".join(cmd), flush=True)
+    return subprocess.call(cmd, cwd=ROOT)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
+    parser.add_argument("--experiments", nargs="+", default=TABLES)
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers per sweep")
+    parser.add_argument("--serial", action="store_true", help="run the sweeps in one process (basic launcher)")
+    parser.add_argument("--no-report", action="store_true")
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
+    launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
+    timings: list[tuple[str, float, int]] = []
+    failed = 0
+    for name in args.experiments:
+        t0 = time.perf_counter()
+        code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher, *args.overrides])
+        timings.append((name, time.perf_counter() - t0, code))
+        failed += code != 0
+    if not args.no_report:
+        t0 = time.perf_counter()
+        code = run([sys.executable, "-m", "pipelines.report"])
+        timings.append(("report", time.perf_counter() - t0, code))
+        failed += code != 0
+    print("\nwall time per stage:")
+    for name, seconds, code in timings:
+        print(f"  {name:10s} {seconds:8.1f} s{'' if code == 0 else f'  (exit {code})'}")
+    print(f"  {'total':10s} {sum(t for _, t, _ in timings):8.1f} s")
+    if not args.no_report:
+        print(f"report: {ROOT / 'reports' / 'REPORT.md'}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
