@@ -22,9 +22,17 @@ def max_q(Q, s):
 
 
 @njit(cache=True)
-def greedy_random_ties(Q, s, rng):
-    """argmax_a Q(s, a), ties broken uniformly at random (one draw only when there is a tie)."""
+def epsilon_greedy(Q, s, eps, u):
+    """Epsilon-greedy action from the uniform draw u, as (action, number of tied greedy actions).
+
+    u < eps explores with action floor(u / eps * A) (uniform, since u / eps is uniform on [0, 1) given
+    u < eps). Otherwise the greedy action; when k > 1 actions tie, the caller breaks the tie with one more
+    draw: ``if ties > 1: a = break_tie(Q, s, rng.random())``. (The generator is not passed in: handing a
+    Generator to a helper kernel costs more than the whole step.)
+    """
     n_actions = Q.shape[1]
+    if u < eps:
+        return min(int(u / eps * n_actions), n_actions - 1), 1
     best = Q[s, 0]
     best_a = 0
     count = 1
@@ -36,26 +44,25 @@ def greedy_random_ties(Q, s, rng):
             count = 1
         elif q == best:
             count += 1
-    if count == 1:
-        return best_a
-    k = min(int(rng.random() * count), count - 1)
-    for a in range(best_a, n_actions):
+    return best_a, count
+
+
+@njit(cache=True)
+def break_tie(Q, s, u):
+    """The floor(u k)-th of the k actions that tie for max_a Q(s, a)."""
+    n_actions = Q.shape[1]
+    best = max_q(Q, s)
+    count = 0
+    for a in range(n_actions):
+        if Q[s, a] == best:
+            count += 1
+    k = min(int(u * count), count - 1)
+    for a in range(n_actions):
         if Q[s, a] == best:
             if k == 0:
                 return a
             k -= 1
     return n_actions - 1
-
-
-@njit(cache=True)
-def epsilon_greedy(Q, s, eps, rng):
-    """Epsilon-greedy action from one draw u: u < eps explores with action floor(u / eps * A) (uniform, since
-    u / eps is uniform on [0, 1) given u < eps); otherwise greedy with random tie-breaking."""
-    n_actions = Q.shape[1]
-    u = rng.random()
-    if u < eps:
-        return min(int(u / eps * n_actions), n_actions - 1)
-    return greedy_random_ties(Q, s, rng)
 
 
 @njit(cache=True)

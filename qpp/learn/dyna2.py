@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from qpp.learn.core import epsilon_greedy, q_update
+from qpp.learn.core import break_tie, epsilon_greedy, q_update
 
 
 @njit(cache=True)
@@ -22,7 +22,9 @@ def search(Q, next_state, reward, gamma, goal, s, rollouts, depth, eps, lr, rng)
     for _ in range(rollouts):
         x = s
         for _ in range(depth):
-            b = epsilon_greedy(Q, x, eps, rng)
+            b, ties = epsilon_greedy(Q, x, eps, rng.random())
+            if ties > 1:
+                b = break_tie(Q, x, rng.random())
             x2 = next_state[x, b]
             q_update(Q, x, b, x2, reward[x, b], gamma, goal, lr)
             updates += 1

@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from qpp.learn import backtracking, convergence, dyna2, dynaq, learning_rate, pathnum, prioritized, watkins
-from qpp.learn.core import epsilon_greedy, q_update
+from qpp.learn.core import break_tie, epsilon_greedy, q_update
 
 MODEL_NONE = 0
 MODEL_DYNAQ = 1
@@ -43,7 +43,9 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
     pending = -1
     if lam >= 0.0:
         watkins.clear(tr_idx, tr_pos, tr_count)
-        pending = epsilon_greedy(Q, s, eps, rng)
+        pending, ties = epsilon_greedy(Q, s, eps, rng.random())
+        if ties > 1:
+            pending = break_tie(Q, s, rng.random())
     t = 0
     while t < max_steps:
         if d2_rollouts > 0:
@@ -51,7 +53,9 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
         if pending >= 0:
             a = pending
         else:
-            a = epsilon_greedy(Q, s, eps, rng)
+            a, ties = epsilon_greedy(Q, s, eps, rng.random())
+            if ties > 1:
+                a = break_tie(Q, s, rng.random())
         s2 = next_state[s, a]
         r = reward[s, a]
         if has_bonus and bonus[s2] > 0.0 and not seen[s2]:
@@ -63,7 +67,11 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
         obs_reward[s, a] = r
         ret += r
         if lam >= 0.0:
-            pending = epsilon_greedy(Q, s2, eps, rng) if s2 != goal else 0
+            pending = 0
+            if s2 != goal:
+                pending, ties = epsilon_greedy(Q, s2, eps, rng.random())
+                if ties > 1:
+                    pending = break_tie(Q, s2, rng.random())
             q_up += watkins.trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, pending, r,
                                        gamma, goal, lr, lam)
         elif model_kind == MODEL_PRIORITIZED:
