@@ -200,6 +200,9 @@ class TrainConfig:
     """Episodes before a run that has not converged stops (censored)."""
     max_steps: Optional[int] = None
     """Steps before an episode is truncated; null means 10 x free cells."""
+    max_total_steps: Optional[int] = None
+    """Budget of environment steps for the whole run (the episode that crosses it is the last); null: none.
+    A run stopped by the budget before converging is censored, like one that reaches max_episodes."""
 
 
 @dataclass
@@ -260,6 +263,9 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
             bad("train.max_episodes", train.max_episodes, ">= 1")
         if train.max_steps is not None and train.max_steps < 1:
             bad("train.max_steps", train.max_steps, ">= 1 or null")
+        budget = getattr(train, "max_total_steps", None)
+        if budget is not None and budget < 1:
+            bad("train.max_total_steps", budget, ">= 1 or null")
     if convergence is not None and convergence.patience < 1:
         bad("convergence.patience", convergence.patience, ">= 1")
 

@@ -111,3 +111,13 @@ def test_records_have_one_row_per_episode():
         assert len(values) == 30, key
     assert np.allclose(res.episodes["epsilon"], 1.0 / np.arange(1, 31))
     assert np.all(res.episodes["learning_rate"] == 0.3)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"chains": {"enabled": True}, "learning_rate": {"schedule": "paper"}}])
+def test_step_budget_stops_a_run_censored(overrides):
+    """train.max_total_steps ends the run after the episode that reaches the budget; it is censored."""
+    grid = load_map(ENV1)
+    res = train(algorithm_config(overrides), grid, seed=0, train_cfg={"max_total_steps": 5000})
+    steps = res.episodes["steps"]
+    assert steps.sum() >= 5000 and steps[:-1].sum() < 5000
+    assert not res.converged and res.episodes_to_convergence is None

@@ -110,7 +110,7 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
 
 @njit(cache=True)
 def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, eps_given, patience, stop,
-              judge, Q, next_state, reward, gamma, start, goal, max_steps, rng,
+              judge, budget, Q, next_state, reward, gamma, start, goal, max_steps, rng,
               bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
               model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
               pred, pred_count, heap_p, heap_i, heap_size, queued,
@@ -120,8 +120,12 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
 
     With `judge` the greedy path and convergence follow each episode here (variants without episode-level
     Python pieces run whole in one call, stopping at convergence when `stop`); without it the caller does
-    its share-set work first and then calls ``convergence.after_episode`` itself.
+    its share-set work first and then calls ``convergence.after_episode`` itself. `budget` > 0 stops after
+    the episode at which the run's environment steps (counted from episode 1) reach it.
     """
+    total = 0
+    for i in range(e_first - 1):
+        total += int(rec[R_STEPS, i])
     for e in range(e_first, e_last + 1):
         lr = learning_rate.rate(lr_mode, alpha, lambda_a, e)
         eps = pathnum.scheduled(eps_mode, eps_initial, e, eps_given)
@@ -146,4 +150,7 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
             rec[R_GREEDY, i] = g if g >= 0 else np.nan
             if stop and conv[convergence.E_STAR] >= 0:
                 return e
+        total += stats[STEPS]
+        if budget > 0 and total >= budget:
+            return e
     return e_last

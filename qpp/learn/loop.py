@@ -64,6 +64,7 @@ class RunResult:
     share_set_size: int = 0
     share_set_length: int = 0
     subtargets: list[tuple[int, int]] = field(default_factory=list)
+    free_cells: int = 0
 
     def summary(self) -> dict[str, Any]:
         """The summary metrics, as plain numbers (episodes_to_convergence is None when censored)."""
@@ -83,6 +84,7 @@ class RunResult:
             "share_set_size": self.share_set_size,
             "share_set_length": self.share_set_length,
             "n_subtargets": len(self.subtargets),
+            "free_cells": self.free_cells,
         }
 
 
@@ -153,6 +155,7 @@ def train(
     tables = tables if tables is not None else build_env(grid, algo)
     max_episodes = int(_get(train_cfg, "max_episodes", 2000))
     max_steps = int(_get(train_cfg, "max_steps", 10 * grid.n_free))
+    budget = int(_get(train_cfg, "max_total_steps", 0))
     patience = int(_get(convergence_cfg, "patience", 10))
     stop = bool(_get(convergence_cfg, "stop", True))
     rng = np.random.default_rng(seed)
@@ -209,7 +212,7 @@ def train(
     def block(e_first: int, e_last: int, judge: bool) -> int:
         return ep.run_block(
             e_first, e_last, lr_mode, float(algo.alpha), float(algo.learning_rate.lambda_a), eps_mode,
-            float(eps_cfg.initial), eps, patience, stop, judge,
+            float(eps_cfg.initial), eps, patience, stop, judge, budget,
             Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, rng,
             bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
             model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
@@ -224,6 +227,7 @@ def train(
         n_done = block(1, max_episodes, True)
     else:
         n_done = 0
+        total_steps = 0
         for e in range(1, max_episodes + 1):
             if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
                 eps = path_number_update(eps_cfg, eps, library.n_joining, e - 1)
@@ -264,6 +268,9 @@ def train(
                 progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
             if stop and conv[convergence.E_STAR] >= 0:
                 break
+            total_steps += int(stats[ep.STEPS])
+            if budget > 0 and total_steps >= budget:
+                break
     train_seconds = time.perf_counter() - t0
     e_star = int(conv[convergence.E_STAR]) if conv[convergence.E_STAR] >= 0 else None
     episodes = {k: rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
@@ -295,4 +302,5 @@ def train(
         share_set_size=len(library) if library is not None else 0,
         share_set_length=library.total_length if library is not None else 0,
         subtargets=[grid.cell(int(s)) for s in np.flatnonzero(ever_sub)],
+        free_cells=grid.n_free,
     )

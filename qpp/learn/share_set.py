@@ -17,6 +17,8 @@ start-goal chains, T counts how many chains hold each state).
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 from numba import njit
 
@@ -58,7 +60,8 @@ class ChainStore:
         self._next_state = next_state
         self._start = start
         self._unique = unique
-        self._seen: set[tuple] = set()
+        self._seen: set[bytes] = set()
+        """128-bit digests of the stored chains: identity checks without keeping every chain as a tuple."""
         self._states = np.empty(1024, dtype=np.int64)
         self._actions = np.empty(1024, dtype=np.int64)
         self._offsets = [0]
@@ -79,11 +82,12 @@ class ChainStore:
         """Add chains (tuples of ints, goal first); returns how many were new."""
         added = 0
         for chain in chains:
-            if self._unique:
-                if chain in self._seen:
-                    continue
-                self._seen.add(chain)
             arr = np.asarray(chain, dtype=np.int64)
+            if self._unique:
+                key = hashlib.blake2b(arr.tobytes(), digest_size=16).digest()
+                if key in self._seen:
+                    continue
+                self._seen.add(key)
             end = self._offsets[-1]
             need = end + len(arr)
             if need > len(self._states):

@@ -1,0 +1,477 @@
+"""MLflow tracking for qpp runs: where the store is, the experiment, the run key, and batched logging.
+
+The embedded default store is SQLite at the project root (``sqlite:///<root>/mlflow.db``, an absolute
+URI) with artifacts in ``<root>/mlartifacts``; ``tracking.uri=http://host:port`` points at an MLflow server
+instead. Every function here takes the URI explicitly and works through an :class:`mlflow.MlflowClient`:
+no global MLflow state (``mlflow.set_tracking_uri``, ``set_experiment``, active runs) is used, so runs in
+one process never leak into each other.
+
+Known MLflow 3 pitfalls handled here:
+
+* a new SQLite database raced by parallel processes crashes on schema creation, and two processes
+  creating the same experiment race too: :func:`ensure_experiment` creates schema and experiment under a
+  file lock (SQLite) or retries on "already exists" (server), and returns the id that runs then name;
+* ``log_metric`` costs ~7 ms a call: series go through ``log_batch`` in chunks of 1000 (:func:`log_series`);
+* telemetry is disabled and SQLAlchemy 2.1's deprecation warning on every store start is filtered
+  (:func:`configure_environment`).
+
+MLflow itself is imported lazily, inside the functions that need it, so that validating a config or
+computing a run key stays fast.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import json
+import logging
+import math
+import os
+import re
+import subprocess
+import time
+import warnings
+from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlparse
+
+os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+
+__all__ = [
+    "RUN_KEY_EXCLUDED",
+    "TrackingError",
+    "artifact_location_for",
+    "check_server",
+    "client",
+    "configure_environment",
+    "default_store_uri",
+    "ensure_experiment",
+    "experiment_name",
+    "find_runs",
+    "flatten_params",
+    "git_commit",
+    "is_server",
+    "log_metrics",
+    "log_params",
+    "log_series",
+    "mark_stale_running",
+    "project_root",
+    "resolve_uri",
+    "run_key",
+    "sqlite_path",
+]
+
+RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")
+"""Top-level config keys left out of the run key: where a run is logged, never what it computes."""
+
+PARAM_MAX_CHARS = 500
+"""Param values longer than this, or spanning lines (map layouts), are logged as 'sha256:<16 hex>'.
+
+MLflow's own limit is 6000 characters; the full value is always in the run's config.yaml artifact.
+"""
+
+SERVER_CHECK_TIMEOUT = 3.0
+"""Seconds to wait for a tracking server's /health before giving up with a TrackingError."""
+
+log = logging.getLogger(__name__)
+
+
+class TrackingError(RuntimeError):
+    """The tracking store cannot be used (unreachable server, unsupported URI): one line, a user's error."""
+
+    def __init__(self, message: str):
+        super().__init__(" ".join(str(message).split()))
+
+
+# --------------------------------------------------------------------------------------------------
+# Environment
+
+
+_CONFIGURED = False
+
+
+def configure_environment() -> None:
+    """Environment variables, warning filters and logger levels for quiet, bounded MLflow calls.
+
+    Idempotent. Environment variables are only defaults (``setdefault``): a user's own value wins.
+    """
+    global _CONFIGURED
+    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+    # a reachable server that hangs must not block a sweep forever; a dead one is caught by check_server
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_TIMEOUT", "30")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_MAX_RETRIES", "2")
+    os.environ.setdefault("MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR", "1")
+    os.environ.setdefault("MLFLOW_SUPPRESS_PRINTING_URL_TO_STDOUT", "true")  # one "View run" line per run
+    if _CONFIGURED:
+        return
+    _CONFIGURED = True
+    warnings.filterwarnings("ignore", message=r".*``noload`` loader strategy is deprecated.*")
+    warnings.filterwarnings("ignore", category=DeprecationWarning, module=r"sqlalchemy\..*")
+    warnings.filterwarnings("ignore", category=FutureWarning, module=r"mlflow\..*")
+    for name in ("alembic", "mlflow.store.db.utils", "mlflow.store.tracking.sqlalchemy_store"):
+        logging.getLogger(name).setLevel(logging.WARNING)
+
+
+# --------------------------------------------------------------------------------------------------
+# Where the store is
+
+
+def project_root() -> Path:
+    """The project root: the folder holding ``conf/`` (the parent of the ``pipelines`` package)."""
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec("pipelines")
+    except (ImportError, ValueError):  # pragma: no cover - qpp used without the pipelines package
+        spec = None
+    for location in list(spec.submodule_search_locations or []) if spec is not None else []:
+        root = Path(location).resolve().parent
+        if (root / "conf").is_dir():
+            return root
+    return Path(__file__).resolve().parent.parent
+
+
+def default_store_uri() -> str:
+    """``sqlite:///<project root>/mlflow.db`` (absolute)."""
+    return "sqlite:///" + str(project_root() / "mlflow.db")
+
+
+def is_server(uri: str) -> bool:
+    """True for an http(s) tracking server URI."""
+    return urlparse(uri).scheme in ("http", "https")
+
+
+def sqlite_path(uri: str) -> Path | None:
+    """The database file of a ``sqlite:///`` URI, else None."""
+    if not uri.startswith("sqlite:"):
+        return None
+    rest = uri[len("sqlite:"):]
+    if not rest.startswith("///"):
+        raise TrackingError(f"tracking.uri={uri}: an SQLite URI is sqlite:///PATH (three slashes, then the path)")
+    path = rest[3:].split("?", 1)[0]
+    if path in ("", ":memory:"):
+        raise TrackingError(f"tracking.uri={uri}: an in-memory store would lose every run; give a file")
+    return Path(path)
+
+
+def resolve_uri(uri: str | None) -> str:
+    """The absolute tracking URI for ``tracking.uri`` (None: the embedded default store).
+
+    A relative SQLite path, or a bare ``*.db``/``*.sqlite`` path, is made absolute against the current
+    directory (so that every job, whatever its working directory, writes to the same file). MLflow's file
+    store (a directory, ``file:``) is refused: MLflow 3 deprecates it and this project does not use it.
+    """
+    if uri is None or str(uri).strip() == "":
+        return default_store_uri()
+    uri = str(uri).strip()
+    scheme = urlparse(uri).scheme
+    if scheme in ("http", "https"):
+        return uri.rstrip("/")
+    if scheme == "sqlite":
+        path = sqlite_path(uri)
+        assert path is not None
+        query = uri.split("?", 1)[1] if "?" in uri else ""
+        return "sqlite:///" + str(path.expanduser().absolute()) + (f"?{query}" if query else "")
+    if scheme in ("", "file") and Path(uri.removeprefix("file://")).suffix in (".db", ".sqlite", ".sqlite3"):
+        return "sqlite:///" + str(Path(uri.removeprefix("file://")).expanduser().absolute())
+    if scheme in ("", "file"):
+        raise TrackingError(
+            f"tracking.uri={uri}: MLflow's file store is not supported; "
+            "use sqlite:///PATH.db (or a PATH.db) or http://HOST:PORT"
+        )
+    return uri  # postgresql://, mysql://, databricks ...: passed through as is
+
+
+def artifact_location_for(uri: str, experiment: str, artifacts: str | None = None) -> str | None:
+    """Artifact location of a new experiment: ``<artifacts root>/<experiment>`` as a file URI.
+
+    The artifacts root is ``tracking.artifacts`` if given, else ``mlartifacts/`` beside the SQLite file
+    (``<project root>/mlartifacts`` for the default store). On a server: None (the server decides),
+    unless ``tracking.artifacts`` is given.
+    """
+    db = sqlite_path(uri)
+    if artifacts:
+        if "://" in str(artifacts):
+            return f"{str(artifacts).rstrip('/')}/{_safe_name(experiment)}"
+        root = Path(artifacts).expanduser().absolute()
+    elif db is not None:
+        root = db.parent / "mlartifacts"
+    else:
+        return None
+    return (root / _safe_name(experiment)).as_uri()
+
+
+def _safe_name(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "experiment"
+
+
+def check_server(uri: str, timeout: float = SERVER_CHECK_TIMEOUT) -> None:
+    """TrackingError within `timeout` seconds unless the server at `uri` answers ``GET /health``."""
+    import requests
+
+    try:
+        response = requests.get(f"{uri.rstrip('/')}/health", timeout=timeout)
+    except requests.RequestException as e:
+        reason = type(e).__name__
+        if isinstance(e, requests.ConnectionError):
+            reason = "connection refused or host unreachable"
+        elif isinstance(e, requests.Timeout):
+            reason = f"no answer within {timeout:g} s"
+        raise TrackingError(f"cannot reach the MLflow tracking server at {uri} ({reason}); "
+                            "start it (mlflow server ...) or fix tracking.uri") from None
+    if response.status_code != 200:
+        raise TrackingError(f"MLflow tracking server at {uri} answered /health with HTTP {response.status_code}")
+
+
+# --------------------------------------------------------------------------------------------------
+# Experiments
+
+
+def experiment_name(cfg: Any) -> str:
+    """``tracking.experiment``, else the experiment config's ``name``, else ``default``."""
+    tracking = _get(cfg, "tracking")
+    name = _get(tracking, "experiment")
+    if name:
+        return str(name)
+    experiment = _get(cfg, "experiment")
+    name = _get(experiment, "name") if isinstance(experiment, Mapping) or hasattr(experiment, "get") else None
+    return str(name) if name else "default"
+
+
+@functools.lru_cache(maxsize=8)
+def client(uri: str):
+    """A cached MlflowClient for `uri` (creating it on a new SQLite file creates the schema)."""
+    configure_environment()
+    from mlflow import MlflowClient
+
+    return MlflowClient(tracking_uri=uri)
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path) -> Iterator[None]:
+    """An exclusive advisory lock on `path` (created), held for the block; a no-op where fcntl is missing."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def ensure_experiment(uri: str, name: str, artifact_location: str | None = None) -> str:
+    """Create (once) the store's schema and the experiment `name`; return its id.
+
+    Safe to call from parallel processes: on SQLite, schema and experiment are created under a file lock
+    beside the database (``<db>-lock``); on a server, a concurrent "already exists" is read back. A
+    deleted experiment of that name is an error (MLflow would refuse to log into it).
+    `artifact_location` None means :func:`artifact_location_for` (``mlartifacts/<name>`` beside SQLite).
+    """
+    configure_environment()
+    uri = resolve_uri(uri)
+    if is_server(uri):
+        check_server(uri)
+    if artifact_location is None:
+        artifact_location = artifact_location_for(uri, name)
+    db = sqlite_path(uri)
+    lock = _file_lock(Path(str(db) + "-lock")) if db is not None else contextlib.nullcontext()
+    if db is not None:
+        try:
+            db.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise TrackingError(f"tracking.uri={uri}: cannot create the folder {db.parent} ({e.strerror})") from None
+    from mlflow.exceptions import MlflowException
+
+    with lock:
+        try:
+            c = client(uri)
+            exp = c.get_experiment_by_name(name)
+            if exp is None:
+                try:
+                    return c.create_experiment(name, artifact_location=artifact_location)
+                except MlflowException as e:
+                    if e.error_code != "RESOURCE_ALREADY_EXISTS":
+                        raise
+                    exp = c.get_experiment_by_name(name)
+                    if exp is None:
+                        raise
+        except MlflowException as e:
+            raise TrackingError(f"tracking store {uri}: {e.message}") from None
+    if exp.lifecycle_stage != "active":
+        raise TrackingError(
+            f"MLflow experiment '{name}' is deleted; restore it (mlflow experiments restore "
+            f"--experiment-id {exp.experiment_id}) or choose another name with tracking.experiment=NAME"
+        )
+    return exp.experiment_id
+
+
+# --------------------------------------------------------------------------------------------------
+# Params, run key, git
+
+
+def _get(node: Any, key: str, default: Any = None) -> Any:
+    if node is None:
+        return default
+    getter = getattr(node, "get", None)
+    value = getter(key, default) if getter is not None else getattr(node, key, default)
+    return default if value is None else value
+
+
+def _plain(cfg: Any) -> Any:
+    """A resolved plain-Python copy of a config (DictConfig, dataclass or mapping)."""
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    if isinstance(cfg, (DictConfig, ListConfig)):
+        return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+    if hasattr(cfg, "__dataclass_fields__"):
+        return OmegaConf.to_container(OmegaConf.structured(cfg), resolve=True)
+    return cfg
+
+
+def run_key(cfg: Any) -> str:
+    """sha256 (hex) of the resolved config without the keys in RUN_KEY_EXCLUDED.
+
+    Two runs with the same key compute the same thing (same variant, map, seed, schedules, experiment).
+    The config is serialised as canonical JSON (sorted keys, no spaces).
+    """
+    plain = _plain(cfg)
+    kept = {k: v for k, v in plain.items() if k not in RUN_KEY_EXCLUDED}
+    text = json.dumps(kept, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _param_value(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        text = json.dumps(value, default=str)
+    else:
+        text = str(value)
+    if "\n" in text or len(text) > PARAM_MAX_CHARS:
+        return "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]
+    return text
+
+
+def flatten_params(cfg: Any) -> dict[str, str]:
+    """The resolved config flattened to MLflow params: dotted keys, string values.
+
+    None -> ``null``, booleans -> ``true``/``false`` (as typed on the command line), lists -> JSON;
+    multi-line or long values (map layouts) -> ``sha256:<16 hex>`` of the text.
+    """
+    out: dict[str, str] = {}
+
+    def walk(node: Any, prefix: str) -> None:
+        if isinstance(node, Mapping):
+            if not node and prefix:
+                out[prefix] = "{}"
+            for k, v in node.items():
+                walk(v, f"{prefix}.{k}" if prefix else str(k))
+        else:
+            out[prefix] = _param_value(node)
+
+    walk(_plain(cfg), "")
+    return out
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """HEAD's commit of the project checkout, with ``-dirty`` when tracked files changed; 'unknown' if none."""
+    root = project_root()
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return (head + "-dirty" if dirty else head) if head else "unknown"
+
+
+# --------------------------------------------------------------------------------------------------
+# Runs
+
+
+def find_runs(c: Any, experiment_id: str, key: str, statuses: Iterable[str] = ("FINISHED",)) -> list:
+    """Runs of the experiment with tag ``qpp.run_key`` = `key` and one of `statuses`, newest first."""
+    statuses = set(statuses)
+    if not re.fullmatch(r"[0-9a-f]{64}", key):
+        raise ValueError(f"not a run key: {key!r}")
+    found = c.search_runs(
+        [experiment_id], filter_string=f"tags.`qpp.run_key` = '{key}'", max_results=1000,
+        order_by=["attributes.start_time DESC"],
+    )
+    return [r for r in found if r.info.status in statuses]  # the filter grammar has no OR on status
+
+
+def mark_stale_running(c: Any, experiment_id: str, key: str, reason: str) -> list[str]:
+    """Mark RUNNING runs with this run key KILLED (left over by a killed sweep); return their ids."""
+    ids = []
+    for r in find_runs(c, experiment_id, key, ("RUNNING",)):
+        c.set_tag(r.info.run_id, "qpp.error", reason)
+        c.set_terminated(r.info.run_id, "KILLED")
+        ids.append(r.info.run_id)
+    return ids
+
+
+def _chunks(items: list, size: int) -> Iterator[list]:
+    for i in range(0, len(items), size):
+        yield items[i: i + size]
+
+
+def log_params(c: Any, run_id: str, params: Mapping[str, str], tags: Mapping[str, str] | None = None) -> None:
+    """Params (and tags) in batches of 100, MLflow's limit per log_batch."""
+    from mlflow.entities import Param, RunTag
+
+    for chunk in _chunks([Param(k, str(v)[:6000]) for k, v in params.items()], 100):
+        c.log_batch(run_id, params=chunk, synchronous=True)
+    if tags:
+        for chunk in _chunks([RunTag(k, str(v)[:8000]) for k, v in tags.items()], 100):
+            c.log_batch(run_id, tags=chunk, synchronous=True)
+
+
+def _finite(value: Any) -> bool:
+    try:
+        return value is not None and math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def log_metrics(c: Any, run_id: str, metrics: Mapping[str, Any], step: int = 0) -> None:
+    """Scalar metrics in one batch; None and NaN values are left out (never logged as 0 or NaN)."""
+    from mlflow.entities import Metric
+
+    ts = int(time.time() * 1000)
+    items = [Metric(k, float(v), ts, step) for k, v in metrics.items() if _finite(v)]
+    for chunk in _chunks(items, 1000):
+        c.log_batch(run_id, metrics=chunk, synchronous=True)
+
+
+def log_series(c: Any, run_id: str, series: Mapping[str, Any], steps: Any, prefix: str = "") -> int:
+    """Per-episode series ``<prefix><name>`` with step = `steps[i]`, via log_batch in chunks of 1000.
+
+    NaN entries are skipped (for example greedy_path_length of an episode whose greedy path missed the
+    goal). Returns the number of metric values logged.
+    """
+    from mlflow.entities import Metric
+
+    ts = int(time.time() * 1000)
+    steps = [int(s) for s in steps]
+    items = []
+    for name, values in series.items():
+        key = prefix + name
+        for step, value in zip(steps, values):
+            value = float(value)
+            if math.isfinite(value):
+                items.append(Metric(key, value, ts, step))
+    for chunk in _chunks(items, 1000):
+        c.log_batch(run_id, metrics=chunk, synchronous=True)
+    return len(items)
