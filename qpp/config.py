@@ -188,6 +188,8 @@ class MapConfig:
     """Moving AI .scen file giving start, goal and optimal length."""
     scen_index: Optional[int] = None
     """Scenario line of `scen`, counted from 0."""
+    scen_sample: Optional[int] = None
+    """Instead of scen_index: the k-th line of a fixed seeded sample of the scenario file (qpp.maps.scenario_sample)."""
     moves: int = 4
     """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting)."""
     random: Optional[RandomMapConfig] = None

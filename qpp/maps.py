@@ -508,7 +508,7 @@ def random_map(size: int, density: float, seed: int, moves: int = 4) -> Grid:
     raise MapError(f"{name}: no solvable map in 200 draws; density {density} is too high")
 
 
-_MAP_KEYS = ("name", "layout", "file", "start", "goal", "scen", "scen_index", "moves", "random")
+_MAP_KEYS = ("name", "layout", "file", "start", "goal", "scen", "scen_index", "scen_sample", "moves", "random")
 
 
 def _config_values(cfg: Mapping) -> dict:
@@ -527,13 +527,23 @@ def _config_values(cfg: Mapping) -> dict:
     return values
 
 
+def scenario_sample(n: int, seed: int = 0) -> list[int]:
+    """A fixed, seeded order of the n scenario lines of a file: `map.scen_sample=k` takes the k-th.
+
+    The Moving AI experiment sweeps k = 0..K-1 on every map, so each map gets its own K scenario lines
+    drawn without replacement across its length buckets (the lines of a .scen file are sorted by bucket).
+    """
+    return [int(i) for i in np.random.default_rng(seed).permutation(n)]
+
+
 def load_map(cfg: Mapping) -> Grid:
     """The Grid described by a `map` config (dict or DictConfig); see conf/map/*.yaml.
 
     Exactly one of `layout` (ASCII), `file` (Moving AI .map) or `random` ({size, density, seed}).
     With `file`, start and goal are [row, col] lists, or, when both are null, come from line
     `scen_index` (from 0, header excluded) of the `scen` file, whose optimal length is kept in
-    `Grid.optimal_length`. Files not found as given are looked up by bare name in qpp/data/maps/.
+    `Grid.optimal_length`; `scen_sample` = k instead takes the k-th line of `scenario_sample` (a fixed,
+    seeded sample). Files not found as given are looked up by bare name in qpp/data/maps/.
     """
     v = _config_values(cfg)
     moves = 4 if v["moves"] is None else v["moves"]
@@ -570,6 +580,11 @@ def load_map(cfg: Mapping) -> Grid:
     scen_path = _resolve(v["scen"], "scenario file")
     scenarios = read_scen(scen_path)
     index = 0 if v["scen_index"] is None else v["scen_index"]
+    if v["scen_sample"] is not None:
+        k = v["scen_sample"]
+        if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < len(scenarios):
+            raise MapError(f"{scen_path}: scenario sample {k} out of range 0..{len(scenarios) - 1}")
+        index = scenario_sample(len(scenarios))[k]
     if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(scenarios):
         raise MapError(f"{scen_path}: scenario index {index} out of range 0..{len(scenarios) - 1}")
     sc = scenarios[index]

@@ -584,3 +584,18 @@ def test_cli_check_wrong_scenario_length_exits_1(tmp_path):
     proc = run_cli("check", str(PACKAGED_MAPS / "empty-8-8.map"), "--scen", str(scen))
     assert proc.returncode == 1
     assert "1 mismatch" in proc.stdout and f"{scen}:4:" in proc.stdout
+
+
+def test_scenario_sample_is_a_fixed_permutation_and_selects_its_line():
+    """map.scen_sample=k takes line scenario_sample(n)[k]: a fixed seeded permutation, same on every call."""
+    from qpp.maps import scenario_sample
+
+    order = scenario_sample(230)
+    assert sorted(order) == list(range(230)) and order == scenario_sample(230) and order != list(range(230))
+    base = {"file": "maze-32-32-2.map", "scen": "maze-32-32-2-even-1.scen", "moves": 8}
+    by_sample = load_map({**base, "scen_sample": 3})
+    by_index = load_map({**base, "scen_index": order[3]})
+    assert (by_sample.start, by_sample.goal, by_sample.optimal_length) == (by_index.start, by_index.goal,
+                                                                           by_index.optimal_length)
+    msg = map_error(load_map, {**base, "scen_sample": 230})
+    assert "maze-32-32-2-even-1.scen" in msg and "out of range" in msg

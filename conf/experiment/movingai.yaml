@@ -1,0 +1,33 @@
+# @package _global_
+# python -m pipelines.train -m experiment=movingai
+# The Moving AI benchmark experiment (not in the paper): the presets on the project's three Moving AI maps
+# over a fixed, seeded sample of their scenario lines (map.scen_sample=k takes the k-th line of
+# qpp.maps.scenario_sample: start, goal and optimal length from the .scen file). 8 moves without corner
+# cutting, so the optimal length is the scenario's own octile length and path_over_optimal compares with it.
+# 6 presets x 3 maps x 5 scenarios x 3 seeds = 270 runs. Each run is capped at 2 M environment steps
+# (train.max_total_steps): a run stopped there is censored and counted as such in the report.
+defaults:
+  - override /map: maze-32-32-2
+
+experiment:
+  name: movingai
+
+map:
+  moves: 8
+  scen_index: null
+
+train:
+  max_total_steps: 2000000
+
+hydra:
+  callbacks:
+    qpp:
+      _target_: pipelines.train.SweepCallback
+  sweep:
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweeper:
+    params:
+      algorithm: q,sspfq,dyna_sspfq,dynaq_classic,prioritized_sweeping,watkins_q_lambda
+      map: empty-8-8,maze-32-32-2,room-32-32-4
+      map.scen_sample: range(0,5)
+      seed: range(0,3)
