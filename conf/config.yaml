@@ -7,6 +7,7 @@ defaults:
   - map: env1           # the grid: conf/map/ (env1, env2, Moving AI maps, movingai, random)
   - tracking: sqlite    # where runs go: the embedded SQLite store, or server
   - experiment: null    # a named sweep: conf/experiment/ (table1..table4, ablations, baselines)
+  - override hydra/callbacks: qpp   # once-per-sweep work: MLflow schema and experiment, progress, summary
   - _self_
 
 seed: 0

@@ -100,12 +100,13 @@ def draw_grid(
     return ax
 
 
-def new_figure(width: float = 5.5, height: float = 6.0, nrows: int = 1, ncols: int = 1) -> tuple[Any, Any]:
+def new_figure(width: float = 5.5, height: float = 6.0, nrows: int = 1, ncols: int = 1,
+               layout: str | None = "constrained") -> tuple[Any, Any]:
     """A (Figure, Axes) pair on the Agg canvas, without pyplot (no global backend change, no leaks)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), layout="constrained")
+    fig = Figure(figsize=(width, height), layout=layout)
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols)
     return fig, axes
@@ -125,7 +126,8 @@ def save_path_png(
 
     Rendered with the Agg backend, set here (a private Figure canvas) and never at import.
     """
-    fig, ax = new_figure()
+    fig, ax = new_figure(layout=None)  # fixed margins: a constrained layout costs ~40% more per run
+    fig.subplots_adjust(left=0.08, right=0.97, top=0.94, bottom=0.1)
     draw_grid(ax, grid, {"learned": learned, "optimal": optimal}, title=title or grid.name, markers=markers)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -413,7 +413,11 @@ def find_runs(c: Any, experiment_id: str, key: str, statuses: Iterable[str] = ("
 
 
 def mark_stale_running(c: Any, experiment_id: str, key: str, reason: str) -> list[str]:
-    """Mark RUNNING runs with this run key KILLED (left over by a killed sweep); return their ids."""
+    """Mark RUNNING runs with this run key KILLED (left over by a killed sweep); return their ids.
+
+    Call it only when starting that key again: a run of the same key still alive in another process
+    (the same sweep launched twice at once) would be marked too.
+    """
     ids = []
     for r in find_runs(c, experiment_id, key, ("RUNNING",)):
         c.set_tag(r.info.run_id, "qpp.error", reason)

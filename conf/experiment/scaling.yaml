@@ -16,9 +16,6 @@ train:
   max_total_steps: 20000000
 
 hydra:
-  callbacks:
-    qpp:
-      _target_: pipelines.train.SweepCallback
   sweep:
     dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:

@@ -1,0 +1,19 @@
+# @package _global_
+# python -m pipelines.train -m experiment=table3
+# Paper Table 3 and Figure 4 (SPEC 6): env1, SSPFQ vs SSPFQ with the modified Dyna-2 (switch D),
+# seeds 0..49 (100 runs).
+# The sweep below is Hydra's: a command-line value replaces it, e.g. seed=0,1 or map=env1,env2.
+defaults:
+  - override /map: env1
+
+experiment:
+  name: table3
+
+hydra:
+  sweep:
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweeper:
+    params:
+      algorithm: sspfq,dyna_sspfq
+      map: env1
+      seed: range(0,50)

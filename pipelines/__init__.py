@@ -1,0 +1,1 @@
+"""Thin Hydra entry points over the qpp library (``python -m pipelines.train ...``)."""

@@ -1,0 +1,774 @@
+"""Training pipeline: one Hydra-composed config -> one MLflow run; multiruns are sweeps of those.
+
+One run::
+
+    python -m pipelines.train algorithm=sspfq map=env1 seed=3
+
+A paper table (a declared sweep, conf/experiment/), serially or on both cores::
+
+    python -m pipelines.train -m experiment=table2
+    python -m pipelines.train -m experiment=table2 hydra/launcher=joblib        # hydra.launcher.n_jobs=N
+
+On a SLURM cluster, with an MLflow server the nodes can reach (SQLite files on shared disks do not take
+concurrent writers from many nodes)::
+
+    mlflow server --host 0.0.0.0 --port 5000 --backend-store-uri sqlite:///$PWD/mlflow-server.db \
+        --artifacts-destination $PWD/mlartifacts-server
+    python -m pipelines.train -m experiment=table2 hydra/launcher=submitit_slurm \
+        tracking=server tracking.uri=http://HEAD_NODE:5000 hydra.launcher.partition=PART \
+        hydra.launcher.timeout_min=30 hydra.launcher.cpus_per_task=1 hydra.launcher.array_parallelism=50
+
+Re-running any sweep skips the jobs that already have a FINISHED run (``rerun=true`` forces them).
+
+`run_job` is the pure function (validation, training, logging; tests call it directly); `main` is the
+thin ``@hydra.main`` task function; `SweepCallback` does the once-per-sweep work (MLflow schema and
+experiment, numba cache, progress line, summary); `cli` is the command-line entry that turns user
+mistakes into one ``error: ...`` line and exit status 2.
+
+What a run logs (the MLflow schema; the report stage reads exactly this):
+
+* tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
+  ``none``), ``qpp.seed``, ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
+  ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
+  only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
+  (``<preset>-<map>-s<seed>``), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
+* params: the resolved config flattened (`qpp.tracking.flatten_params`);
+* series (step = episode): ``train/<f>`` for f in `SERIES`; transfer runs also ``source/train/<f>``;
+* summary metrics (step 0): `SUMMARY_METRICS` (episodes_to_convergence only when converged, path_length
+  and path_over_optimal only when the final greedy path reaches the goal); transfer runs also
+  ``source/<metric>``;
+* artifacts: ``config.yaml``, ``command.txt``, ``episodes.csv``, ``q_table.npy``, ``path.png``; transfer
+  runs also ``source_episodes.csv``, ``source_path.png``.
+
+The Hydra job folder gets ``summary.json`` (status, run_id, run_key, summary metrics) and ``episodes.csv``.
+"""
+
+from __future__ import annotations
+
+import getpass
+import json
+import logging
+import math
+import os
+import shlex
+import shutil
+import signal
+import sys
+import tempfile
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from qpp import tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
+from qpp.config import ConfigError, check_ranges, register_configs
+from qpp.maps import Grid, MapError, load_map
+
+register_configs()
+
+log = logging.getLogger("qpp.train")
+
+SERIES = (
+    "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
+    "share_set_size", "share_set_length", "subtargets",
+)
+"""Per-episode records logged as ``train/<name>`` series (step = episode; NaN entries skipped)."""
+
+SUMMARY_METRICS = (
+    "episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
+    "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
+    "share_set_size", "share_set_length", "n_subtargets", "free_cells",
+)
+"""Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least)."""
+
+USER_ERRORS = (ConfigError, MapError, tracking.TrackingError)
+"""A user's mistake: one ``error: ...`` line, exit status 2, and no MLflow run."""
+
+MARKERS = ".qpp_jobs"
+"""Folder of the sweep dir where every job leaves ``<job num>.json`` (its outcome) for the sweep summary."""
+
+_INT_FIELDS = frozenset(("episode", "steps", "q_updates", "planning_updates", "greedy_path_length", "reached_goal",
+                         "share_set_size", "share_set_length", "subtargets"))
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a run (a scheduler or `kill`): handled like Ctrl-C, the run ends KILLED."""
+
+
+def _one_line(e: BaseException | str) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= 2000 else text[:1997] + "..."
+
+
+def _say(message: str) -> None:
+    """A line for the user on stderr (CLI output; job logs go through `logging`)."""
+    sys.stderr.write(message.rstrip("\n") + "\n")
+    sys.stderr.flush()
+
+
+def _progress_enabled() -> bool:
+    """tqdm bars: on when stderr is a terminal; QPP_PROGRESS=0/1 forces."""
+    forced = os.environ.get("QPP_PROGRESS")
+    if forced is not None:
+        return forced.strip().lower() not in ("0", "false", "no", "")
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+# --------------------------------------------------------------------------------------------------
+# Validation
+
+
+@dataclass
+class Plan:
+    """A validated run: everything known before training starts."""
+
+    grid: Grid
+    source: Grid | None
+    """The transfer experiment's first-phase map (None for ordinary runs)."""
+    uri: str
+    experiment: str
+    artifacts: str | None
+    key: str
+    run_name: str
+    params: dict[str, str]
+    tags: dict[str, str]
+
+
+def _transfer_cfg(cfg: Any) -> Any:
+    experiment = cfg.get("experiment")
+    if experiment is None or not hasattr(experiment, "get"):
+        return None
+    return experiment.get("transfer")
+
+
+def prepare(cfg: DictConfig) -> Plan:
+    """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
+    try:
+        check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
+        seed = cfg.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
+        grid = load_map(cfg.map)
+        source = None
+        transfer = _transfer_cfg(cfg)
+        if transfer is not None:
+            if not hasattr(transfer, "get") or transfer.get("source") is None:
+                raise ConfigError("config key experiment.transfer: must hold a map config as 'source' "
+                                  "(e.g. defaults: - /map@experiment.transfer.source: env1)")
+            source = load_map(transfer.source)
+            if source.blocked.shape != grid.blocked.shape or source.moves != grid.moves:
+                raise ConfigError(
+                    f"config key experiment.transfer.source: the source map {source.name} "
+                    f"({source.H} x {source.W}, {source.moves} moves) must match the map {grid.name} "
+                    f"({grid.H} x {grid.W}, {grid.moves} moves) so that its Q table carries over"
+                )
+        uri = tracking.resolve_uri(cfg.tracking.uri)
+        name = tracking.experiment_name(cfg)
+        key = tracking.run_key(cfg)
+        params = tracking.flatten_params(cfg)
+    except OmegaConfBaseException as e:
+        raise ConfigError(_one_line(e)) from None
+    preset = str(cfg.algorithm.name)
+    experiment = experiment_label(cfg)
+    commit = tracking.git_commit()
+    tags = {
+        "qpp.preset": preset,
+        "qpp.map": grid.name,
+        "qpp.experiment": experiment,
+        "qpp.seed": str(seed),
+        "qpp.git_commit": commit,
+        "qpp.run_key": key,
+        "qpp.version": _version(),
+        "mlflow.source.name": "pipelines.train",
+        "mlflow.source.type": "LOCAL",
+        "mlflow.user": _user(),
+    }
+    if commit != "unknown":
+        tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
+    if source is not None:
+        tags["qpp.source_map"] = source.name
+    return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
+                key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
+
+
+def experiment_label(cfg: Any) -> str:
+    """The experiment config's name (tag qpp.experiment), or ``none`` for a run outside any experiment."""
+    experiment = cfg.get("experiment")
+    name = experiment.get("name") if experiment is not None and hasattr(experiment, "get") else None
+    return str(name) if name else "none"
+
+
+def _version() -> str:
+    import qpp
+
+    version = getattr(qpp, "__version__", None)
+    if version is None:  # qpp imported as a namespace package (a stale editable install)
+        from importlib.metadata import PackageNotFoundError, version as dist_version
+
+        try:
+            version = dist_version("qpp")
+        except PackageNotFoundError:
+            version = "unknown"
+    return str(version)
+
+
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):
+        return "unknown"
+
+
+# --------------------------------------------------------------------------------------------------
+# Files
+
+
+def command_argv() -> list[str]:
+    """This process's command line, ``python -m pipelines.train ...`` when run as a module."""
+    argv = list(sys.argv)
+    if argv and Path(argv[0]).name == "train.py" and Path(argv[0]).parent.name == "pipelines":
+        return ["python", "-m", "pipelines.train", *argv[1:]]
+    return ["python", *argv] if argv and argv[0].endswith(".py") else argv
+
+
+def command_text(overrides: Sequence[str] | None) -> str:
+    """The command.txt artifact: the launching command line, this job's overrides, and its replay command."""
+    launched = os.environ.get("QPP_ARGV") or shlex.join(command_argv())
+    job = shlex.join(list(overrides or ()))
+    return (
+        "# command line that launched this run (the whole sweep for a multirun job)\n"
+        f"{launched}\n"
+        "# this job's Hydra overrides\n"
+        f"{job}\n"
+        "# this job alone (add rerun=true to log it again when a FINISHED run exists)\n"
+        f"python -m pipelines.train {job}".rstrip() + "\n"
+    )
+
+
+def _fmt(field: str, value: float) -> str:
+    if math.isnan(value):
+        return ""
+    if field in _INT_FIELDS:
+        return str(int(value))
+    return repr(float(value))
+
+
+def write_episodes_csv(path: Path, episodes: dict[str, Any]) -> Path:
+    """episodes.csv: one row per episode, columns = qpp.learn.RECORD_FIELDS (NaN written empty)."""
+    from qpp.learn import RECORD_FIELDS
+
+    cols = [episodes[f] for f in RECORD_FIELDS]
+    lines = [",".join(RECORD_FIELDS)]
+    for row in zip(*cols):
+        lines.append(",".join(_fmt(f, float(v)) for f, v in zip(RECORD_FIELDS, row)))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item"):
+        return _jsonable(value.item())
+    return value
+
+
+def write_summary_json(output_dir: Path | None, outcome: dict[str, Any]) -> None:
+    """summary.json in the Hydra job folder (NaN and infinities as null)."""
+    if output_dir is None:
+        return
+    output_dir.mkdir(parents=True, exist_ok=True)
+    data = {k: _jsonable(v) for k, v in outcome.items()}
+    (output_dir / "summary.json").write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+# --------------------------------------------------------------------------------------------------
+# The pure run
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block SIGTERM raises `Terminated` (main thread only; elsewhere nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Terminated(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _episode_bar(desc: str, total: int, enabled: bool, position: int) -> tuple[Callable | None, Callable]:
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="ep", leave=False, position=position, dynamic_ncols=True,
+               mininterval=0.2)
+
+    def update(e: int, info: dict) -> None:
+        bar.update(1)
+
+    return update, bar.close
+
+
+def run_job(
+    cfg: DictConfig,
+    output_dir: str | Path | None = None,
+    overrides: Sequence[str] | None = None,
+    show_progress: bool | None = None,
+    progress_position: int = 0,
+) -> dict[str, Any]:
+    """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
+
+    Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store.
+    If a FINISHED run with the same run key exists in the experiment and ``rerun`` is false, nothing is
+    logged and the outcome has status SKIPPED (with that run's id and summary metrics). RUNNING runs left
+    with the same key by a killed process are marked KILLED first. An exception during the run ends it
+    FAILED (Ctrl-C or SIGTERM: KILLED), tagged ``qpp.error``, and is re-raised.
+    """
+    plan = prepare(cfg)
+    out = Path(output_dir).absolute() if output_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    tracking.configure_environment()
+    experiment_id = tracking.ensure_experiment(
+        plan.uri, plan.experiment, tracking.artifact_location_for(plan.uri, plan.experiment, plan.artifacts))
+    client = tracking.client(plan.uri)
+    outcome: dict[str, Any] = {
+        "status": None, "run_id": None, "run_name": plan.run_name, "run_key": plan.key,
+        "experiment": plan.experiment, "experiment_id": experiment_id, "tracking_uri": plan.uri,
+        "output_dir": str(out) if out else None,
+    }
+
+    # runs of this key left RUNNING by a killed process end KILLED; then a FINISHED one means skip
+    stale = tracking.mark_stale_running(client, experiment_id, plan.key,
+                                        "left RUNNING by an interrupted process; superseded by a new start")
+    if stale:
+        log.info("marked %d stale RUNNING run(s) KILLED: %s", len(stale), ", ".join(stale))
+    if not cfg.get("rerun", False):
+        finished = tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",))
+        if finished:
+            done = finished[0]
+            outcome.update(status="SKIPPED", run_id=done.info.run_id)
+            outcome.update({k: v for k, v in done.data.metrics.items() if "/" not in k})
+            write_summary_json(out, outcome)
+            return outcome
+
+    from qpp.learn import warmup
+
+    warmup()
+    tags = dict(plan.tags)
+    if out is not None:
+        tags["qpp.output_dir"] = str(out)
+    run = client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
+    run_id = run.info.run_id
+    outcome["run_id"] = run_id
+    show = _progress_enabled() if show_progress is None else show_progress
+    try:
+        with _sigterm_as_interrupt():
+            summary = _execute(client, run_id, cfg, plan, out, overrides, show, progress_position)
+        client.set_terminated(run_id, "FINISHED")
+    except KeyboardInterrupt as e:
+        reason = f"interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'KeyboardInterrupt'})"
+        _end_run(client, run_id, "KILLED", reason)
+        write_summary_json(out, {**outcome, "status": "KILLED", "error": reason})
+        raise
+    except BaseException as e:
+        error = f"{type(e).__name__}: {_one_line(e)}"
+        _end_run(client, run_id, "FAILED", error)
+        write_summary_json(out, {**outcome, "status": "FAILED", "error": error})
+        raise
+    if cfg.get("rerun", False):
+        for older in tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",)):
+            if older.info.run_id != run_id:
+                client.set_tag(older.info.run_id, "qpp.superseded_by", run_id)
+    outcome.update(status="FINISHED", **summary)
+    write_summary_json(out, outcome)
+    return outcome
+
+
+def _end_run(client: Any, run_id: str, status: str, error: str) -> None:
+    """End a run FAILED or KILLED with its error as tag qpp.error, never masking the original exception."""
+    try:
+        client.set_tag(run_id, "qpp.error", error[:5000])
+        client.set_terminated(run_id, status)
+    except Exception as e:  # noqa: BLE001 - the store may be what failed
+        log.error("could not mark run %s %s: %s", run_id, status, _one_line(e))
+
+
+def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | None,
+             overrides: Sequence[str] | None, show: bool, position: int) -> dict[str, Any]:
+    """The body of a run: params and config first, then training, series, summary and artifacts."""
+    import numpy as np
+
+    from qpp.learn import train
+    from qpp.planning import shortest_path
+    from qpp.plots import save_path_png
+
+    tracking.log_params(client, run_id, plan.params)
+    client.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+    client.log_text(run_id, command_text(overrides), "command.txt")
+
+    seed = int(cfg.seed)
+    source = None
+    if plan.source is not None:
+        # SPEC 6, Table 4: phase 1 trains on the source map until convergence (always stops there)
+        conv = {"patience": int(cfg.convergence.patience), "stop": True}
+        update, close = _episode_bar(f"{plan.run_name} [source {plan.source.name}]", int(cfg.train.max_episodes),
+                                     show, position)
+        try:
+            source = train(cfg.algorithm, plan.source, seed, cfg.train, conv, progress=update)
+        finally:
+            close()
+    update, close = _episode_bar(plan.run_name, int(cfg.train.max_episodes), show, position)
+    try:
+        result = train(cfg.algorithm, plan.grid, seed, cfg.train, cfg.convergence,
+                       init_q=source.q_table if source is not None else None, progress=update)
+    finally:
+        close()
+
+    summary = result.summary()
+    series = {name: result.episodes[name] for name in SERIES}
+    tracking.log_series(client, run_id, series, result.episodes["episode"], prefix="train/")
+    metrics = dict(summary)
+    if source is not None:
+        tracking.log_series(client, run_id, {n: source.episodes[n] for n in SERIES}, source.episodes["episode"],
+                            prefix="source/train/")
+        metrics.update({f"source/{k}": v for k, v in source.summary().items()})
+    tracking.log_metrics(client, run_id, metrics)
+
+    with tempfile.TemporaryDirectory(prefix="qpp-run-") as tmp:
+        art = Path(tmp)
+        csv = write_episodes_csv((out or art) / "episodes.csv", result.episodes)
+        if out is not None:
+            shutil.copyfile(csv, art / "episodes.csv")
+        np.save(art / "q_table.npy", np.ascontiguousarray(result.q_table, dtype=np.float64), allow_pickle=False)
+        optimal = shortest_path(plan.grid)
+        subs = {"sub-targets": result.subtargets} if result.subtargets else None
+        save_path_png(art / "path.png", plan.grid, result.path if result.reached_goal else None,
+                      list(optimal.path) if optimal else None, markers=subs,
+                      title=_png_title(plan.run_name, plan.grid, result))
+        if source is not None:
+            write_episodes_csv(art / "source_episodes.csv", source.episodes)
+            src_opt = shortest_path(plan.source)
+            save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
+                          list(src_opt.path) if src_opt else None,
+                          title=_png_title(f"{plan.run_name} [source]", plan.source, source))
+        client.log_artifacts(run_id, str(art))
+
+    return metrics
+
+
+def _png_title(name: str, grid: Grid, result: Any) -> str:
+    e = result.episodes_to_convergence
+    conv = f"converged at episode {e}" if e is not None else f"not converged in {result.n_episodes} episodes"
+    return f"{name}: {conv}"
+
+
+# --------------------------------------------------------------------------------------------------
+# Sweep bookkeeping
+
+
+def _marker_dir(sweep_dir: str | Path) -> Path:
+    return Path(sweep_dir) / MARKERS
+
+
+def _write_marker(sweep_dir: str | Path, num: Any, outcome: dict[str, Any]) -> None:
+    folder = _marker_dir(sweep_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".{num}.json.tmp"
+    tmp.write_text(json.dumps({k: _jsonable(v) for k, v in outcome.items()}, default=str))
+    tmp.replace(folder / f"{num}.json")
+
+
+def read_markers(sweep_dir: str | Path) -> list[dict[str, Any]]:
+    """The outcomes the jobs of a sweep left (see MARKERS), in job order."""
+    folder = _marker_dir(sweep_dir)
+    found = []
+    for path in sorted(folder.glob("*.json"), key=lambda p: int(p.stem) if p.stem.isdigit() else -1):
+        try:
+            found.append(json.loads(path.read_text()))
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+def count_outcomes(outcomes: Sequence[dict[str, Any]]) -> dict[str, int]:
+    """Jobs per status: FINISHED, SKIPPED, FAILED (run raised), INVALID (config error), KILLED."""
+    counts = {"FINISHED": 0, "SKIPPED": 0, "FAILED": 0, "INVALID": 0, "KILLED": 0}
+    for o in outcomes:
+        counts[str(o.get("status"))] = counts.get(str(o.get("status")), 0) + 1
+    return counts
+
+
+def count_jobs(config: DictConfig) -> int | None:
+    """Number of jobs Hydra's basic sweeper will launch (config sweep params + command line), or None."""
+    try:
+        if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
+            return None
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        params = config.hydra.sweeper.get("params") or {}
+        args = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
+        sizes: dict[str, int] = {}
+        for override in OverridesParser.create().parse_overrides(args):
+            key = override.get_key_element()
+            sizes[key] = len(list(override.sweep_string_iterator())) if override.is_sweep_override() else 1
+        return math.prod(sizes.values())
+    except Exception:  # noqa: BLE001 - a progress total is a nicety
+        return None
+
+
+class _SweepState:
+    """The launching process's sweep state (module level: Hydra pickles callbacks to the workers)."""
+
+    def __init__(self) -> None:
+        self.result: dict[str, int] | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def start(self, sweep_dir: Path, total: int | None, show: bool) -> None:
+        self.result = None
+        self._stop.clear()
+        if not show:
+            return
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc="sweep", unit="job", position=0, dynamic_ncols=True)
+
+        def poll() -> None:
+            seen = 0
+            while True:
+                stopping = self._stop.wait(0.5)
+                outcomes = read_markers(sweep_dir)
+                if len(outcomes) != seen:
+                    c = count_outcomes(outcomes)
+                    bar.set_postfix(run=c["FINISHED"], skipped=c["SKIPPED"], failed=c["FAILED"] + c["INVALID"],
+                                    refresh=False)
+                    bar.update(len(outcomes) - seen)
+                    seen = len(outcomes)
+                if stopping:
+                    bar.close()
+                    return
+
+        self._thread = threading.Thread(target=poll, name="qpp-sweep-progress", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+            self._thread = None
+
+
+SWEEP = _SweepState()
+
+
+class SweepCallback(Callback):
+    """Hydra callback (conf/hydra/callbacks/qpp.yaml): the work done once per run or sweep, before any job.
+
+    Creates the MLflow schema and experiment (so parallel jobs never race on them), compiles or loads the
+    numba kernels once (so workers only read the cache), shows a progress line, and at the end prints the
+    sweep summary and records it for the exit status. Stateless: Hydra pickles it to the workers.
+    """
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            prepare(config)
+            self._ensure_experiment(config)
+        except USER_ERRORS:
+            return  # the task function reports it (one line, exit 2), before any run is created
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        try:
+            uri, name, experiment_id = self._ensure_experiment(config)
+        except USER_ERRORS as e:
+            # Hydra turns a callback's Exception into a warning; SystemExit stops the sweep before any job
+            _say(f"error: {_one_line(e)}")
+            raise SystemExit(2) from None
+        from qpp.learn import warmup
+
+        warmup()
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        shutil.rmtree(_marker_dir(sweep_dir), ignore_errors=True)
+        _marker_dir(sweep_dir).mkdir(parents=True, exist_ok=True)
+        total = count_jobs(config)
+        _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
+             f"(id {experiment_id}) at {uri}; sweep dir {sweep_dir}")
+        SWEEP.start(sweep_dir, total, _progress_enabled())
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        SWEEP.stop()
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        outcomes = read_markers(sweep_dir)
+        c = count_outcomes(outcomes)
+        total = count_jobs(config)
+        missing = (total - len(outcomes)) if total is not None and total > len(outcomes) else 0
+        c["MISSING"] = missing
+        SWEEP.result = c
+        failed = c["FAILED"] + c["INVALID"] + c["KILLED"] + missing
+        text = (f"qpp sweep done: {len(outcomes)} jobs: {c['FINISHED']} run, {c['SKIPPED']} skipped "
+                f"(a FINISHED run with the same run key exists; rerun=true forces), {failed} failed")
+        if missing:
+            text += f" ({missing} never reported)"
+        _say(text + f"; sweep dir {sweep_dir}")
+        bad = [o for o in outcomes if o.get("status") in ("FAILED", "INVALID", "KILLED")]
+        for o in bad[:20]:
+            _say(f"  {o.get('status', '?').lower()}: job {o.get('job')} ({' '.join(o.get('overrides') or [])}): "
+                 f"{o.get('error', '')}")
+        if len(bad) > 20:
+            _say(f"  ... and {len(bad) - 20} more (see {_marker_dir(sweep_dir)})")
+
+    @staticmethod
+    def _ensure_experiment(config: DictConfig) -> tuple[str, str, str]:
+        try:
+            uri = tracking.resolve_uri(config.tracking.uri)
+            name = tracking.experiment_name(config)
+            artifacts = tracking.artifact_location_for(uri, name, config.tracking.get("artifacts"))
+        except OmegaConfBaseException as e:
+            raise ConfigError(_one_line(e)) from None
+        return uri, name, tracking.ensure_experiment(uri, name, artifacts)
+
+
+# --------------------------------------------------------------------------------------------------
+# Hydra entry
+
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+"""The project's conf/ folder (absolute: a module-relative "../conf" would be looked up as a Python package
+when the task function is imported as pipelines.train, and the editable install only maps qpp and pipelines)."""
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
+def main(cfg: DictConfig) -> dict[str, Any]:
+    """Hydra task function: one job = one `run_job`. In a multirun a failing job never stops the sweep."""
+    hc = HydraConfig.get()
+    overrides = list(hc.overrides.task)
+    output_dir = hc.runtime.output_dir
+    in_process = "BasicLauncher" in str(hc.launcher.get("_target_", ""))
+    if hc.mode != RunMode.MULTIRUN:
+        try:
+            outcome = run_job(cfg, output_dir=output_dir, overrides=overrides)
+        except USER_ERRORS as e:
+            _say(f"error: {_one_line(e)}")
+            sys.exit(2)
+        _report(outcome)
+        return outcome
+
+    num, sweep_dir = hc.job.num, hc.sweep.dir
+    show = _progress_enabled() and in_process  # parallel workers: the sweep line only
+    try:
+        outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1)
+    except USER_ERRORS as e:
+        outcome = {"status": "INVALID", "error": _one_line(e)}
+        _say(f"error: job {num} ({' '.join(overrides)}): {_one_line(e)}")
+    except KeyboardInterrupt:
+        _write_marker(sweep_dir, num, {"status": "KILLED", "job": num, "overrides": overrides,
+                                       "error": "interrupted"})
+        raise
+    except Exception as e:  # noqa: BLE001 - marked FAILED in MLflow by run_job; the sweep goes on
+        outcome = {"status": "FAILED", "error": f"{type(e).__name__}: {_one_line(e)}"}
+        log.error("job %s (%s) failed", num, " ".join(overrides), exc_info=True)
+    outcome.update(job=num, overrides=overrides)
+    _write_marker(sweep_dir, num, outcome)
+    _report(outcome)
+    return outcome
+
+
+def _report(outcome: dict[str, Any]) -> None:
+    status = outcome.get("status")
+    name = outcome.get("run_name")
+    if status == "SKIPPED":
+        log.info("%s: skipped, FINISHED run %s has the same run key (rerun=true forces)", name, outcome["run_id"])
+    elif status == "FINISHED":
+        e = outcome.get("episodes_to_convergence")
+        conv = f"converged at episode {e}" if e is not None else f"censored at {outcome.get('n_episodes')} episodes"
+        log.info("%s: %s, path %s (optimal %s), trained in %.3g s; MLflow run %s", name, conv,
+                 outcome.get("path_length"), outcome.get("optimal_length"), outcome.get("train_seconds") or 0.0,
+                 outcome.get("run_id"))
+
+
+def _hydra_message(e: BaseException) -> str:
+    """One line for a Hydra composition or override error (unknown preset or map, wrong type, ...)."""
+    from hydra.errors import MissingConfigException
+
+    lines = [line.strip() for line in str(e).strip().splitlines() if line.strip()]
+    if isinstance(e, MissingConfigException):
+        first = lines[0] if lines else type(e).__name__  # the rest lists options and the search path
+        if e.options:
+            first += "; available: " + ", ".join(sorted(o for o in e.options if not o.endswith("_schema")))
+    else:
+        first = " ".join(lines) or type(e).__name__
+    cause = e.__cause__
+    if isinstance(cause, OmegaConfBaseException):
+        first += ": " + str(cause).strip().splitlines()[0]
+    return _one_line(first)
+
+
+def cli() -> int:
+    """``python -m pipelines.train``: run Hydra's main and turn user mistakes into one line and exit 2.
+
+    Exit status: 0 on success (a multirun: every job FINISHED or SKIPPED), 1 when a multirun job failed
+    (or a single run raised), 2 for a user mistake (bad config, map, override or tracking store), 130 on
+    Ctrl-C, 143 on SIGTERM during a run.
+    """
+    from hydra.errors import ConfigCompositionException, OverrideParseException
+
+    os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
+    user_full_error = os.environ.get("HYDRA_FULL_ERROR")
+    if user_full_error is None:
+        os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line
+    SWEEP.result = None
+    try:
+        main()
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except KeyboardInterrupt as e:
+        SWEEP.stop()
+        _say(f"error: interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'Ctrl-C'})")
+        return 143 if isinstance(e, Terminated) else 130
+    except USER_ERRORS as e:
+        _say(f"error: {_one_line(e)}")
+        return 2
+    except (ConfigCompositionException, OverrideParseException, OmegaConfBaseException) as e:
+        if user_full_error is not None:
+            raise
+        _say(f"error: {_hydra_message(e)}")
+        return 2
+    finally:
+        SWEEP.stop()
+        if user_full_error is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+    result = SWEEP.result
+    if result:
+        if result.get("INVALID"):
+            return 2
+        if result.get("FAILED") or result.get("KILLED") or result.get("MISSING"):
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    # Re-import under the package name, so that the task function and the callback that joblib and
+    # submitit pickle are `pipelines.train.*` (importable in the workers), not `__main__.*`.
+    from pipelines.train import cli as _cli
+
+    sys.exit(_cli())

@@ -1,0 +1,650 @@
+"""The training pipeline: configs compose, one run = one MLflow run, sweeps that lose nothing, bad input.
+
+Sweeps run as the user runs them (``python -m pipelines.train -m ...`` in a subprocess) into a temporary
+SQLite store; single runs are also tested in-process through `run_job`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import CONF_DIR, compose_config
+from qpp import tracking
+from qpp.config import check_ranges
+from qpp.learn import RECORD_FIELDS
+from qpp.maps import MapError, load_map
+
+PRESETS = sorted(p.stem for p in (CONF_DIR / "algorithm").glob("*.yaml"))
+MAPS = sorted(p.stem for p in (CONF_DIR / "map").glob("*.yaml"))
+EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+LADDER = sorted(p.stem for p in (CONF_DIR / "ablation").glob("ladder_*.yaml"))
+LOO = sorted(p.stem for p in (CONF_DIR / "ablation").glob("loo_*.yaml"))
+
+DECLARED_SWEEPS = {
+    "table1": {"algorithm": ["q", "q_pathnum"], "map": ["env1"], "seed": list(range(50))},
+    "table2": {"algorithm": ["q", "sspfq"], "map": ["env1"], "seed": list(range(50))},
+    "table3": {"algorithm": ["sspfq", "dyna_sspfq"], "map": ["env1"], "seed": list(range(50))},
+    "table4": {"algorithm": ["q", "dyna_q"], "map": ["env2"], "seed": list(range(50))},
+    "ablation_ladder": {"algorithm": ["q"], "ablation": LADDER, "map": ["env1"], "seed": list(range(10))},
+    "ablation_loo": {"algorithm": ["dyna_sspfq"], "ablation": LOO, "map": ["env1"], "seed": list(range(10))},
+    "baselines": {"algorithm": ["q", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda"],
+                  "map": ["env1"], "seed": list(range(50))},
+}
+"""What each experiment must sweep (SPEC 6 and the issue), as the lists Hydra expands."""
+
+SERIES = ("steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
+          "share_set_size", "share_set_length", "subtargets")
+SUMMARY = ("episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
+           "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
+           "share_set_size", "share_set_length", "n_subtargets", "free_cells")
+ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv", "q_table.npy", "path.png"}
+
+
+# --------------------------------------------------------------------------------------------------
+# helpers
+
+
+def run_pipeline(args, cwd, code=None, timeout=300, env=None) -> subprocess.CompletedProcess:
+    """``python -m pipelines.train ARGS`` (or ``python -c CODE ARGS``) in `cwd`, output captured."""
+    full_env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", **(env or {})}
+    for var in ("HYDRA_FULL_ERROR", "QPP_PROGRESS", "QPP_ARGV"):
+        full_env.pop(var, None)
+    head = [sys.executable, "-m", "pipelines.train"] if code is None else [sys.executable, "-c", code]
+    return subprocess.run([*head, *args], cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
+
+
+def all_runs(uri: str, experiment: str | None = None) -> list:
+    """Every run (any status) of the store, or of one experiment; [] when the store does not exist."""
+    path = tracking.sqlite_path(uri)
+    if path is not None and not path.exists():
+        return []
+    from mlflow.entities import ViewType
+
+    c = tracking.client(uri)
+    exps = [e for e in c.search_experiments(view_type=ViewType.ALL) if experiment in (None, e.name)]
+    if not exps:
+        return []
+    return c.search_runs([e.experiment_id for e in exps], run_view_type=ViewType.ALL, max_results=10000)
+
+
+def by_preset(runs) -> dict:
+    return {r.data.tags["qpp.preset"]: r for r in runs}
+
+
+def artifact_dir(run) -> Path:
+    return Path(run.info.artifact_uri.removeprefix("file://"))
+
+
+def summaries(runs) -> dict:
+    """run key -> summary metrics without the wall time (the comparable part of a run)."""
+    return {r.data.tags["qpp.run_key"]: {k: v for k, v in r.data.metrics.items() if k != "train_seconds"}
+            for r in runs}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+TINY = ["experiment=table2", "seed=0", "train.max_episodes=120"]
+"""A two-job sweep: table2's presets (q, sspfq), its seeds replaced by seed=0, 120 episodes at most."""
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    """The TINY sweep run once into a fresh store: (uri, sweep dir, completed process, work dir)."""
+    work = tmp_path_factory.mktemp("tiny")
+    uri = f"sqlite:///{work}/store/mlflow.db"
+    sweep_dir = work / "sweep"
+    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={sweep_dir}"], cwd=work)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return uri, sweep_dir, proc, work
+
+
+# --------------------------------------------------------------------------------------------------
+# configs (compose API)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_every_preset_composes_and_validates(preset):
+    """Each conf/algorithm preset composes into the typed schema, passes the range checks and keeps its name."""
+    cfg = compose_config([f"algorithm={preset}"])
+    check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
+    assert cfg.algorithm.name == preset
+
+
+@pytest.mark.parametrize("name", MAPS)
+def test_every_map_composes_and_loads(name):
+    """Each conf/map composes and loads as a Grid; the generic movingai one demands its file (MapError)."""
+    cfg = compose_config([f"map={name}"])
+    if name == "movingai":
+        with pytest.raises(MapError):
+            load_map(cfg.map)
+        return
+    grid = load_map(cfg.map)
+    assert grid.n_free > 1
+    if name not in ("random",):
+        assert grid.name == name
+
+
+def declared_sweep(cfg) -> dict:
+    """hydra.sweeper.params of a composed config, expanded as Hydra's basic sweeper expands them."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    params = dict(cfg.hydra.sweeper.params or {})
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    return {o.get_key_element(): [yaml.safe_load(v) if o.get_key_element() == "seed" else v
+                                  for v in o.sweep_string_iterator()] if o.is_sweep_override()
+            else [o.get_value_element_as_str()] for o in parsed}
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_every_experiment_composes_validates_and_declares_its_sweep(name):
+    """Each experiment composes, its first job validates, and hydra.sweeper.params is the declared sweep."""
+    from pipelines.train import prepare
+
+    cfg = compose_config([f"experiment={name}"], return_hydra_config=True)
+    assert cfg.experiment.name == name
+    assert cfg.hydra.callbacks.qpp._target_ == "pipelines.train.SweepCallback"
+    swept = declared_sweep(cfg)
+    assert "seed" in swept and "algorithm" in swept
+    if name in DECLARED_SWEEPS:
+        assert swept == DECLARED_SWEEPS[name]
+    first_job = compose_config([f"experiment={name}", *(f"{k}={v[0]}" for k, v in swept.items())])
+    plan = prepare(first_job)
+    if "map" in swept:
+        assert plan.grid.name == swept["map"][0]
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_file_starts_with_package_then_its_command(name):
+    """Each experiment file is `# @package _global_` then, as its first comment, the command that runs it."""
+    lines = (CONF_DIR / "experiment" / f"{name}.yaml").read_text().splitlines()
+    assert lines[0] == "# @package _global_"
+    assert lines[1] == f"# python -m pipelines.train -m experiment={name}"
+
+
+def test_sweep_sizes_count_config_and_command_line():
+    """The sweep sizes: 100 runs per paper table, 110 ladder, 100 leave-one-out, 250 baselines."""
+    from pipelines.train import count_jobs
+
+    sizes = {n: count_jobs(compose_config([f"experiment={n}"], return_hydra_config=True)) for n in DECLARED_SWEEPS}
+    assert sizes == {"table1": 100, "table2": 100, "table3": 100, "table4": 100, "ablation_ladder": 110,
+                     "ablation_loo": 100, "baselines": 250}
+
+
+def test_table4_transfers_from_env1_to_env2():
+    """table4's runs train on env2 after the source map env1, of the same size (its Q table carries over)."""
+    cfg = compose_config(["experiment=table4"])
+    assert cfg.map.name == "env2" and cfg.experiment.transfer.source.name == "env1"
+    source, target = load_map(cfg.experiment.transfer.source), load_map(cfg.map)
+    assert source.blocked.shape == target.blocked.shape and (source.blocked != target.blocked).any()
+
+
+def test_run_key_ignores_where_a_run_is_logged():
+    """Two configs that differ only in tracking and rerun have one run key; another seed has another."""
+    a = compose_config(["seed=1", "tracking.uri=sqlite:///a.db"])
+    b = compose_config(["seed=1", "tracking.uri=http://x:1", "rerun=true"])
+    c = compose_config(["seed=2"])
+    assert tracking.run_key(a) == tracking.run_key(b) != tracking.run_key(c)
+
+
+# --------------------------------------------------------------------------------------------------
+# one run, in process
+
+
+def test_run_job_logs_one_finished_run_and_job_files(compose, tmp_store, tmp_path):
+    """run_job trains, logs one FINISHED run and writes summary.json and episodes.csv in the job folder."""
+    from pipelines.train import run_job
+
+    cfg = compose(["algorithm=q", "seed=4", f"tracking.uri={tmp_store}"])
+    outcome = run_job(cfg, output_dir=tmp_path / "job", show_progress=False)
+    runs = all_runs(tmp_store)
+    assert [r.info.status for r in runs] == ["FINISHED"] and outcome["run_id"] == runs[0].info.run_id
+    summary = json.loads((tmp_path / "job" / "summary.json").read_text())
+    assert summary["status"] == "FINISHED" and summary["run_id"] == outcome["run_id"]
+    assert summary["converged"] == 1 and summary["episodes_to_convergence"] == runs[0].data.metrics[
+        "episodes_to_convergence"]
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "job" / "episodes.csv").read_text())))
+    assert len(rows) == summary["n_episodes"]
+    assert runs[0].data.tags["mlflow.runName"] == "q-env1-s4" and runs[0].info.experiment_id == outcome[
+        "experiment_id"]
+
+
+def test_second_run_skips_and_rerun_supersedes(compose, tmp_store, tmp_path):
+    """The same config again logs nothing (SKIPPED); rerun=true logs a new run and tags the old superseded."""
+    from pipelines.train import run_job
+
+    overrides = ["algorithm=q", "seed=5", "train.max_episodes=30", f"tracking.uri={tmp_store}"]
+    first = run_job(compose(overrides), output_dir=tmp_path / "a", show_progress=False)
+    second = run_job(compose(overrides), output_dir=tmp_path / "b", show_progress=False)
+    assert second["status"] == "SKIPPED" and second["run_id"] == first["run_id"]
+    assert len(all_runs(tmp_store)) == 1
+    third = run_job(compose([*overrides, "rerun=true"]), output_dir=tmp_path / "c", show_progress=False)
+    runs = {r.info.run_id: r for r in all_runs(tmp_store)}
+    assert third["status"] == "FINISHED" and len(runs) == 2
+    assert runs[first["run_id"]].data.tags["qpp.superseded_by"] == third["run_id"]
+
+
+def test_failing_run_ends_failed_with_its_error(compose, tmp_store, tmp_path, monkeypatch):
+    """An exception during training ends the run FAILED with the error as tag qpp.error, and is re-raised."""
+    import qpp.learn
+    from pipelines.train import run_job
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("kernel exploded")
+
+    monkeypatch.setattr(qpp.learn, "train", boom)
+    with pytest.raises(RuntimeError, match="kernel exploded"):
+        run_job(compose(["seed=6", f"tracking.uri={tmp_store}"]), output_dir=tmp_path, show_progress=False)
+    (run,) = all_runs(tmp_store)
+    assert run.info.status == "FAILED" and run.data.tags["qpp.error"] == "RuntimeError: kernel exploded"
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "FAILED"
+
+
+def test_interrupted_run_ends_killed(compose, tmp_store, tmp_path, monkeypatch):
+    """Ctrl-C during training ends the run KILLED (never RUNNING or FINISHED), tagged qpp.error."""
+    import qpp.learn
+    from pipelines.train import run_job
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(qpp.learn, "train", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_job(compose(["seed=7", f"tracking.uri={tmp_store}"]), output_dir=tmp_path, show_progress=False)
+    (run,) = all_runs(tmp_store)
+    assert run.info.status == "KILLED" and "interrupted" in run.data.tags["qpp.error"]
+
+
+def test_restart_marks_a_leftover_running_run_killed(compose, tmp_store, tmp_path):
+    """A RUNNING run left with the same run key (a killed sweep) is marked KILLED when the key starts again."""
+    from pipelines.train import run_job
+
+    cfg = compose(["seed=8", "train.max_episodes=20", f"tracking.uri={tmp_store}"])
+    eid = tracking.ensure_experiment(tmp_store, "default")
+    c = tracking.client(tmp_store)
+    stale = c.create_run(eid, tags={"qpp.run_key": tracking.run_key(cfg)}).info.run_id
+    outcome = run_job(cfg, output_dir=tmp_path, show_progress=False)
+    status = {r.info.run_id: r.info.status for r in all_runs(tmp_store)}
+    assert status == {stale: "KILLED", outcome["run_id"]: "FINISHED"}
+
+
+def test_invalid_config_raises_before_any_run(compose, tmp_store, tmp_path):
+    """A range error is a ConfigError raised before the store is touched: no run, no job files."""
+    from pipelines.train import run_job
+    from qpp.config import ConfigError
+
+    with pytest.raises(ConfigError, match="algorithm.gamma"):
+        run_job(compose(["algorithm.gamma=2", f"tracking.uri={tmp_store}"]), output_dir=tmp_path / "j")
+    assert all_runs(tmp_store) == [] and not (tmp_path / "j").exists()
+
+
+def test_transfer_run_logs_both_phases_and_scores_the_second(compose, tmp_store, tmp_path):
+    """table4: the run's episodes_to_convergence is env2's after env1's Q table; phase 1 is logged as source/."""
+    from pipelines.train import run_job
+    from qpp.learn import train
+
+    cfg = compose(["experiment=table4", "algorithm=q", "seed=1", f"tracking.uri={tmp_store}"])
+    outcome = run_job(cfg, output_dir=tmp_path, show_progress=False)
+    source = train(cfg.algorithm, load_map(cfg.experiment.transfer.source), 1, cfg.train,
+                   {"patience": cfg.convergence.patience, "stop": True})
+    target = train(cfg.algorithm, load_map(cfg.map), 1, cfg.train, cfg.convergence, init_q=source.q_table)
+    (run,) = all_runs(tmp_store, "table4")
+    m = run.data.metrics
+    assert outcome["episodes_to_convergence"] == target.episodes_to_convergence == m["episodes_to_convergence"]
+    assert m["source/n_episodes"] == source.n_episodes and m["n_episodes"] == target.n_episodes
+    c = tracking.client(tmp_store)
+    assert len(c.get_metric_history(run.info.run_id, "source/train/steps")) == source.n_episodes
+    assert run.data.tags["qpp.source_map"] == "env1" and run.data.tags["qpp.map"] == "env2"
+    q = np.load(artifact_dir(run) / "q_table.npy", allow_pickle=False)
+    assert np.array_equal(q, target.q_table)
+    assert {"source_episodes.csv", "source_path.png"} <= {p.name for p in artifact_dir(run).iterdir()}
+
+
+def test_save_path_png_leaves_the_matplotlib_backend_alone(tmp_path):
+    """path.png is written with a private Agg canvas; pyplot's backend is not switched."""
+    import matplotlib
+
+    from qpp.planning import shortest_path
+    from qpp.plots import save_path_png
+
+    before = matplotlib.rcParams["backend"]
+    grid = load_map(compose_config(["map=env1"]).map)
+    plan = shortest_path(grid)
+    out = save_path_png(tmp_path / "p.png", grid, list(plan.path), list(plan.path))
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and matplotlib.rcParams["backend"] == before
+
+
+def test_draw_grid_draws_each_path_with_its_label():
+    """draw_grid puts one line per path on the given Axes, labelled with its name and step count."""
+    from qpp.plots import draw_grid, new_figure
+
+    grid = load_map(compose_config(["map=env1"]).map)
+    _, ax = new_figure()
+    draw_grid(ax, grid, {"a": [(0, 0), (0, 1), (1, 1)], "b": None})
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert labels == ["a (2 steps)"]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["a (2 steps)", "b (none)"]
+
+
+# --------------------------------------------------------------------------------------------------
+# a tiny multirun, checked run by run
+
+
+def test_tiny_sweep_makes_one_finished_run_per_job(tiny_sweep):
+    """`-m experiment=table2 seed=0` replaces the declared 50 seeds: exactly two FINISHED runs, q and sspfq."""
+    uri, _, proc, _ = tiny_sweep
+    runs = all_runs(uri, "table2")
+    assert sorted(r.data.tags["qpp.preset"] for r in runs) == ["q", "sspfq"]
+    assert {r.info.status for r in runs} == {"FINISHED"} and {r.data.tags["qpp.seed"] for r in runs} == {"0"}
+    assert "2 run, 0 skipped" in proc.stderr and "0 failed" in proc.stderr
+
+
+def test_tiny_sweep_params_and_tags(tiny_sweep):
+    """Params are the flattened config; tags name preset, map, experiment, seed, commit and the run key."""
+    uri, _, _, _ = tiny_sweep
+    for preset, run in by_preset(all_runs(uri, "table2")).items():
+        p, t = run.data.params, run.data.tags
+        assert (p["algorithm.name"], p["map.name"], p["seed"], p["train.max_episodes"]) == (preset, "env1", "0", "120")
+        assert p["experiment.name"] == "table2" and p["map.layout"].startswith("sha256:")
+        assert p["algorithm.alpha"] == "0.3" and p["convergence.patience"] == "10"
+        assert (t["qpp.preset"], t["qpp.map"], t["qpp.experiment"], t["qpp.seed"]) == (preset, "env1", "table2", "0")
+        assert t["mlflow.runName"] == f"{preset}-env1-s0" and t["qpp.git_commit"]
+        expected = compose_config(["experiment=table2", f"algorithm={preset}", "map=env1", "seed=0",
+                                   "train.max_episodes=120"])
+        assert t["qpp.run_key"] == tracking.run_key(expected)
+
+
+def test_tiny_sweep_series_have_one_value_per_episode(tiny_sweep):
+    """Every train/ series has one value per episode, step = episode (greedy path: the goal-reaching ones)."""
+    uri, _, _, _ = tiny_sweep
+    c = tracking.client(uri)
+    for run in all_runs(uri, "table2"):
+        n = int(run.data.metrics["n_episodes"])
+        rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
+        for name in SERIES:
+            history = c.get_metric_history(run.info.run_id, f"train/{name}")
+            expected = [int(r["episode"]) for r in rows if r[name] != ""]
+            assert sorted(m.step for m in history) == expected, name
+            if name != "greedy_path_length":
+                assert len(history) == n, name
+        steps = sorted(c.get_metric_history(run.info.run_id, "train/steps"), key=lambda m: m.step)
+        assert [m.value for m in steps] == [float(r["steps"]) for r in rows]
+
+
+def test_tiny_sweep_summary_metrics(tiny_sweep):
+    """All summary metrics are logged, except e* when censored and path lengths when the goal is missed."""
+    uri, sweep_dir, _, _ = tiny_sweep
+    jobs = {j["run_id"]: j for j in (json.loads(p.read_text()) for p in sweep_dir.glob("*/summary.json"))}
+    runs = by_preset(all_runs(uri, "table2"))
+    assert runs["q"].data.metrics["converged"] == 0.0  # q needs a few hundred episodes on env1
+    for run in runs.values():
+        m, job = run.data.metrics, jobs[run.info.run_id]
+        rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
+        reached = rows[-1]["greedy_path_length"] != ""  # the final greedy path is the last episode's
+        expected = set(SUMMARY)
+        if m["converged"] == 0:
+            expected.discard("episodes_to_convergence")
+        if not reached:
+            expected -= {"path_length", "path_over_optimal"}
+        logged = {k for k in m if not k.startswith("train/")}
+        assert expected <= logged and ("episodes_to_convergence" in logged) == (m["converged"] == 1)
+        assert logged == {k for k, v in job.items() if isinstance(v, (int, float)) and k not in ("job",)}
+        if reached:
+            assert m["path_length"] == float(rows[-1]["greedy_path_length"])
+        assert m["optimal_length"] == 38 and m["n_episodes"] <= 120
+
+
+def test_tiny_sweep_artifacts(tiny_sweep):
+    """Each run has config, command, episodes.csv (RECORD_FIELDS), a Q table loadable without pickle, a PNG."""
+    uri, _, _, _ = tiny_sweep
+    for run in all_runs(uri, "table2"):
+        folder = artifact_dir(run)
+        assert {p.name for p in folder.iterdir()} == ARTIFACTS
+        q = np.load(folder / "q_table.npy", allow_pickle=False)
+        assert q.shape == (400, 4) and q.dtype == np.float64
+        rows = list(csv.reader(io.StringIO((folder / "episodes.csv").read_text())))
+        assert tuple(rows[0]) == RECORD_FIELDS and len(rows) - 1 == run.data.metrics["n_episodes"]
+        assert (folder / "path.png").read_bytes()[:4] == b"\x89PNG"
+        config = yaml.safe_load((folder / "config.yaml").read_text())
+        assert config["seed"] == 0 and config["algorithm"]["name"] == run.data.tags["qpp.preset"]
+        command = (folder / "command.txt").read_text()
+        assert "-m experiment=table2 seed=0" in command and f"algorithm={run.data.tags['qpp.preset']}" in command
+
+
+def test_tiny_sweep_job_folders(tiny_sweep):
+    """Each Hydra job folder has summary.json (run id, status, metrics) and episodes.csv."""
+    uri, sweep_dir, _, _ = tiny_sweep
+    ids = {r.info.run_id: r for r in all_runs(uri, "table2")}
+    found = sorted(sweep_dir.glob("*/summary.json"))
+    assert len(found) == 2
+    for path in found:
+        summary = json.loads(path.read_text())
+        assert summary["status"] == "FINISHED" and summary["run_id"] in ids
+        assert summary["n_episodes"] == ids[summary["run_id"]].data.metrics["n_episodes"]
+        assert (path.parent / "episodes.csv").is_file()
+
+
+def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
+    """The same sweep again logs nothing and says it skipped both jobs."""
+    uri, _, _, work = tiny_sweep
+    before = {r.info.run_id for r in all_runs(uri)}
+    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={work / 'again'}"], cwd=work)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "0 run, 2 skipped" in proc.stderr
+    assert {r.info.run_id for r in all_runs(uri)} == before
+
+
+def test_joblib_sweep_equals_serial(tiny_sweep, tmp_path):
+    """The same sweep on two joblib workers logs the same runs (run keys, summaries, series) as serially."""
+    uri, _, _, _ = tiny_sweep
+    par = f"sqlite:///{tmp_path}/par.db"
+    proc = run_pipeline(["-m", *TINY, f"tracking.uri={par}", f"hydra.sweep.dir={tmp_path / 'sw'}",
+                         "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    serial, parallel = all_runs(uri, "table2"), all_runs(par, "table2")
+    assert summaries(parallel) == summaries(serial)
+    c_s, c_p = tracking.client(uri), tracking.client(par)
+    for s, p in zip(sorted(serial, key=lambda r: r.data.tags["qpp.preset"]),
+                    sorted(parallel, key=lambda r: r.data.tags["qpp.preset"])):
+        hs = [(m.step, m.value) for m in c_s.get_metric_history(s.info.run_id, "train/return")]
+        hp = [(m.step, m.value) for m in c_p.get_metric_history(p.info.run_id, "train/return")]
+        assert sorted(hs) == sorted(hp)
+
+
+# --------------------------------------------------------------------------------------------------
+# sweeps that lose nothing
+
+
+def test_killed_sweep_resumes_to_one_finished_run_per_job(tmp_path):
+    """SIGKILL a sweep after its first job, start it again: exactly one FINISHED run per job, none RUNNING.
+
+    The command line also replaces the experiment's declared map (env1) with env2, as Hydra users expect.
+    """
+    uri = f"sqlite:///{tmp_path}/s.db"
+    args = ["-m", "experiment=table2", "algorithm=q", "seed=0,1,2", "map=env2", "train.max_episodes=1000",
+            "convergence.stop=false", f"tracking.uri={uri}"]
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    env.pop("HYDRA_FULL_ERROR", None)
+    proc = subprocess.Popen([sys.executable, "-m", "pipelines.train", *args, f"hydra.sweep.dir={tmp_path / 'a'}"],
+                            cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    marker = tmp_path / "a" / ".qpp_jobs" / "0.json"
+    deadline = time.monotonic() + 120
+    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert marker.exists(), "the first job never finished"
+    running = []
+    while not running and proc.poll() is None and time.monotonic() < deadline:  # kill the second job mid-run
+        running = [r.info.run_id for r in all_runs(uri, "table2") if r.info.status == "RUNNING"]
+        time.sleep(0.01)
+    proc.kill()
+    proc.wait()
+    assert len(running) == 1, "the second job was never seen running"
+    done_before = [r for r in all_runs(uri, "table2") if r.info.status == "FINISHED"]
+    assert 1 <= len(done_before) < 3
+    again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path / 'b'}"], cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert f"{len(done_before)} skipped" in again.stderr
+    runs = all_runs(uri, "table2")
+    finished = [r.data.tags["qpp.run_key"] for r in runs if r.info.status == "FINISHED"]
+    assert len(finished) == 3 and len(set(finished)) == 3
+    assert not [r for r in runs if r.info.status == "RUNNING"]
+    assert {r.data.tags["qpp.map"] for r in runs} == {"env2"}
+    assert [r.info.status for r in runs if r.info.run_id == running[0]] == ["KILLED"]
+
+
+def test_failing_job_does_not_stop_the_sweep(tmp_path):
+    """A job whose training raises ends FAILED; the other job still runs; the summary and exit status say so."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    code = ("import sys, qpp.learn as L\n"
+            "real = L.train\n"
+            "def train(algo, *a, **k):\n"
+            "    if algo.name == 'q':\n"
+            "        raise RuntimeError('injected failure')\n"
+            "    return real(algo, *a, **k)\n"
+            "L.train = train\n"
+            "from pipelines.train import cli\n"
+            "sys.exit(cli())\n")
+    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path,
+                        code=code)
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "1 run, 0 skipped" in proc.stderr and "1 failed" in proc.stderr
+    runs = by_preset(all_runs(uri, "table2"))
+    assert runs["q"].info.status == "FAILED" and runs["q"].data.tags["qpp.error"] == "RuntimeError: injected failure"
+    assert runs["sspfq"].info.status == "FINISHED"
+
+
+def test_sigterm_ends_the_run_killed(tmp_path):
+    """SIGTERM during a run ends it KILLED (tagged qpp.error), and the process exits non-zero."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    tracking.ensure_experiment(uri, "default")  # so that polling the store never races its creation
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    env.pop("HYDRA_FULL_ERROR", None)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pipelines.train", "algorithm=sspfq", "train.max_episodes=100000",
+         "convergence.stop=false", f"tracking.uri={uri}", f"hydra.run.dir={tmp_path / 'run'}"],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if any(r.info.status == "RUNNING" for r in all_runs(uri)):
+            break
+        time.sleep(0.2)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err[-2000:]
+    (run,) = all_runs(uri)
+    assert run.info.status == "KILLED" and run.data.tags["qpp.error"] == "interrupted (SIGTERM)"
+
+
+# --------------------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize("args", [
+    ["algorithm=nope"],
+    ["map=nope"],
+    ["algorithm.alpha=5"],
+    ["seed=abc"],
+    ["seed=-1"],
+    ["map=movingai"],
+    ["map=movingai", "map.file=/nonexistent/x.map"],
+    ["no_such_key=1"],
+    ["tracking.uri=http://127.0.0.1:9"],
+], ids=lambda a: " ".join(a))
+def test_bad_input_exits_2_with_one_line_and_no_run(args, tmp_path):
+    """A user mistake prints one `error: ...` line on stderr, exits 2, and leaves no MLflow run."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    full = [*args] if any(a.startswith("tracking.uri") for a in args) else [*args, f"tracking.uri={uri}"]
+    proc = run_pipeline(full, cwd=tmp_path, timeout=60)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
+    assert all_runs(uri) == []
+
+
+def test_bad_value_in_a_sweep_exits_2_and_logs_nothing(tmp_path):
+    """A range error in every job of a multirun: each job refused, no run logged, exit status 2."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    proc = run_pipeline(["-m", *TINY, "algorithm.alpha=7", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"],
+                        cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert "2 failed" in proc.stderr and "algorithm.alpha=7.0: must be in (0, 1]" in proc.stderr
+    assert all_runs(uri) == []
+
+
+# --------------------------------------------------------------------------------------------------
+# cluster paths (slow)
+
+
+@pytest.mark.slow
+def test_submitit_local_sweep(tmp_path):
+    """hydra/launcher=submitit_local runs the jobs as separate processes into the store: two FINISHED runs."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    proc = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
+                         f"hydra.sweep.dir={tmp_path / 'sw'}", "hydra/launcher=submitit_local"], cwd=tmp_path,
+                        timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = all_runs(uri, "table2")
+    assert sorted(r.data.tags["qpp.preset"] for r in runs) == ["q", "sspfq"]
+    assert {r.info.status for r in runs} == {"FINISHED"}
+    assert (tmp_path / "sw" / ".submitit").is_dir()
+
+
+@pytest.mark.slow
+def test_sweep_into_a_real_mlflow_server(tmp_path):
+    """With tracking.uri=http://127.0.0.1:PORT a sweep logs its runs, artifacts included, to an mlflow server."""
+    port = free_port()
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
+    server = subprocess.Popen(
+        [str(Path(sys.executable).parent / "mlflow"), "server", "--host", "127.0.0.1", "--port", str(port),
+         "--backend-store-uri", f"sqlite:///{tmp_path}/server.db", "--artifacts-destination",
+         str(tmp_path / "server-artifacts"), "--workers", "1"],
+        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    uri = f"http://127.0.0.1:{port}"
+    try:
+        import requests
+
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            try:
+                if requests.get(f"{uri}/health", timeout=1).status_code == 200:
+                    break
+            except requests.RequestException:
+                pass
+            assert server.poll() is None, "mlflow server exited"
+            time.sleep(0.5)
+        proc = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
+                             f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        c = tracking.client(uri)
+        exp = c.get_experiment_by_name("table2")
+        runs = c.search_runs([exp.experiment_id])
+        assert sorted(r.data.tags["qpp.preset"] for r in runs) == ["q", "sspfq"]
+        assert {r.info.status for r in runs} == {"FINISHED"}
+        assert {a.path for a in c.list_artifacts(runs[0].info.run_id)} == ARTIFACTS
+        again = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
+                              f"hydra.sweep.dir={tmp_path / 'sw2'}"], cwd=tmp_path, timeout=600)
+        assert again.returncode == 0 and "0 run, 2 skipped" in again.stderr
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()

@@ -1,0 +1,150 @@
+"""qpp.tracking: store URIs, the experiment created once, run keys, params, batched series, stale runs."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from qpp import tracking
+
+
+def test_default_store_is_absolute_sqlite_at_project_root():
+    """With no tracking.uri the store is sqlite:///<root>/mlflow.db, root being the folder that holds conf/."""
+    uri = tracking.resolve_uri(None)
+    path = tracking.sqlite_path(uri)
+    assert uri.startswith("sqlite:////") and path.is_absolute()
+    assert path.name == "mlflow.db" and (path.parent / "conf" / "config.yaml").is_file()
+
+
+def test_relative_sqlite_uri_is_made_absolute(tmp_path, monkeypatch):
+    """A relative sqlite path resolves against the current folder, so every job writes the same file."""
+    monkeypatch.chdir(tmp_path)
+    assert tracking.resolve_uri("sqlite:///runs/x.db") == f"sqlite:///{tmp_path}/runs/x.db"
+    assert tracking.resolve_uri("y.db") == f"sqlite:///{tmp_path}/y.db"
+
+
+def test_file_store_is_refused(tmp_path):
+    """A directory (MLflow's file store) is refused with a one-line TrackingError naming the key."""
+    with pytest.raises(tracking.TrackingError, match=r"tracking.uri=.*file store is not supported") as info:
+        tracking.resolve_uri(str(tmp_path))
+    assert "\n" not in str(info.value)
+
+
+def test_artifacts_go_beside_the_sqlite_file_and_are_left_to_a_server(tmp_path):
+    """A new experiment's artifacts are <db folder>/mlartifacts/<name> on SQLite, the server's choice on http."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    assert tracking.artifact_location_for(uri, "table 2") == (tmp_path / "mlartifacts" / "table_2").as_uri()
+    assert tracking.artifact_location_for("http://127.0.0.1:5000", "table2") is None
+
+
+def test_ensure_experiment_creates_once_and_names_the_artifact_root(tmp_store):
+    """The experiment is created on first call; later calls return the same id; artifacts sit beside the db."""
+    first = tracking.ensure_experiment(tmp_store, "exp")
+    assert tracking.ensure_experiment(tmp_store, "exp") == first
+    exp = tracking.client(tmp_store).get_experiment(first)
+    assert exp.name == "exp" and exp.artifact_location.endswith("/store/mlartifacts/exp")
+
+
+def test_ensure_experiment_survives_parallel_processes_on_a_new_database(tmp_path):
+    """Three processes racing on a new SQLite file all get the one experiment id and none crashes."""
+    uri = f"sqlite:///{tmp_path}/race.db"
+    code = ("import sys; from qpp import tracking; "
+            "print(tracking.ensure_experiment(sys.argv[1], 'raced'))")
+    procs = [subprocess.Popen([sys.executable, "-c", code, uri], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(3)]
+    results = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], [err[-500:] for _, err in results]
+    ids = {out.strip().splitlines()[-1] for out, _ in results}
+    assert len(ids) == 1
+    names = [e.name for e in tracking.client(uri).search_experiments()]
+    assert names.count("raced") == 1 and "Default" in names
+
+
+def test_unreachable_server_fails_fast_with_one_line():
+    """An http URI where nothing listens raises TrackingError within a few seconds, naming the URI."""
+    start = time.monotonic()
+    with pytest.raises(tracking.TrackingError, match="cannot reach the MLflow tracking server at http://127.0.0.1:9"):
+        tracking.ensure_experiment("http://127.0.0.1:9", "x")
+    assert time.monotonic() - start < 5
+
+
+def test_run_key_ignores_tracking_hydra_and_rerun_only():
+    """The run key changes with what a run computes (the seed), not with where it is logged or rerun."""
+    base = {"seed": 0, "algorithm": {"name": "q"}, "tracking": {"uri": "a"}, "rerun": False}
+    same = {**base, "tracking": {"uri": "b"}, "rerun": True, "hydra": {"job": {"num": 3}}}
+    assert tracking.run_key(base) == tracking.run_key(same)
+    assert tracking.run_key(base) != tracking.run_key({**base, "seed": 1})
+    assert len(tracking.run_key(base)) == 64
+
+
+def test_flatten_params_dots_keys_and_hashes_layouts():
+    """Params are dotted keys with command-line spellings; multi-line values become a short sha256."""
+    params = tracking.flatten_params({"map": {"layout": "S..\n..G\n", "start": [0, 1], "file": None},
+                                      "algorithm": {"apf": {"enabled": True}, "alpha": 0.3}, "experiment": None})
+    assert params["map.layout"].startswith("sha256:") and len(params["map.layout"]) == len("sha256:") + 16
+    assert params["map.start"] == "[0, 1]" and params["map.file"] == "null"
+    assert params["algorithm.apf.enabled"] == "true" and params["algorithm.alpha"] == "0.3"
+    assert params["experiment"] == "null"
+
+
+def test_log_series_batches_and_skips_nan(tmp_store):
+    """A 2500-point series is logged whole (three batches) with step = episode, NaN entries left out."""
+    eid = tracking.ensure_experiment(tmp_store, "series")
+    c = tracking.client(tmp_store)
+    run_id = c.create_run(eid).info.run_id
+    values = [float(i) if i % 10 else math.nan for i in range(1, 2501)]
+    n = tracking.log_series(c, run_id, {"v": values, "w": [1.0] * 2500}, range(1, 2501), prefix="train/")
+    assert n == 2250 + 2500
+    history = c.get_metric_history(run_id, "train/v")
+    assert len(history) == 2250 and {m.step for m in history} == {i for i in range(1, 2501) if i % 10}
+    assert len(c.get_metric_history(run_id, "train/w")) == 2500
+
+
+def test_log_metrics_leaves_out_none_and_nan(tmp_store):
+    """Summary metrics that are None (censored) or NaN are not logged at all."""
+    eid = tracking.ensure_experiment(tmp_store, "summary")
+    c = tracking.client(tmp_store)
+    run_id = c.create_run(eid).info.run_id
+    tracking.log_metrics(c, run_id, {"a": 1, "b": None, "c": math.nan, "d": 2.5})
+    assert c.get_run(run_id).data.metrics == {"a": 1.0, "d": 2.5}
+
+
+def test_mark_stale_running_kills_only_running_runs_of_that_key(tmp_store):
+    """RUNNING runs with the key end KILLED with a reason; FINISHED ones and other keys are untouched."""
+    eid = tracking.ensure_experiment(tmp_store, "stale")
+    c = tracking.client(tmp_store)
+    key, other = "a" * 64, "b" * 64
+    running = c.create_run(eid, tags={"qpp.run_key": key}).info.run_id
+    finished = c.create_run(eid, tags={"qpp.run_key": key}).info.run_id
+    c.set_terminated(finished, "FINISHED")
+    foreign = c.create_run(eid, tags={"qpp.run_key": other}).info.run_id
+    assert tracking.mark_stale_running(c, eid, key, "left over") == [running]
+    assert c.get_run(running).info.status == "KILLED" and c.get_run(running).data.tags["qpp.error"] == "left over"
+    assert c.get_run(finished).info.status == "FINISHED" and c.get_run(foreign).info.status == "RUNNING"
+    assert [r.info.run_id for r in tracking.find_runs(c, eid, key)] == [finished]
+
+
+def test_git_commit_is_a_sha_or_unknown():
+    """The code version tag is HEAD's 40-hex sha (with -dirty for local changes) or 'unknown'."""
+    commit = tracking.git_commit()
+    assert commit == "unknown" or (len(commit.removesuffix("-dirty")) == 40
+                                   and all(ch in "0123456789abcdef" for ch in commit.removesuffix("-dirty")))
+
+
+def test_experiment_name_defaults():
+    """tracking.experiment wins, then the experiment config's name, then 'default'."""
+    assert tracking.experiment_name({"tracking": {"experiment": "mine"}, "experiment": {"name": "t2"}}) == "mine"
+    assert tracking.experiment_name({"tracking": {"experiment": None}, "experiment": {"name": "t2"}}) == "t2"
+    assert tracking.experiment_name({"tracking": {"experiment": None}, "experiment": None}) == "default"
+
+
+def test_sqlite_folder_is_created(tmp_path):
+    """A store in a folder that does not exist yet is created with its folder."""
+    uri = f"sqlite:///{tmp_path}/deep/er/s.db"
+    tracking.ensure_experiment(uri, "e")
+    assert Path(tmp_path, "deep", "er", "s.db").is_file()
