@@ -81,7 +81,11 @@ SERIES = (
     "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
     "share_set_size", "share_set_length", "subtargets",
 )
-"""Per-episode records logged as ``train/<name>`` series (step = episode; NaN entries skipped)."""
+"""Per-episode records logged as ``train/<name>`` series (step = episode; NaN entries skipped; a series that is
+zero in every episode, because its piece is switched off, is not logged unless in `ALWAYS_LOGGED`)."""
+
+ALWAYS_LOGGED = frozenset(("steps", "return", "epsilon", "learning_rate", "q_updates", "greedy_path_length"))
+"""The series every run logs (issue 4's list), even when zero."""
 
 SUMMARY_METRICS = (
     "episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
@@ -446,12 +450,10 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
         close()
 
     summary = result.summary()
-    series = {name: result.episodes[name] for name in SERIES}
-    tracking.log_series(client, run_id, series, result.episodes["episode"], prefix="train/")
+    tracking.log_series(client, run_id, _series(result), result.episodes["episode"], prefix="train/")
     metrics = dict(summary)
     if source is not None:
-        tracking.log_series(client, run_id, {n: source.episodes[n] for n in SERIES}, source.episodes["episode"],
-                            prefix="source/train/")
+        tracking.log_series(client, run_id, _series(source), source.episodes["episode"], prefix="source/train/")
         metrics.update({f"source/{k}": v for k, v in source.summary().items()})
     tracking.log_metrics(client, run_id, metrics)
 
@@ -475,6 +477,15 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
         client.log_artifacts(run_id, str(art))
 
     return metrics
+
+
+def _series(result: Any) -> dict[str, Any]:
+    """The `SERIES` of a run to log; a series that is zero throughout (its piece is off: planning updates
+    without a model, share-set sizes without chains) is left out of MLflow. episodes.csv has every column."""
+    import numpy as np
+
+    return {name: result.episodes[name] for name in SERIES
+            if name in ALWAYS_LOGGED or np.any(result.episodes[name] != 0)}
 
 
 def _png_title(name: str, grid: Grid, result: Any) -> str:

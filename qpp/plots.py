@@ -54,11 +54,12 @@ def draw_grid(
               origin="upper", interpolation="nearest", extent=(-0.5, W - 0.5, H - 0.5, -0.5))
     if gridlines is None:
         gridlines = max(H, W) <= 64
-    if gridlines:
-        ax.set_xticks(np.arange(-0.5, W, 1), minor=True)
-        ax.set_yticks(np.arange(-0.5, H, 1), minor=True)
-        ax.grid(which="minor", color="#d0d0d0", linewidth=0.4)
-        ax.tick_params(which="minor", length=0)
+    if gridlines:  # one LineCollection: minor ticks would cost an artist per cell border
+        from matplotlib.collections import LineCollection
+
+        borders = [[(x, -0.5), (x, H - 0.5)] for x in np.arange(-0.5, W, 1)]
+        borders += [[(-0.5, y), (W - 0.5, y)] for y in np.arange(-0.5, H, 1)]
+        ax.add_collection(LineCollection(borders, colors="#d0d0d0", linewidths=0.4, zorder=1))
     step = max(1, round(max(H, W) / 10))
     ax.set_xticks(range(0, W, step))
     ax.set_yticks(range(0, H, step))
@@ -131,5 +132,5 @@ def save_path_png(
     draw_grid(ax, grid, {"learned": learned, "optimal": optimal}, title=title or grid.name, markers=markers)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, pil_kwargs={"compress_level": 1})  # zlib level 1: 3x faster, ~20% larger
     return out

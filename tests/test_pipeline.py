@@ -45,6 +45,8 @@ DECLARED_SWEEPS = {
 }
 """What each experiment must sweep (SPEC 6 and the issue), as the lists Hydra expands."""
 
+from pipelines.train import ALWAYS_LOGGED  # noqa: E402
+
 SERIES = ("steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
           "share_set_size", "share_set_length", "subtargets")
 SUMMARY = ("episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
@@ -371,7 +373,8 @@ def test_tiny_sweep_params_and_tags(tiny_sweep):
 
 
 def test_tiny_sweep_series_have_one_value_per_episode(tiny_sweep):
-    """Every train/ series has one value per episode, step = episode (greedy path: the goal-reaching ones)."""
+    """Every train/ series has one value per episode, step = episode (greedy path: the goal-reaching ones);
+    a series that is zero throughout (its piece switched off) is not logged."""
     uri, _, _, _ = tiny_sweep
     c = tracking.client(uri)
     for run in all_runs(uri, "table2"):
@@ -379,6 +382,10 @@ def test_tiny_sweep_series_have_one_value_per_episode(tiny_sweep):
         rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
         for name in SERIES:
             history = c.get_metric_history(run.info.run_id, f"train/{name}")
+            zero = all(r[name] in ("0", "0.0") for r in rows)
+            if zero and name not in ALWAYS_LOGGED:
+                assert history == [], name
+                continue
             expected = [int(r["episode"]) for r in rows if r[name] != ""]
             assert sorted(m.step for m in history) == expected, name
             if name != "greedy_path_length":

@@ -1,0 +1,18 @@
+# The report stage's primary config:  python -m pipelines.report
+#   python -m pipelines.report report.experiments=[table1,table2] report.out=DIR tracking.uri=sqlite:////abs/mlflow.db
+# Reads the runs from the MLflow store and writes <out>/REPORT.md, <out>/figures/*.png and <out>/tables/*.csv.
+defaults:
+  - tracking: sqlite    # where the runs are: the embedded SQLite store (default), or server
+  - _self_
+
+report:
+  experiments: null     # experiments to report, e.g. [table1,table2]; null: every experiment found in the store
+  out: reports          # output folder (relative to the current directory); replaced atomically
+  bootstrap: 10000      # bootstrap resamples of every 95% interval
+  seed: 0               # seed of the bootstrap draws
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/report/${now:%Y-%m-%d_%H-%M-%S}

@@ -1,0 +1,161 @@
+"""The choices of SPEC (sections 1-5) and of the code that the report's numbers depend on.
+
+Each reading names what the paper leaves open or misprints, the reading we run, and where it lives
+(SPEC section and module), so that the report's "Deviations and readings" section is generated from one
+list. `run_values` adds the values of the deciding config keys actually found in the runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+__all__ = ["READINGS", "Reading", "RUN_KEYS", "run_values"]
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One deviation or reading."""
+
+    topic: str
+    text: str
+    where: str
+    """SPEC section and code."""
+    ours: bool = False
+    """True when it is our own choice (the paper is silent), not a reading of its text."""
+
+
+READINGS: tuple[Reading, ...] = (
+    Reading("Potential field sign (Eq. 4-5)",
+            "Q_0(s, a) = C_sc - p_f d(s, goal)^m - rep(s): both terms are subtracted. The paper prints plus "
+            "signs; with its parameters that field would rise away from the goal and toward obstacles, the "
+            "opposite of the attraction and repulsion its text describes. Every action of s gets U(s) "
+            "(`apf.per: state`).",
+            "SPEC 4 P; qpp/learn/potential_field.py"),
+    Reading("Path-number exploration (Eq. 8)",
+            "n >= n_max lowers epsilon: epsilon -= step_renew e / f_e (the paper prints a plus; its text says "
+            "epsilon is reduced, more slowly for larger f_e). Between n_min and n_max the paper gives no rule: "
+            "epsilon is left unchanged. Epsilon starts at 1 and is clipped to [0, 1].",
+            "SPEC 4 E; qpp/learn/pathnum.py"),
+    Reading("Chain count n of Eq. 8",
+            "n = the number of distinct chains in the share-set that join the goal and the start: the chains "
+            "(stored goal first) whose last element is the start. Only episodes that reach the goal add chains.",
+            "SPEC 4 E; qpp/learn/pathnum.py"),
+    Reading("SQ update direction (Algorithm 3.1, line 10)",
+            "Line 10 swaps the names of `state` and `prestate`; we follow the Bellman direction its text "
+            "describes: for each consecutive pair (later, earlier) of a chain, from the goal outward, "
+            "Q(earlier, a*) <- (1 - lambda) Q(earlier, a*) + lambda (r + gamma max_a Q(later, a)).",
+            "SPEC 4 C; qpp/learn/share_set.py"),
+    Reading("Single-chain set, case iii (section 3.1)",
+            "As written, case iii can build a chain with a repeated state (minimal counterexample, forward "
+            "trajectory 6 5 1 5 6 3 5 4 3 2 1 G). We loop-erase the new chain (the part before a repeat is one "
+            "chain, the walk goes on from the first occurrence), which equals the paper's rule whenever the "
+            "chain has no repeat. Also ours: ties for l^m go to the earliest-created chain; collision "
+            "self-loops are dropped; chains shorter than 2 and exact duplicates are dropped.",
+            "SPEC 4 C; qpp/chains.py"),
+    Reading("Share-set rewards (section 3.3)",
+            "The SQ update over old chains takes each transition's reward from a table of the last observed "
+            "reward of (s, a).",
+            "SPEC 4 S; qpp/learn/share_set.py"),
+    Reading("Sub-targets (Eq. 2-3)",
+            "Computed after episode 10 and every later one (`subtargets.start_episode: 10`); value(s) = chains "
+            "holding s / chains in the share-set; start and goal are never sub-targets; the bonus "
+            "basic_reward / d^(1/10) is paid on the first entry in an episode only, and never to simulated "
+            "(Dyna-2) steps.",
+            "SPEC 4 T; qpp/learn/subtargets.py, qpp/learn/dyna2.py"),
+    Reading("Sub-target potential field (Eq. 6-7)",
+            "Applied once per new sub-target, to every free cell of the rectangle with corners start and "
+            "sub-target (inclusive), for the actions whose successor is strictly closer to the sub-target.",
+            "SPEC 4 PT; qpp/learn/subtargets.py"),
+    Reading("Learning rate (Eq. 1) and backtracking (2.1)",
+            "lambda = lambda_a / episode^(1/5) replaces alpha in every update of the improved variants; "
+            "backtracking sweeps after every step (`backtrack.when: step`) and bootstraps from max over the "
+            "successor's actions.",
+            "SPEC 4 L, B; qpp/learn/learning_rate.py, qpp/learn/backtracking.py"),
+    Reading("Distance reward and discount (Eq. 9-10)",
+            "For a move that does not reach the goal: r = -k_d d(s_new, goal), and -1 more on a collision; "
+            "gamma(s_new) = clip(C_gamma - k_gamma d(s_new, goal), 0, 1); the goal reward stays +10.",
+            "SPEC 4 R; qpp/env.py"),
+    Reading("Dyna-2 rollouts and depth (Algorithm 6.1)",
+            "The paper gives neither: our defaults are 2 rollouts of at most 10 steps before each real action "
+            "(`algorithm.dyna2.rollouts`, `algorithm.dyna2.depth`), acting epsilon-greedily with the episode's "
+            "epsilon in the known model, with the variant's own update. Simulated steps count as planning "
+            "updates, never as episodes.",
+            "SPEC 4 D; qpp/learn/dyna2.py", ours=True),
+    Reading("The maps env1 and env2",
+            "The paper's maps are not in its text; env1 and env2 are our own 20 x 20 maps (86 cells blocked; "
+            "env2 differs from env1 in two cells; optimal paths 38 and 40 steps). Absolute episode counts are "
+            "therefore not comparable with the paper's; directions and ratios are what the verdicts judge.",
+            "SPEC 7; conf/map/env1.yaml, conf/map/env2.yaml", ours=True),
+    Reading("Convergence criterion",
+            "The paper's \"training episodes when the algorithm converges\" is read as: the first episode e* "
+            "after which the greedy paths of episodes e*, ..., e*+K-1 all reach the goal and are identical "
+            "(K = `convergence.patience`, 10). Training stops at e*+K-1; a run that has not converged by "
+            "`train.max_episodes` (2000) is censored.",
+            "SPEC 2; qpp/learn/convergence.py, qpp/learn/loop.py", ours=True),
+    Reading("Episode length",
+            "An episode is truncated after `train.max_steps` steps (default 10 x free cells); truncation is not "
+            "termination, and no update bootstraps as if it were.",
+            "SPEC 1; qpp/learn/episode.py", ours=True),
+    Reading("Epsilon schedule of the baseline",
+            "epsilon = 1/episode with episodes counted from 1 (episode 1 explores fully).",
+            "SPEC 3; qpp/learn/pathnum.py"),
+    Reading("Ties",
+            "Equal Q values are broken uniformly at random with the run's seeded generator when acting, and by "
+            "the lowest action index for the greedy path that convergence and path length are judged on.",
+            "SPEC 1-2; qpp/learn/core.py", ours=True),
+    Reading("Transfer (Table 4)",
+            "Phase 1 trains on env1 until convergence (capped at `train.max_episodes`); phase 2 keeps the Q "
+            "table and trains on env2 with the episode counter, epsilon and learning-rate schedules restarted. "
+            "The table scores phase 2; phase 1 is shown as context.",
+            "SPEC 6; pipelines/train.py", ours=True),
+    Reading("Statistics",
+            "Mean, SD (sample, n - 1), max, min, median and the percentile-bootstrap 95% interval of the mean "
+            "are over converged runs only; censored runs are counted and shown, never averaged in. The paper "
+            "does not say which SD it reports. The Mann-Whitney U test is two-sided, on converged runs; when "
+            "runs are censored, a second p-value ranks them above every converged run. A verdict's size "
+            "reproduces when the paper's ratio of means lies inside our bootstrap 95% interval of the ratio.",
+            "qpp/report/stats.py", ours=True),
+)
+"""Every choice of SPEC that the numbers depend on."""
+
+RUN_KEYS = (
+    ("convergence.patience", "patience K"),
+    ("train.max_episodes", "max_episodes"),
+    ("train.max_steps", "max_steps (null: 10 x free cells)"),
+    ("algorithm.dyna2.rollouts", "Dyna-2 rollouts (runs with D)"),
+    ("algorithm.dyna2.depth", "Dyna-2 depth (runs with D)"),
+    ("algorithm.apf.per", "apf.per (runs with P)"),
+    ("algorithm.backtrack.when", "backtrack.when (runs with B)"),
+    ("algorithm.subtargets.start_episode", "sub-targets from episode (runs with T)"),
+)
+"""Config keys whose values in the runs are listed below the readings."""
+
+_ONLY_WHEN = {
+    "algorithm.dyna2.rollouts": "algorithm.dyna2.enabled",
+    "algorithm.dyna2.depth": "algorithm.dyna2.enabled",
+    "algorithm.apf.per": "algorithm.apf.enabled",
+    "algorithm.backtrack.when": "algorithm.backtrack.enabled",
+    "algorithm.subtargets.start_episode": "algorithm.subtargets.enabled",
+}
+
+
+def run_values(runs: pd.DataFrame) -> list[tuple[str, str]]:
+    """(label, "value (k runs), ...") for each RUN_KEYS key found in the params of `runs`."""
+    out = []
+    for key, label in RUN_KEYS:
+        col = f"params.{key}"
+        if col not in runs.columns:
+            continue
+        values = runs[col]
+        gate = _ONLY_WHEN.get(key)
+        if gate is not None:
+            if f"params.{gate}" not in runs.columns:
+                continue
+            values = values[runs[f"params.{gate}"].astype(str).str.lower() == "true"]
+        counts = values.dropna().astype(str).value_counts()
+        if counts.empty:
+            continue
+        out.append((label, ", ".join(f"{v} ({n} runs)" for v, n in sorted(counts.items()))))
+    return out
