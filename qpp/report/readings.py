@@ -86,7 +86,13 @@ READINGS: tuple[Reading, ...] = (
     Reading("The maps env1 and env2",
             "The paper's maps are not in its text; env1 and env2 are our own 20 x 20 maps (86 cells blocked; "
             "env2 differs from env1 in two cells; optimal paths 38 and 40 steps). Absolute episode counts are "
-            "therefore not comparable with the paper's; directions and ratios are what the verdicts judge.",
+            "therefore not comparable with the paper's; directions and ratios are what the verdicts judge. Two "
+            "properties of our maps weigh on the numbers: env2 closes the gap (4, 2) that env1's optimal route "
+            "passes, so the transferred Q table of Table 4 leads into a wall and plain Q-learning must first "
+            "unlearn it (negative transfer; the paper's env2 may have changed less); and the open rooms between "
+            "the walls hold many equally short routes (about 130,000 shortest paths on env1), so a greedy path "
+            "can keep switching among equally good routes while the Q values settle, which the convergence "
+            "criterion counts as not yet converged.",
             "SPEC 7; conf/map/env1.yaml, conf/map/env2.yaml", ours=True),
     Reading("Convergence criterion",
             "The paper's \"training episodes when the algorithm converges\" is read as: the first episode e* "

@@ -431,6 +431,19 @@ CENSORED_NOTE = (f"{CENSORED_MARK} The member or its reference has censored runs
                  "only, so it understates how much slower the more-censored side is.")
 
 
+SUBTARGET_NOTE = ("Runs with sub-targets: runs in which at least one state reached value_th (Eq. 2) at some episode "
+                  "(metric n_subtargets > 0). T and PT act only in those runs: where none is found, switching "
+                  "them on changes nothing.")
+
+
+def _with_subtargets(v: VariantStats) -> str:
+    """How many of the variant's runs ever had a sub-target ('–' for an older schema without the metric)."""
+    col = v.runs.get("metrics.n_subtargets")
+    if col is None or col.isna().all():
+        return "–"
+    return f"{int((col.fillna(0) > 0).sum())}/{v.n}"
+
+
 def _effect_text(delta: float, v: VariantStats, ref: VariantStats | None) -> str:
     text = fmt(delta)
     if ref is not None and math.isfinite(delta) and (v.summary.censored or ref.summary.censored):
@@ -463,7 +476,7 @@ def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame 
     runs = ctx.experiment(ABLATION_LADDER)
     members, missing, per = _member_rows(ctx, runs, LADDER, ABLATION_LADDER)
     header = ["rung", "switches", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "vs",
-              "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)"]
+              "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)", "runs with sub-targets"]
     rows, records = [], []
     for r in members:
         v = per[r.preset]
@@ -474,7 +487,7 @@ def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame 
             parent += " (not run)"
         rows.append([esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean),
                      fmt(v.summary.sd), fmt(v.summary.median, 1), fmt_ci(v.summary.ci), esc(parent),
-                     _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p)])
+                     _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
         records.append({"preset": r.preset, "parent": r.parent, "runs": v.n, "converged": v.summary.converged,
                         "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
@@ -484,7 +497,8 @@ def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame 
           "A rung's own effect is its mean minus its parent's (the rung it adds one switch to; B is a side "
           "branch off L, and C builds on L); negative means the switch saves episodes. Means over converged "
           "runs; intervals are percentile bootstraps; p is the two-sided Mann-Whitney U against the parent.", "",
-          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 4 + ["l", "r", "r", "r"]), ""]
+          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 4 + ["l", "r", "r", "r", "r"]), "",
+          SUBTARGET_NOTE, ""]
     if any(CENSORED_MARK in row[9] for row in rows):
         md += [CENSORED_NOTE, ""]
     if missing:
@@ -500,7 +514,7 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
     members, missing, per = _member_rows(ctx, runs, LOO, ABLATION_LOO)
     full = per.get(LOO_FULL)
     header = ["member", "removed", "runs", "converged", "mean", "SD", "median", "95% CI of mean",
-              "effect of removing (member − full)", "95% CI", "p (vs full)"]
+              "effect of removing (member − full)", "95% CI", "p (vs full)", "runs with sub-targets"]
     rows, records = [], []
     for r in members:
         v = per[r.preset]
@@ -508,7 +522,7 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
         delta, ci, p = _effect(ctx, v, ref, ABLATION_LOO)
         rows.append([esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean),
                      fmt(v.summary.sd), fmt(v.summary.median, 1), fmt_ci(v.summary.ci), _effect_text(delta, v, ref),
-                     fmt_ci(ci), fmt_p(p)])
+                     fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
         records.append({"preset": r.preset, "runs": v.n, "converged": v.summary.converged,
                         "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
@@ -517,7 +531,7 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
           f"Experiment {esc(ABLATION_LOO)} (env1, {seeds_text(runs)}): dyna\\_sspfq with one switch removed each. A "
           "switch's effect is the member's mean minus the full algorithm's; positive means removing it costs "
           "episodes (the switch helps).", "",
-          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 7), ""]
+          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 8), "", SUBTARGET_NOTE, ""]
     if any(CENSORED_MARK in row[8] for row in rows):
         md += [CENSORED_NOTE, ""]
     if full is None:
