@@ -36,7 +36,7 @@ STATUSES = ("FINISHED", "FAILED", "KILLED", "RUNNING", "SCHEDULED")
 OUTCOMES = ("converged", "censored", "unknown")
 """A FINISHED run's convergence outcome; 'unknown' when its convergence metrics are missing."""
 
-IDENTITY_PARAMS = ("map.scen_index", "map.moves", "map.random.size", "map.random.density", "map.random.seed")
+IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random.size", "map.random.density", "map.random.seed")
 """Params that tell apart runs of one experiment, preset, map name and seed (besides those)."""
 
 

@@ -38,7 +38,8 @@ def movingai_section(ctx: Context) -> Section:
     if gate is not None:
         return gate
     runs = ctx.experiment(MOVINGAI).copy()
-    runs["_scen"] = param(runs, "map.scen_index").fillna("–").astype(str)
+    sample = param(runs, "map.scen_sample").map(lambda k: None if k is None else f"sample {k}")
+    runs["_scen"] = param(runs, "map.scen_index").fillna(sample).fillna("–").astype(str)
     runs["_moves"] = param(runs, "map.moves").fillna("–").astype(str)
     header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
               "optimal length", "mean path / optimal", "optimal path"]
