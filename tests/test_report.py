@@ -139,7 +139,8 @@ def synthetic(experiment: str, episodes: dict[str, list], cap: int = 100, **metr
                    "tags.qpp.seed": str(seed), "params.train.max_episodes": str(cap),
                    "metrics.converged": 0.0 if e is None else 1.0, "metrics.path_optimal": 1.0,
                    "metrics.path_over_optimal": 1.0, "metrics.train_seconds": 0.5, "metrics.env_steps": 1000.0,
-                   "metrics.q_updates": 1000.0, "metrics.optimal_length": 38.0, "metrics.n_episodes": 50.0}
+                   "metrics.q_updates": 1000.0, "metrics.optimal_length": 38.0,
+                   "metrics.n_episodes": float(cap) if e is None else float(e + 9)}  # as train() stops
             if e is not None:
                 row["metrics.episodes_to_convergence"] = float(e)
             row.update({f"metrics.{k}": v(preset, seed) if callable(v) else v for k, v in metrics.items()})
@@ -519,3 +520,11 @@ def test_movingai_and_scaling_sections_from_real_runs(tmp_path):
     assert {r["preset"] for r in slopes} == {"q", "ssq"}
     for name in ("scaling.png", "scaling_share_set.png"):
         assert (report.out / "figures" / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_budget_censored_runs_are_shown_where_they_stopped(tmp_path):
+    """A run censored by the step budget (train.max_total_steps) before max_episodes is shown where it stopped."""
+    runs = synthetic("table2", {"q": [300, 310, None, None], "sspfq": [50, 55, 60, 52]}, cap=400)
+    runs.loc[runs["run_id"] == "table2-q-3", "metrics.n_episodes"] = 120.0
+    table2 = section(build_report(runs, tmp_path / "r", bootstrap=200).path.read_text(), "## Table 2:")
+    assert "2/4 converged; 2 censored at 120, 400" in table2

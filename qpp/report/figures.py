@@ -99,7 +99,7 @@ def per_run(ax: Any, runs: pd.DataFrame, order: Sequence[str], title: str,
         handles.append(Line2D([], [], color="0.3", linestyle="--", label="paper's mean"))
     if caps:
         handles.append(Line2D([], [], color="0.4", linestyle=":", marker="x",
-                              label="censored at " + ", ".join(f"{int(c)}" for c in caps) + " (max_episodes)"))
+                              label="censored at " + ", ".join(f"{int(c)}" for c in caps) + " (episodes run)"))
     ax.legend(handles=handles, fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
               frameon=False)
     from matplotlib.ticker import MaxNLocator

@@ -161,7 +161,7 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     * ``preset`` (tag qpp.preset, else param algorithm.name), ``map`` (tag qpp.map, else param map.name),
       ``seed`` (tag qpp.seed, else param seed; nullable integer);
     * ``episodes``: episodes_to_convergence of converged runs (NaN otherwise); ``outcome``: one of OUTCOMES;
-      ``censor_at``: param train.max_episodes (else metric n_episodes) of censored runs;
+      ``censor_at``: metric n_episodes (else param train.max_episodes) of censored runs: where they stopped;
     * ``used``: FINISHED and not superseded; ``excluded``: why not ('' when used).
     """
     df = frame.copy()
@@ -187,8 +187,10 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     censored = conv == 0
     df["outcome"] = np.where(converged, "converged", np.where(censored, "censored", "unknown"))
     df["episodes"] = e.where(converged)
+    # where the run stopped: max_episodes, or earlier when train.max_total_steps (a step budget) ended it
     max_ep = pd.to_numeric(param(df, "train.max_episodes"), errors="coerce")
-    df["censor_at"] = max_ep.where(max_ep.notna(), metric(df, "n_episodes")).where(censored)
+    ran = metric(df, "n_episodes")
+    df["censor_at"] = ran.where(ran.notna(), max_ep).where(censored)
 
     df["excluded"] = np.where(df["status"] == "FINISHED", "", df["status"].fillna("UNKNOWN").astype(str))
     superseded = _tag(df, "qpp.superseded_by").notna() & (df["excluded"] == "")

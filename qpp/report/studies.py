@@ -57,9 +57,19 @@ def movingai_section(ctx: Context) -> Section:
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
                         "optimal_length": opt.iloc[0] if len(opt) else math.nan,
                         "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0]})
+    summary_header = ["map", "moves", "preset", "runs", "converged", "median episodes", "mean path / optimal",
+                      "optimal path"]
+    summary_rows = []
+    for (m, moves, preset), part in runs.groupby(["map", "_moves", "preset"], sort=True):
+        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/all/{moves}")
+        summary_rows.append([esc(m), esc(moves), esc(preset), str(v.n), converged_text(v), fmt(v.summary.median, 1),
+                             known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v)])
     md = [f"## {title}", "",
           f"Experiment {MOVINGAI} ({seeds_text(runs)}): each Moving AI scenario's start and goal, scored against the "
           "scenario's optimal length (with 4 moves an octile length is only a lower bound).", "",
+          "Per map and preset, over all its sampled scenarios and seeds:", "",
+          table(summary_header, summary_rows, ["l", "r", "l", "r", "l", "r", "r", "r"]), "",
+          "Per scenario:", "",
           table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 6), ""]
     return Section(MOVINGAI, title, "\n".join(md), tables={MOVINGAI: pd.DataFrame(records)})
 
