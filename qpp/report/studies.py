@@ -84,6 +84,23 @@ def free_cells(runs: pd.DataFrame) -> pd.Series:
     return logged.where(logged.notna(), n - blocked)
 
 
+def _scaling_costs(runs: pd.DataFrame) -> list[str]:
+    """Per preset and map size, over every run (censored ones too): what a run costs until it stops."""
+    header = ["preset", "size", "free cells", "runs", "converged", "median episodes (converged)",
+              "mean env steps", "mean Q updates", "mean train s", "max train s"]
+    rows = []
+    for (preset, size), part in runs.groupby(["preset", "size"], sort=True):
+        conv = part[part["outcome"] == "converged"]
+        secs = metric(part, "train_seconds")
+        rows.append([esc(preset), fmt_int(size), fmt_int(part["free_cells"].iloc[0]), str(len(part)),
+                     f"{len(conv)}/{len(part)}", fmt(conv["episodes"].median(), 1) if len(conv) else "–",
+                     fmt_int(round(metric(part, "env_steps").mean())), fmt_int(round(metric(part, "q_updates").mean())),
+                     fmt(secs.mean(), 2), fmt(secs.max(), 2)])
+    return ["Cost per run until it stops, every run (censored ones included: a run stops at convergence, at "
+            "train.max_episodes or at the step budget train.max_total_steps):", "",
+            table(header, rows, ["l"] + ["r"] * 9), ""]
+
+
 def scaling_section(ctx: Context) -> Section:
     """Episodes, env steps, Q updates and train seconds against free cells, log-log slopes, share-set growth."""
     title = "Scaling with map size"
@@ -123,6 +140,7 @@ def scaling_section(ctx: Context) -> Section:
           "least-squares fit of log10(quantity) on log10(free cells) over the converged runs (numpy polyfit); a "
           "slope of 1 means linear growth in the number of free cells.", "",
           table(header, rows, ["l", "l", "l"] + ["r"] * len(QUANTITIES)), ""]
+    md += _scaling_costs(runs)
     figs = {}
     if not points.empty:
         figs["scaling.png"] = figures.scaling(points, fits_df, QUANTITIES)
