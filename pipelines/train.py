@@ -10,9 +10,11 @@ A paper table (a declared sweep, conf/experiment/), serially or on both cores::
     python -m pipelines.train -m experiment=table2 hydra/launcher=joblib        # hydra.launcher.n_jobs=N
 
 On a SLURM cluster, with an MLflow server the nodes can reach (SQLite files on shared disks do not take
-concurrent writers from many nodes)::
+concurrent writers from many nodes). The server has no authentication: it binds to 127.0.0.1 (this machine
+only) as below; for the nodes, give ``--host`` the head node's cluster-internal address instead, never
+0.0.0.0 on a machine reachable from outside::
 
-    mlflow server --host 0.0.0.0 --port 5000 --backend-store-uri sqlite:///$PWD/mlflow-server.db \
+    mlflow server --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$PWD/mlflow-server.db \
         --artifacts-destination $PWD/mlartifacts-server
     python -m pipelines.train -m experiment=table2 hydra/launcher=submitit_slurm \
         tracking=server tracking.uri=http://HEAD_NODE:5000 hydra.launcher.partition=PART \
@@ -45,11 +47,13 @@ The Hydra job folder gets ``summary.json`` (status, run_id, run_key, summary met
 
 from __future__ import annotations
 
+import errno
 import getpass
 import json
 import logging
 import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -94,8 +98,29 @@ SUMMARY_METRICS = (
 )
 """Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least)."""
 
-USER_ERRORS = (ConfigError, MapError, tracking.TrackingError)
-"""A user's mistake: one ``error: ...`` line, exit status 2, and no MLflow run."""
+
+class OutputError(RuntimeError):
+    """A folder the run writes to (Hydra output folder, sweep folder, artifact root) is read-only, full or not a
+    folder: one line naming it. Found before the run: no MLflow run; found during the run: the run ends FAILED and
+    the exception carries its ``run_id``."""
+
+    def __init__(self, message: str, run_id: str | None = None):
+        super().__init__(" ".join(str(message).split()))
+        self.run_id = run_id
+
+
+USER_ERRORS = (ConfigError, MapError, tracking.TrackingError, OutputError)
+"""A user's mistake: one ``error: ...`` line, exit status 2, and no MLflow run (an OutputError during a run: a
+FAILED one)."""
+
+FOLDER_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EROFS", "EACCES", "EPERM", "ENOTDIR",
+                                                       "EEXIST", "EISDIR", "ENOENT", "EFBIG") if hasattr(errno, n))
+"""errno values that mean "this folder cannot take the files" (full, read-only, not a folder), not a bug."""
+
+NAME_KEYS = ("algorithm.name", "map.name", "experiment.name")
+"""Config names that Hydra puts into folder names (hydra.run.dir, hydra.sweep.dir and .subdir in conf/)."""
+
+_SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,99}")
 
 MARKERS = ".qpp_jobs"
 """Folder of the sweep dir where every job leaves ``<job num>.json`` (its outcome) for the sweep summary."""
@@ -160,6 +185,7 @@ def _transfer_cfg(cfg: Any) -> Any:
 def prepare(cfg: DictConfig) -> Plan:
     """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
     try:
+        check_names(cfg)
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -205,6 +231,70 @@ def prepare(cfg: DictConfig) -> Plan:
         tags["qpp.source_map"] = source.name
     return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
                 key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
+
+
+def check_name(key: str, value: Any) -> None:
+    """ConfigError unless `value` (a config name that becomes part of a folder name) is a safe file-name part."""
+    if value is None:
+        return
+    if not isinstance(value, str) or not _SAFE_NAME.fullmatch(value):
+        raise ConfigError(f"config key {key}={value!r}: must be 1-100 letters, digits, '.', '_', '+' or '-', "
+                          "starting with a letter or digit (it names the run's folder)")
+
+
+def check_names(cfg: Any) -> None:
+    """`check_name` on each of NAME_KEYS that `cfg` sets (missing keys and nulls are fine)."""
+    for key in NAME_KEYS:
+        check_name(key, OmegaConf.select(cfg, key, default=None, throw_on_missing=False))
+
+
+def check_writable(folder: str | Path, what: str) -> Path:
+    """Create `folder` and write (then remove) a small file in it; OutputError naming it if that fails.
+
+    Finds a read-only, full or permission-denied folder, or a file in the way, before any run is created.
+    """
+    folder = Path(folder).expanduser().absolute()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=".qpp-write-check-", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(b"\0" * 4096)
+        finally:
+            os.unlink(name)
+    except OSError as e:
+        raise OutputError(f"cannot write to the {what} {folder}: {e.strerror or e}") from None
+    return folder
+
+
+def _local_folder(uri: str | None) -> Path | None:
+    """The folder of a local artifact location (``file://`` URI or plain path), else None."""
+    if not uri:
+        return None
+    if uri.startswith("file://"):
+        from urllib.parse import unquote, urlparse
+
+        return Path(unquote(urlparse(uri).path))
+    return Path(uri) if "://" not in uri else None
+
+
+def check_artifact_root(client: Any, experiment_id: str) -> None:
+    """OutputError unless the experiment's artifact folder (when local) can be written."""
+    folder = _local_folder(client.get_experiment(experiment_id).artifact_location)
+    if folder is not None:
+        check_writable(folder, "artifact folder")
+
+
+@contextmanager
+def _writing(folder: str | Path | None, what: str) -> Iterator[None]:
+    """Within the block an OSError of FOLDER_ERRNOS (disk full, read-only, ...) becomes an OutputError naming
+    `folder`."""
+    try:
+        yield
+    except OSError as e:
+        if folder is None or e.errno not in FOLDER_ERRNOS:
+            raise
+        raise OutputError(f"cannot write the {what} to {folder}: {e.strerror or e}") from e
 
 
 def experiment_label(cfg: Any) -> str:
@@ -342,20 +432,21 @@ def run_job(
 ) -> dict[str, Any]:
     """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
 
-    Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store.
-    If a FINISHED run with the same run key exists in the experiment and ``rerun`` is false, nothing is
-    logged and the outcome has status SKIPPED (with that run's id and summary metrics). RUNNING runs left
-    with the same key by a killed process are marked KILLED first. An exception during the run ends it
-    FAILED (Ctrl-C or SIGTERM: KILLED), tagged ``qpp.error``, and is re-raised.
+    Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store, or an
+    output or artifact folder that cannot be written (read-only, full). If a FINISHED run with the same run
+    key exists in the experiment and ``rerun`` is false, nothing is logged and the outcome has status
+    SKIPPED (with that run's id and summary metrics). RUNNING runs left with the same key by a killed
+    process are marked KILLED first. An exception during the run ends it FAILED (Ctrl-C or SIGTERM: KILLED),
+    tagged ``qpp.error``, and is re-raised; a full or read-only folder found during the run is re-raised as
+    an OutputError naming it (with the FAILED run's id). summary.json is written before the run is FINISHED.
     """
     plan = prepare(cfg)
-    out = Path(output_dir).absolute() if output_dir is not None else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+    out = check_writable(output_dir, "output folder") if output_dir is not None else None
     tracking.configure_environment()
     experiment_id = tracking.ensure_experiment(
         plan.uri, plan.experiment, tracking.artifact_location_for(plan.uri, plan.experiment, plan.artifacts))
     client = tracking.client(plan.uri)
+    check_artifact_root(client, experiment_id)
     outcome: dict[str, Any] = {
         "status": None, "run_id": None, "run_name": plan.run_name, "run_key": plan.key,
         "experiment": plan.experiment, "experiment_id": experiment_id, "tracking_uri": plan.uri,
@@ -382,31 +473,48 @@ def run_job(
     tags = dict(plan.tags)
     if out is not None:
         tags["qpp.output_dir"] = str(out)
-    run = client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
+    from mlflow.exceptions import MlflowException
+
+    try:
+        run = client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
+    except MlflowException as e:  # the store cannot take a new run (full, locked): none was created
+        raise tracking.TrackingError(f"tracking store {plan.uri}: cannot create the run: {e.message}") from None
     run_id = run.info.run_id
     outcome["run_id"] = run_id
     show = _progress_enabled() if show_progress is None else show_progress
     try:
         with _sigterm_as_interrupt():
-            summary = _execute(client, run_id, cfg, plan, out, overrides, show, progress_position)
-        client.set_terminated(run_id, "FINISHED")
+            summary = _execute(client, run_id, cfg, plan, out, overrides, show, progress_position,
+                               artifact_uri=run.info.artifact_uri)
+            outcome.update(status="FINISHED", **summary)
+            with _writing(out, "job summary"):
+                write_summary_json(out, outcome)  # before FINISHED: a FINISHED run always has its job files
+            client.set_terminated(run_id, "FINISHED")
     except KeyboardInterrupt as e:
         reason = f"interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'KeyboardInterrupt'})"
         _end_run(client, run_id, "KILLED", reason)
-        write_summary_json(out, {**outcome, "status": "KILLED", "error": reason})
+        _write_summary_quietly(out, {**outcome, "status": "KILLED", "error": reason})
         raise
     except BaseException as e:
         error = f"{type(e).__name__}: {_one_line(e)}"
         _end_run(client, run_id, "FAILED", error)
-        write_summary_json(out, {**outcome, "status": "FAILED", "error": error})
+        _write_summary_quietly(out, {**outcome, "status": "FAILED", "error": error})
+        if isinstance(e, OutputError):
+            raise OutputError(f"{e} (MLflow run {run_id} marked FAILED)", run_id=run_id) from e
         raise
     if cfg.get("rerun", False):
         for older in tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",)):
             if older.info.run_id != run_id:
                 client.set_tag(older.info.run_id, "qpp.superseded_by", run_id)
-    outcome.update(status="FINISHED", **summary)
-    write_summary_json(out, outcome)
     return outcome
+
+
+def _write_summary_quietly(out: Path | None, outcome: dict[str, Any]) -> None:
+    """summary.json of a failed or killed run; a folder that cannot take it is logged, never masks the error."""
+    try:
+        write_summary_json(out, outcome)
+    except OSError as e:
+        log.error("could not write %s: %s", (out or Path(".")) / "summary.json", _one_line(e))
 
 
 def _end_run(client: Any, run_id: str, status: str, error: str) -> None:
@@ -419,17 +527,22 @@ def _end_run(client: Any, run_id: str, status: str, error: str) -> None:
 
 
 def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | None,
-             overrides: Sequence[str] | None, show: bool, position: int) -> dict[str, Any]:
-    """The body of a run: params and config first, then training, series, summary and artifacts."""
+             overrides: Sequence[str] | None, show: bool, position: int,
+             artifact_uri: str | None = None) -> dict[str, Any]:
+    """The body of a run: params and config first, then training, series, summary and artifacts.
+
+    A full or read-only output or artifact folder raises OutputError naming it (`_writing`)."""
     import numpy as np
 
     from qpp.learn import train
     from qpp.planning import shortest_path
     from qpp.plots import save_path_png
 
+    artifacts = _local_folder(artifact_uri) or artifact_uri
     tracking.log_params(client, run_id, plan.params)
-    client.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-    client.log_text(run_id, command_text(overrides), "command.txt")
+    with _writing(artifacts, "run's artifacts"):
+        client.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        client.log_text(run_id, command_text(overrides), "command.txt")
 
     seed = int(cfg.seed)
     source = None
@@ -459,7 +572,8 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
 
     with tempfile.TemporaryDirectory(prefix="qpp-run-") as tmp:
         art = Path(tmp)
-        csv = write_episodes_csv((out or art) / "episodes.csv", result.episodes)
+        with _writing(out, "episode records"):
+            csv = write_episodes_csv((out or art) / "episodes.csv", result.episodes)
         if out is not None:
             shutil.copyfile(csv, art / "episodes.csv")
         np.save(art / "q_table.npy", np.ascontiguousarray(result.q_table, dtype=np.float64), allow_pickle=False)
@@ -474,7 +588,8 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
             save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
                           list(src_opt.path) if src_opt else None,
                           title=_png_title(f"{plan.run_name} [source]", plan.source, source))
-        client.log_artifacts(run_id, str(art))
+        with _writing(artifacts, "run's artifacts"):
+            client.log_artifacts(run_id, str(art))
 
     return metrics
 
@@ -503,11 +618,16 @@ def _marker_dir(sweep_dir: str | Path) -> Path:
 
 
 def _write_marker(sweep_dir: str | Path, num: Any, outcome: dict[str, Any]) -> None:
+    """The job's outcome for the sweep summary; a sweep folder that cannot take it (full) is logged, and the
+    summary counts the job as never reported."""
     folder = _marker_dir(sweep_dir)
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{num}.json.tmp"
-    tmp.write_text(json.dumps({k: _jsonable(v) for k, v in outcome.items()}, default=str))
-    tmp.replace(folder / f"{num}.json")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{num}.json.tmp"
+        tmp.write_text(json.dumps({k: _jsonable(v) for k, v in outcome.items()}, default=str))
+        tmp.replace(folder / f"{num}.json")
+    except OSError as e:
+        log.error("job %s: could not record its outcome in %s: %s", num, folder, _one_line(e))
 
 
 def read_markers(sweep_dir: str | Path) -> list[dict[str, Any]]:
@@ -548,11 +668,40 @@ def count_jobs(config: DictConfig) -> int | None:
         return None
 
 
+def check_sweep_names(config: DictConfig) -> None:
+    """`check_names` on the sweep config and on every value the sweep gives a key of NAME_KEYS (before Hydra
+    makes any job folder from them)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    check_names(config)
+    params = config.hydra.sweeper.get("params") or {}
+    args = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
+    try:
+        parsed = OverridesParser.create().parse_overrides(args)
+    except Exception:  # noqa: BLE001 - Hydra reports bad overrides itself
+        return
+    for override in parsed:
+        key = override.key_or_group
+        if key not in NAME_KEYS:
+            continue
+        try:
+            values = list(override.sweep_iterator()) if override.is_sweep_override() else [override.value()]
+        except Exception:  # noqa: BLE001 - glob() and other sweeps that need the config loader
+            continue
+        for value in values:
+            check_name(key, getattr(value, "text", value))
+
+
 class _SweepState:
     """The launching process's sweep state (module level: Hydra pickles callbacks to the workers)."""
 
     def __init__(self) -> None:
         self.result: dict[str, int] | None = None
+        self.config: DictConfig | None = None
+        """The running sweep's config (set by on_multirun_start, cleared by its summary): cli's summary if
+        Hydra itself stops half-way (a sweep folder that fills up)."""
+        self.folder: Path | None = None
+        """The Hydra run or sweep folder of this process's run or sweep (for cli's error line)."""
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -602,15 +751,25 @@ class SweepCallback(Callback):
     """
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """Before Hydra makes the run folder: a bad config, map, name, output folder or store is one line, exit 2."""
         try:
-            prepare(config)
-            self._ensure_experiment(config)
-        except USER_ERRORS:
-            return  # the task function reports it (one line, exit 2), before any run is created
+            prepare(_without_hydra(config))  # names first: hydra.run.dir is made of them
+            uri, _, experiment_id = self._ensure_experiment(config)
+            check_artifact_root(tracking.client(uri), experiment_id)
+            SWEEP.folder = check_writable(str(config.hydra.run.dir), "output folder (hydra.run.dir)")
+        except USER_ERRORS as e:
+            # Hydra turns a callback's Exception into a warning; SystemExit stops before the run folder is made
+            _say(f"error: {_one_line(e)}")
+            raise SystemExit(2) from None
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        sweep_dir = SWEEP.folder = Path(str(config.hydra.sweep.dir)).absolute()
         try:
+            check_sweep_names(config)  # before any folder is made of them
             uri, name, experiment_id = self._ensure_experiment(config)
+            check_artifact_root(tracking.client(uri), experiment_id)
+            shutil.rmtree(_marker_dir(sweep_dir), ignore_errors=True)
+            check_writable(_marker_dir(sweep_dir), "sweep folder (hydra.sweep.dir)")
         except USER_ERRORS as e:
             # Hydra turns a callback's Exception into a warning; SystemExit stops the sweep before any job
             _say(f"error: {_one_line(e)}")
@@ -618,35 +777,14 @@ class SweepCallback(Callback):
         from qpp.learn import warmup
 
         warmup()
-        sweep_dir = Path(str(config.hydra.sweep.dir))
-        shutil.rmtree(_marker_dir(sweep_dir), ignore_errors=True)
-        _marker_dir(sweep_dir).mkdir(parents=True, exist_ok=True)
+        SWEEP.config = config
         total = count_jobs(config)
         _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
              f"(id {experiment_id}) at {uri}; sweep dir {sweep_dir}")
         SWEEP.start(sweep_dir, total, _progress_enabled())
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        SWEEP.stop()
-        sweep_dir = Path(str(config.hydra.sweep.dir))
-        outcomes = read_markers(sweep_dir)
-        c = count_outcomes(outcomes)
-        total = count_jobs(config)
-        missing = (total - len(outcomes)) if total is not None and total > len(outcomes) else 0
-        c["MISSING"] = missing
-        SWEEP.result = c
-        failed = c["FAILED"] + c["INVALID"] + c["KILLED"] + missing
-        text = (f"qpp sweep done: {len(outcomes)} jobs: {c['FINISHED']} run, {c['SKIPPED']} skipped "
-                f"(a FINISHED run with the same run key exists; rerun=true forces), {failed} failed")
-        if missing:
-            text += f" ({missing} never reported)"
-        _say(text + f"; sweep dir {sweep_dir}")
-        bad = [o for o in outcomes if o.get("status") in ("FAILED", "INVALID", "KILLED")]
-        for o in bad[:20]:
-            _say(f"  {o.get('status', '?').lower()}: job {o.get('job')} ({' '.join(o.get('overrides') or [])}): "
-                 f"{o.get('error', '')}")
-        if len(bad) > 20:
-            _say(f"  ... and {len(bad) - 20} more (see {_marker_dir(sweep_dir)})")
+        summarize_sweep(config)
 
     @staticmethod
     def _ensure_experiment(config: DictConfig) -> tuple[str, str, str]:
@@ -657,6 +795,41 @@ class SweepCallback(Callback):
         except OmegaConfBaseException as e:
             raise ConfigError(_one_line(e)) from None
         return uri, name, tracking.ensure_experiment(uri, name, artifacts)
+
+
+def _without_hydra(config: DictConfig) -> DictConfig:
+    """The job's config as the task function gets it (a callback's config also holds the hydra node)."""
+    from omegaconf import open_dict, read_write
+
+    cfg = config.copy()
+    with read_write(cfg), open_dict(cfg):
+        cfg.pop("hydra", None)
+    return cfg
+
+
+def summarize_sweep(config: DictConfig, head: str = "qpp sweep done") -> None:
+    """The sweep summary from the jobs' markers (stderr), recorded in SWEEP.result for the exit status."""
+    SWEEP.stop()
+    SWEEP.config = None
+    sweep_dir = Path(str(config.hydra.sweep.dir))
+    outcomes = read_markers(sweep_dir)
+    c = count_outcomes(outcomes)
+    total = count_jobs(config)
+    missing = (total - len(outcomes)) if total is not None and total > len(outcomes) else 0
+    c["MISSING"] = missing
+    SWEEP.result = c
+    failed = c["FAILED"] + c["INVALID"] + c["KILLED"] + missing
+    text = (f"{head}: {len(outcomes)} jobs: {c['FINISHED']} run, {c['SKIPPED']} skipped "
+            f"(a FINISHED run with the same run key exists; rerun=true forces), {failed} failed")
+    if missing:
+        text += f" ({missing} never reported)"
+    _say(text + f"; sweep dir {sweep_dir}")
+    bad = [o for o in outcomes if o.get("status") in ("FAILED", "INVALID", "KILLED")]
+    for o in bad[:20]:
+        _say(f"  {o.get('status', '?').lower()}: job {o.get('job')} ({' '.join(o.get('overrides') or [])}): "
+             f"{o.get('error', '')}")
+    if len(bad) > 20:
+        _say(f"  ... and {len(bad) - 20} more (see {_marker_dir(sweep_dir)})")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -689,7 +862,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     try:
         outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1)
     except USER_ERRORS as e:
-        outcome = {"status": "INVALID", "error": _one_line(e)}
+        # refused before any run (INVALID), or a folder found full during the run (its run ended FAILED)
+        outcome = {"status": "FAILED" if getattr(e, "run_id", None) else "INVALID", "error": _one_line(e)}
         _say(f"error: job {num} ({' '.join(overrides)}): {_one_line(e)}")
     except KeyboardInterrupt:
         _write_marker(sweep_dir, num, {"status": "KILLED", "job": num, "overrides": overrides,
@@ -738,16 +912,17 @@ def cli() -> int:
     """``python -m pipelines.train``: run Hydra's main and turn user mistakes into one line and exit 2.
 
     Exit status: 0 on success (a multirun: every job FINISHED or SKIPPED), 1 when a multirun job failed
-    (or a single run raised), 2 for a user mistake (bad config, map, override or tracking store), 130 on
-    Ctrl-C, 143 on SIGTERM during a run.
+    (or a single run raised), 2 for a user mistake (bad config, map, override or tracking store; an output,
+    sweep or artifact folder that is read-only or full), 130 on Ctrl-C, 143 on SIGTERM during a run.
     """
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
     os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
+    logging.raiseExceptions = False  # a log file on a full disk: no "--- Logging error ---" tracebacks
     user_full_error = os.environ.get("HYDRA_FULL_ERROR")
     if user_full_error is None:
         os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line
-    SWEEP.result = None
+    SWEEP.result = SWEEP.config = SWEEP.folder = None
     try:
         main()
     except SystemExit as e:
@@ -763,6 +938,15 @@ def cli() -> int:
         if user_full_error is not None:
             raise
         _say(f"error: {_hydra_message(e)}")
+        return 2
+    except OSError as e:
+        # Hydra's own files (a job folder's .hydra/) when a folder fills up or turns read-only half-way
+        if e.errno not in FOLDER_ERRNOS or user_full_error is not None:
+            raise
+        where = e.filename or (f"the Hydra folder {SWEEP.folder}" if SWEEP.folder else "Hydra's job files")
+        _say(f"error: cannot write {where}: {e.strerror or e}")
+        if SWEEP.config is not None:
+            summarize_sweep(SWEEP.config, head="qpp sweep stopped")
         return 2
     finally:
         SWEEP.stop()

@@ -273,6 +273,8 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
     beside the database (``<db>-lock``); on a server, a concurrent "already exists" is read back. A
     deleted experiment of that name is an error (MLflow would refuse to log into it).
     `artifact_location` None means :func:`artifact_location_for` (``mlartifacts/<name>`` beside SQLite).
+    A store that cannot be written (a read-only or full folder) is a one-line TrackingError naming it, and a
+    database file this call created but could not fill with the schema is removed again.
     """
     configure_environment()
     uri = resolve_uri(uri)
@@ -287,29 +289,55 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
             db.parent.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise TrackingError(f"tracking.uri={uri}: cannot create the folder {db.parent} ({e.strerror})") from None
+        for path in (db.parent, db):  # SQLite writes its journal beside the database
+            if path.exists() and not os.access(path, os.W_OK):
+                raise TrackingError(f"tracking.uri={uri}: {path} is read-only (SQLite needs to write the database "
+                                    "and its journal beside it)")
     from mlflow.exceptions import MlflowException
+    from sqlalchemy.exc import SQLAlchemyError
 
-    with lock:
-        try:
-            c = client(uri)
-            exp = c.get_experiment_by_name(name)
-            if exp is None:
-                try:
-                    return c.create_experiment(name, artifact_location=artifact_location)
-                except MlflowException as e:
-                    if e.error_code != "RESOURCE_ALREADY_EXISTS":
-                        raise
-                    exp = c.get_experiment_by_name(name)
-                    if exp is None:
-                        raise
-        except MlflowException as e:
-            raise TrackingError(f"tracking store {uri}: {e.message}") from None
+    try:
+        with lock:
+            new_db = db is not None and not db.exists()
+            try:
+                c = client(uri)
+                exp = c.get_experiment_by_name(name)
+                if exp is None:
+                    try:
+                        return c.create_experiment(name, artifact_location=artifact_location)
+                    except MlflowException as e:
+                        if e.error_code != "RESOURCE_ALREADY_EXISTS":
+                            raise
+                        exp = c.get_experiment_by_name(name)
+                        if exp is None:
+                            raise
+            except (MlflowException, SQLAlchemyError) as e:
+                if new_db:
+                    _remove_database(db)
+                raise TrackingError(f"tracking store {uri}: {_store_message(e)}") from None
+    except OSError as e:  # the lock file beside the database: a read-only or full folder
+        raise TrackingError(f"tracking.uri={uri}: cannot write {e.filename or db}: {e.strerror or e}") from None
     if exp.lifecycle_stage != "active":
         raise TrackingError(
             f"MLflow experiment '{name}' is deleted; restore it (mlflow experiments restore "
             f"--experiment-id {exp.experiment_id}) or choose another name with tracking.experiment=NAME"
         )
     return exp.experiment_id
+
+
+def _store_message(e: BaseException) -> str:
+    """The first line of a store error (SQLAlchemy's own text ends in the SQL statement and a link)."""
+    inner = getattr(e, "orig", None)  # sqlalchemy: the DB-API error, e.g. "database or disk is full"
+    text = str(inner) if inner is not None else str(getattr(e, "message", e))
+    return " ".join(text.strip().splitlines()[0].split()) if text.strip() else type(e).__name__
+
+
+def _remove_database(db: Path) -> None:
+    """Remove a database file (and its journals) that this process created and could not finish."""
+    client.cache_clear()  # a client on the removed file must not be reused
+    for path in (db, Path(f"{db}-journal"), Path(f"{db}-wal"), Path(f"{db}-shm")):
+        with contextlib.suppress(OSError):
+            path.unlink()
 
 
 # --------------------------------------------------------------------------------------------------
