@@ -1,4 +1,5 @@
-"""Shared fixtures: a temporary MLflow store and a Hydra compose helper on the project's conf/ folder."""
+"""Shared fixtures and helpers: a temporary MLflow store, a Hydra compose helper on the project's conf/ folder,
+and the subprocess and store helpers of the pipeline and reliability tests."""
 
 from __future__ import annotations
 
@@ -6,10 +7,14 @@ import os
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import pytest  # noqa: E402
+
+from qpp import tracking  # noqa: E402
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder."""
@@ -51,3 +56,38 @@ def compose_config(overrides: Sequence[str] = (), return_hydra_config: bool = Fa
 def compose() -> Callable[..., object]:
     """`compose_config` as a fixture: ``compose(["algorithm=sspfq", "seed=3"])``."""
     return compose_config
+
+
+# ------------------------------------------------------------------------------------------------
+# helpers shared by the pipeline and reliability tests
+
+
+def run_pipeline(args, cwd, code=None, timeout=300, env=None) -> subprocess.CompletedProcess:
+    """``python -m pipelines.train ARGS`` (or ``python -c CODE ARGS``) in `cwd`, output captured."""
+    full_env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", **(env or {})}
+    for var in ("HYDRA_FULL_ERROR", "QPP_PROGRESS", "QPP_ARGV"):
+        full_env.pop(var, None)
+    head = [sys.executable, "-m", "pipelines.train"] if code is None else [sys.executable, "-c", code]
+    return subprocess.run([*head, *args], cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
+
+
+def all_runs(uri: str, experiment: str | None = None) -> list:
+    """Every run (any status) of the store, or of one experiment; [] when the store does not exist."""
+    path = tracking.sqlite_path(uri)
+    if path is not None and not path.exists():
+        return []
+    from mlflow.entities import ViewType
+
+    c = tracking.client(uri)
+    exps = [e for e in c.search_experiments(view_type=ViewType.ALL) if experiment in (None, e.name)]
+    if not exps:
+        return []
+    return c.search_runs([e.experiment_id for e in exps], run_view_type=ViewType.ALL, max_results=10000)
+
+
+def by_preset(runs) -> dict:
+    return {r.data.tags["qpp.preset"]: r for r in runs}
+
+
+def artifact_dir(run) -> Path:
+    return Path(run.info.artifact_uri.removeprefix("file://"))

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import CONF_DIR, compose_config
+from conftest import CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, run_pipeline
 from qpp import tracking
 from qpp.config import check_ranges
 from qpp.learn import RECORD_FIELDS
@@ -57,37 +57,6 @@ ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv", "q_table.npy", "path.
 
 # --------------------------------------------------------------------------------------------------
 # helpers
-
-
-def run_pipeline(args, cwd, code=None, timeout=300, env=None) -> subprocess.CompletedProcess:
-    """``python -m pipelines.train ARGS`` (or ``python -c CODE ARGS``) in `cwd`, output captured."""
-    full_env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", **(env or {})}
-    for var in ("HYDRA_FULL_ERROR", "QPP_PROGRESS", "QPP_ARGV"):
-        full_env.pop(var, None)
-    head = [sys.executable, "-m", "pipelines.train"] if code is None else [sys.executable, "-c", code]
-    return subprocess.run([*head, *args], cwd=cwd, env=full_env, capture_output=True, text=True, timeout=timeout)
-
-
-def all_runs(uri: str, experiment: str | None = None) -> list:
-    """Every run (any status) of the store, or of one experiment; [] when the store does not exist."""
-    path = tracking.sqlite_path(uri)
-    if path is not None and not path.exists():
-        return []
-    from mlflow.entities import ViewType
-
-    c = tracking.client(uri)
-    exps = [e for e in c.search_experiments(view_type=ViewType.ALL) if experiment in (None, e.name)]
-    if not exps:
-        return []
-    return c.search_runs([e.experiment_id for e in exps], run_view_type=ViewType.ALL, max_results=10000)
-
-
-def by_preset(runs) -> dict:
-    return {r.data.tags["qpp.preset"]: r for r in runs}
-
-
-def artifact_dir(run) -> Path:
-    return Path(run.info.artifact_uri.removeprefix("file://"))
 
 
 def summaries(runs) -> dict:
