@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from qpp.config import register_configs
 from qpp.learn import train, warmup

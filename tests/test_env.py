@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 from qpp.config import algorithm_config

@@ -11,17 +11,16 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from conftest import CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, run_pipeline
+from conftest import (CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, free_port, run_pipeline,
+                      start_mlflow_server, stop_mlflow_server)
 from qpp import tracking
 from qpp.config import check_ranges
 from qpp.learn import RECORD_FIELDS
@@ -63,12 +62,6 @@ def summaries(runs) -> dict:
     """run key -> summary metrics without the wall time (the comparable part of a run)."""
     return {r.data.tags["qpp.run_key"]: {k: v for k, v in r.data.metrics.items() if k != "train_seconds"}
             for r in runs}
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 TINY = ["experiment=table2", "seed=0", "train.max_episodes=120"]
@@ -586,25 +579,9 @@ def test_submitit_local_sweep(tmp_path):
 def test_sweep_into_a_real_mlflow_server(tmp_path):
     """With tracking.uri=http://127.0.0.1:PORT a sweep logs its runs, artifacts included, to an mlflow server."""
     port = free_port()
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
-    server = subprocess.Popen(
-        [str(Path(sys.executable).parent / "mlflow"), "server", "--host", "127.0.0.1", "--port", str(port),
-         "--backend-store-uri", f"sqlite:///{tmp_path}/server.db", "--artifacts-destination",
-         str(tmp_path / "server-artifacts"), "--workers", "1"],
-        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    server = start_mlflow_server(tmp_path, port)
     uri = f"http://127.0.0.1:{port}"
     try:
-        import requests
-
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            try:
-                if requests.get(f"{uri}/health", timeout=1).status_code == 200:
-                    break
-            except requests.RequestException:
-                pass
-            assert server.poll() is None, "mlflow server exited"
-            time.sleep(0.5)
         proc = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
                              f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path, timeout=600)
         assert proc.returncode == 0, proc.stderr[-3000:]
@@ -618,9 +595,4 @@ def test_sweep_into_a_real_mlflow_server(tmp_path):
                               f"hydra.sweep.dir={tmp_path / 'sw2'}"], cwd=tmp_path, timeout=600)
         assert again.returncode == 0 and "0 run, 2 skipped" in again.stderr
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        try:
-            server.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-            server.wait()
+        stop_mlflow_server(server)

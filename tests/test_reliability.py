@@ -14,8 +14,6 @@ import hashlib
 import os
 import re
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import time
@@ -26,7 +24,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, run_pipeline
+from conftest import (CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, free_port, run_pipeline,
+                      start_mlflow_server, stop_mlflow_server)
 from qpp import tracking
 
 ROOT = CONF_DIR.parent
@@ -58,12 +57,6 @@ def fingerprints(runs) -> dict:
             "metrics": {k: v for k, v in sorted(r.data.metrics.items()) if k != "train_seconds"},
             "episodes.csv": sha(folder / "episodes.csv"), "q_table.npy": sha(folder / "q_table.npy")}
     return out
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _mount_tmpfs(path: Path, options: str) -> bool:
@@ -490,39 +483,6 @@ sys.exit(cli())
 """
 
 
-def _start_server(tmp_path: Path, port: int) -> subprocess.Popen:
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
-    server = subprocess.Popen(
-        [str(Path(sys.executable).parent / "mlflow"), "server", "--host", "127.0.0.1", "--port", str(port),
-         "--backend-store-uri", f"sqlite:///{tmp_path}/server.db", "--artifacts-destination",
-         str(tmp_path / "server-artifacts"), "--workers", "1"],
-        cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    import requests
-
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        try:
-            if requests.get(f"http://127.0.0.1:{port}/health", timeout=1).status_code == 200:
-                return server
-        except requests.RequestException:
-            pass
-        assert server.poll() is None, "mlflow server exited"
-        time.sleep(0.5)
-    raise AssertionError("mlflow server did not start")
-
-
-def _stop_server(server: subprocess.Popen) -> None:
-    try:
-        os.killpg(server.pid, signal.SIGTERM)
-    except ProcessLookupError:
-        return
-    try:
-        server.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        os.killpg(server.pid, signal.SIGKILL)
-        server.wait()
-
-
 @pytest.mark.slow
 def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path):
     """The server killed while job 0 trains: the sweep ends non-zero within seconds, no run is FINISHED; with the
@@ -530,7 +490,7 @@ def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path
     port = free_port()
     uri = f"http://127.0.0.1:{port}"
     args = ["-m", *TINY, f"tracking.uri={uri}"]
-    server = _start_server(tmp_path, port)
+    server = start_mlflow_server(tmp_path, port)
     try:
         start = time.monotonic()
         proc = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path,
@@ -540,8 +500,8 @@ def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path
         assert f"cannot reach the MLflow tracking server at {uri}" in proc.stderr
         assert elapsed < 90, elapsed
     finally:
-        _stop_server(server)
-    server = _start_server(tmp_path, port)
+        stop_mlflow_server(server)
+    server = start_mlflow_server(tmp_path, port)
     try:
         assert [r.info.status for r in all_runs(uri, "table2")] == ["RUNNING"]  # left by the dead server, not FINISHED
         again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw2"], cwd=tmp_path)
@@ -549,7 +509,7 @@ def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path
         status = sorted(r.info.status for r in all_runs(uri, "table2"))
         assert status == ["FINISHED", "FINISHED", "KILLED"]
     finally:
-        _stop_server(server)
+        stop_mlflow_server(server)
         tracking.client.cache_clear()
 
 
