@@ -110,7 +110,7 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
 
 @njit(cache=True)
 def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, eps_given, patience, stop,
-              judge, budget, Q, next_state, reward, gamma, start, goal, max_steps, rng,
+              judge, budget, steps_before, Q, next_state, reward, gamma, start, goal, max_steps, rng,
               bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
               model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
               pred, pred_count, heap_p, heap_i, heap_size, queued,
@@ -121,11 +121,10 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
     With `judge` the greedy path and convergence follow each episode here (variants without episode-level
     Python pieces run whole in one call, stopping at convergence when `stop`); without it the caller does
     its share-set work first and then calls ``convergence.after_episode`` itself. `budget` > 0 stops after
-    the episode at which the run's environment steps (counted from episode 1) reach it.
+    the episode at which the run's environment steps (`steps_before` of the episodes before e_first,
+    plus these) reach it.
     """
-    total = 0
-    for i in range(e_first - 1):
-        total += int(rec[R_STEPS, i])
+    total = steps_before
     for e in range(e_first, e_last + 1):
         lr = learning_rate.rate(lr_mode, alpha, lambda_a, e)
         eps = pathnum.scheduled(eps_mode, eps_initial, e, eps_given)

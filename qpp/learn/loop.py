@@ -209,10 +209,10 @@ def train(
     lr_mode, eps_mode = lr_schedule.mode_of(algo.learning_rate), pathnum.mode_of(eps_cfg)
     eps = float(eps_cfg.initial)
 
-    def block(e_first: int, e_last: int, judge: bool) -> int:
+    def block(e_first: int, e_last: int, judge: bool, steps_before: int = 0) -> int:
         return ep.run_block(
             e_first, e_last, lr_mode, float(algo.alpha), float(algo.learning_rate.lambda_a), eps_mode,
-            float(eps_cfg.initial), eps, patience, stop, judge, budget,
+            float(eps_cfg.initial), eps, patience, stop, judge, budget, steps_before,
             Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, rng,
             bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
             model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
@@ -232,9 +232,9 @@ def train(
             if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
                 eps = path_number_update(eps_cfg, eps, library.n_joining, e - 1)
             if library is None:
-                block(e, e, True)
+                block(e, e, True, total_steps)
             else:
-                block(e, e, False)
+                block(e, e, False, total_steps)
                 steps = int(stats[ep.STEPS])
                 q_up = 0
                 if stats[ep.REACHED]:
