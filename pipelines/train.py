@@ -506,7 +506,28 @@ def run_job(
         for older in tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",)):
             if older.info.run_id != run_id:
                 client.set_tag(older.info.run_id, "qpp.superseded_by", run_id)
+    _freeze_heap()
     return outcome
+
+
+_heap_frozen = False
+
+
+def _freeze_heap() -> None:
+    """Once per process, after its first run: collect garbage, then freeze what is left.
+
+    By then Hydra, MLflow, SQLAlchemy, matplotlib and numba are imported and warm: several hundred
+    thousand long-lived objects that every full pass of Python's cyclic collector would walk again
+    (~40 ms a run, more than a q run's training). `gc.freeze` moves them to the permanent generation,
+    which the collector skips; objects of later runs are collected as usual.
+    """
+    global _heap_frozen
+    if not _heap_frozen:
+        import gc
+
+        gc.collect()
+        gc.freeze()
+        _heap_frozen = True
 
 
 def _write_summary_quietly(out: Path | None, outcome: dict[str, Any]) -> None:

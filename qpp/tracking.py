@@ -11,7 +11,8 @@ Known MLflow 3 pitfalls handled here:
 * a new SQLite database raced by parallel processes crashes on schema creation, and two processes
   creating the same experiment race too: :func:`ensure_experiment` creates schema and experiment under a
   file lock (SQLite) or retries on "already exists" (server), and returns the id that runs then name;
-* ``log_metric`` costs ~7 ms a call: series go through ``log_batch`` in chunks of 1000 (:func:`log_series`);
+* ``log_metric`` costs ~7 ms a call and ``log_batch`` ~70 us a value on SQLite: a run's series go into a
+  SQL store as one bulk insert, elsewhere through ``log_batch`` in chunks of 1000 (:func:`log_series`);
 * telemetry is disabled and SQLAlchemy 2.1's deprecation warning on every store start is filtered
   (:func:`configure_environment`).
 
@@ -479,31 +480,96 @@ def _finite(value: Any) -> bool:
 
 def log_metrics(c: Any, run_id: str, metrics: Mapping[str, Any], step: int = 0) -> None:
     """Scalar metrics in one batch; None and NaN values are left out (never logged as 0 or NaN)."""
-    from mlflow.entities import Metric
-
     ts = int(time.time() * 1000)
-    items = [Metric(k, float(v), ts, step) for k, v in metrics.items() if _finite(v)]
-    for chunk in _chunks(items, 1000):
-        c.log_batch(run_id, metrics=chunk, synchronous=True)
+    _log_metric_rows(c, run_id, [(k, float(v), ts, step) for k, v in metrics.items() if _finite(v)])
 
 
 def log_series(c: Any, run_id: str, series: Mapping[str, Any], steps: Any, prefix: str = "") -> int:
-    """Per-episode series ``<prefix><name>`` with step = `steps[i]`, via log_batch in chunks of 1000.
+    """Per-episode series ``<prefix><name>`` with step = `steps[i]`; returns the number of values logged.
 
     NaN entries are skipped (for example greedy_path_length of an episode whose greedy path missed the
-    goal). Returns the number of metric values logged.
+    goal). On a SQL store the values go in as one bulk insert (:func:`_bulk_insert_metrics`), elsewhere
+    through ``log_batch`` in chunks of 1000.
     """
-    from mlflow.entities import Metric
-
     ts = int(time.time() * 1000)
     steps = [int(s) for s in steps]
-    items = []
+    rows = []
     for name, values in series.items():
         key = prefix + name
         for step, value in zip(steps, values):
             value = float(value)
             if math.isfinite(value):
-                items.append(Metric(key, value, ts, step))
-    for chunk in _chunks(items, 1000):
+                rows.append((key, value, ts, step))
+    _log_metric_rows(c, run_id, rows)
+    return len(rows)
+
+
+METRIC_KEY = re.compile(r"^[\w\-. /:]{1,250}$")
+"""Metric names MLflow accepts (alphanumerics, ``_ - . / :`` and spaces, at most 250 characters)."""
+
+
+def _log_metric_rows(c: Any, run_id: str, rows: list[tuple[str, float, int, int]]) -> None:
+    """Log (key, value, timestamp, step) rows: one bulk insert on a SQL store, else log_batch chunks."""
+    if not rows:
+        return
+    store = _sql_store(c)
+    if store is not None and _bulk_insert_metrics(store, run_id, rows):
+        return
+    from mlflow.entities import Metric
+
+    for chunk in _chunks([Metric(*row) for row in rows], 1000):
         c.log_batch(run_id, metrics=chunk, synchronous=True)
-    return len(items)
+
+
+def _sql_store(c: Any) -> Any:
+    """The SQLAlchemy store behind client `c` (SQLite, or any database URI), or None (a server)."""
+    try:
+        from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+        store = c._tracking_client.store
+    except (ImportError, AttributeError):  # an MLflow whose internals moved: log_batch still works
+        return None
+    return store if isinstance(store, SqlAlchemyStore) else None
+
+
+def _bulk_insert_metrics(store: Any, run_id: str, rows: list[tuple[str, float, int, int]]) -> bool:
+    """Insert finite metric rows into a SQL store in one transaction; False if this path cannot be taken.
+
+    What ``log_batch`` does, without its per-value ORM objects (~70 us each, most of a run's logging
+    cost on SQLite): the run must be active, then one executemany INSERT into ``metrics`` and MLflow's own
+    ``_update_latest_metrics_if_necessary`` for the newest value of each key (``latest_metrics``, what
+    ``search_runs`` returns). Returns False, having written nothing, when a value is already stored (the
+    same key, step, timestamp and value: log_batch skips those) or MLflow's store internals have moved;
+    the caller then falls back to log_batch. Other store errors (full disk, locked) propagate as
+    MlflowException, as log_batch's would.
+    """
+    bad = next((k for k, *_ in rows if not METRIC_KEY.match(k)), None)
+    if bad is not None:
+        return False  # log_batch raises MLflow's own error for it
+    try:
+        import sqlalchemy
+        from mlflow.exceptions import MlflowException
+        from mlflow.store.tracking.dbmodels.models import SqlMetric
+    except ImportError:
+        return False
+    latest: dict[str, tuple[str, float, int, int]] = {}
+    for row in rows:
+        best = latest.get(row[0])
+        if best is None or (row[3], row[2], row[1]) > (best[3], best[2], best[1]):
+            latest[row[0]] = row
+    values = [{"run_uuid": run_id, "key": k, "value": v, "timestamp": t, "step": s, "is_nan": False}
+              for k, v, t, s in rows]
+    try:
+        with store.ManagedSessionMaker(read_only=False) as session:
+            store._check_run_is_active(store._get_run(run_uuid=run_id, session=session))
+            session.execute(sqlalchemy.insert(SqlMetric), values)
+            store._update_latest_metrics_if_necessary(
+                [SqlMetric(run_uuid=run_id, key=k, value=v, timestamp=t, step=s, is_nan=False)
+                 for k, v, t, s in latest.values()], session)
+    except MlflowException as e:
+        if isinstance(e.__cause__, (sqlalchemy.exc.IntegrityError, AttributeError, TypeError)):
+            return False  # rolled back by the session maker
+        raise
+    except (AttributeError, TypeError):
+        return False
+    return True

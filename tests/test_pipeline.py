@@ -189,6 +189,22 @@ def test_run_job_logs_one_finished_run_and_job_files(compose, tmp_store, tmp_pat
         "experiment_id"]
 
 
+def test_first_run_of_a_process_freezes_the_heap_once(compose, tmp_store, tmp_path, monkeypatch):
+    """After the first run the imported libraries' objects are frozen (the cyclic collector skips them);
+    later runs freeze nothing more, so no run's garbage is kept."""
+    import gc
+
+    import pipelines.train as pt
+
+    gc.unfreeze()
+    monkeypatch.setattr(pt, "_heap_frozen", False)
+    pt.run_job(compose(["seed=8", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
+    frozen = gc.get_freeze_count()
+    assert frozen > 100_000  # Hydra, MLflow, SQLAlchemy, numba: hundreds of thousands of objects
+    pt.run_job(compose(["seed=9", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
+    assert gc.get_freeze_count() <= frozen  # frozen objects still die by reference count
+
+
 def test_second_run_skips_and_rerun_supersedes(compose, tmp_store, tmp_path):
     """The same config again logs nothing (SKIPPED); rerun=true logs a new run and tags the old superseded."""
     from pipelines.train import run_job

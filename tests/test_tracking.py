@@ -105,6 +105,70 @@ def test_log_series_batches_and_skips_nan(tmp_store):
     assert len(c.get_metric_history(run_id, "train/w")) == 2500
 
 
+def _history(c, run_id, key):
+    return sorted((m.step, m.timestamp, m.value) for m in c.get_metric_history(run_id, key))
+
+
+def test_bulk_insert_stores_what_log_batch_stores(tmp_store, monkeypatch):
+    """The SQL fast path is taken with the pinned MLflow and leaves the same histories and latest values
+    (what search_runs returns) as log_batch, also when a newer value of a key was logged before."""
+    from mlflow.entities import Metric
+
+    eid = tracking.ensure_experiment(tmp_store, "bulk")
+    c = tracking.client(tmp_store)
+    taken = []
+    real = tracking._bulk_insert_metrics
+    monkeypatch.setattr(tracking, "_bulk_insert_metrics", lambda *a: taken.append(real(*a)) or taken[-1])
+    series = {"up": [float(i) for i in range(1, 301)], "down": [300.0 - i for i in range(300)],
+              "gap": [math.nan if i % 3 else 0.5 * i for i in range(300)]}
+    runs = {}
+    for path in ("bulk", "log_batch"):
+        if path == "log_batch":
+            monkeypatch.setattr(tracking, "_sql_store", lambda c: None)
+        run_id = c.create_run(eid).info.run_id
+        c.log_batch(run_id, metrics=[Metric("train/up", -1.0, 0, 500)], synchronous=True)  # newer, logged first
+        tracking.log_series(c, run_id, series, range(1, 301), prefix="train/")
+        tracking.log_metrics(c, run_id, {"episodes": 42, "censored": None})
+        runs[path] = run_id
+    assert taken == [True, True]  # the log_batch run never reached it
+    fast, slow = runs["bulk"], runs["log_batch"]
+    for key in ("train/up", "train/down", "train/gap"):
+        assert [h[0] for h in _history(c, fast, key)] == [h[0] for h in _history(c, slow, key)]
+        assert [h[2] for h in _history(c, fast, key)] == [h[2] for h in _history(c, slow, key)]
+    assert len(_history(c, fast, "train/up")) == 301 and len(_history(c, fast, "train/gap")) == 100
+    latest = c.get_run(fast).data.metrics
+    assert latest == c.get_run(slow).data.metrics
+    assert latest == {"train/up": -1.0, "train/down": 1.0, "train/gap": 148.5, "episodes": 42.0}
+    found = c.search_runs([eid], filter_string="metrics.`train/down` = 1", max_results=10)
+    assert {r.info.run_id for r in found} == {fast, slow}
+
+
+def test_bulk_insert_falls_back_on_values_already_stored(tmp_store):
+    """Logging a series twice (same values, steps and timestamp) takes log_batch, which skips duplicates."""
+    eid = tracking.ensure_experiment(tmp_store, "twice")
+    c = tracking.client(tmp_store)
+    run_id = c.create_run(eid).info.run_id
+    store = tracking._sql_store(c)
+    rows = [("train/x", float(i), 1000, i) for i in range(50)]
+    assert tracking._bulk_insert_metrics(store, run_id, rows) is True
+    assert tracking._bulk_insert_metrics(store, run_id, rows + [("train/x", 99.0, 1000, 99)]) is False
+    assert len(_history(c, run_id, "train/x")) == 50  # the failed insert left nothing behind
+    tracking._log_metric_rows(c, run_id, rows + [("train/x", 99.0, 1000, 99)])
+    assert len(_history(c, run_id, "train/x")) == 51 and c.get_run(run_id).data.metrics == {"train/x": 99.0}
+
+
+def test_bulk_insert_refuses_a_deleted_run_like_log_batch(tmp_store):
+    """A deleted run cannot take metrics on either path: the same MlflowException."""
+    from mlflow.exceptions import MlflowException
+
+    eid = tracking.ensure_experiment(tmp_store, "deleted")
+    c = tracking.client(tmp_store)
+    run_id = c.create_run(eid).info.run_id
+    c.delete_run(run_id)
+    with pytest.raises(MlflowException, match="must be in the 'active' state"):
+        tracking.log_series(c, run_id, {"x": [1.0, 2.0]}, [1, 2])
+
+
 def test_log_metrics_leaves_out_none_and_nan(tmp_store):
     """Summary metrics that are None (censored) or NaN are not logged at all."""
     eid = tracking.ensure_experiment(tmp_store, "summary")
