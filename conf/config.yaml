@@ -8,6 +8,7 @@ defaults:
   - tracking: sqlite    # where runs go: the embedded SQLite store, or server
   - experiment: null    # a named sweep: conf/experiment/ (table1..table4, ablations, baselines)
   - override hydra/callbacks: qpp   # once-per-sweep work: MLflow schema and experiment, progress, summary
+  - override hydra/sweeper: qpp     # the basic sweeper, checking a sweep's configs in a few composes
   - _self_
 
 seed: 0

@@ -672,9 +672,9 @@ def count_outcomes(outcomes: Sequence[dict[str, Any]]) -> dict[str, int]:
 
 
 def count_jobs(config: DictConfig) -> int | None:
-    """Number of jobs Hydra's basic sweeper will launch (config sweep params + command line), or None."""
+    """Number of jobs the basic (or qpp) sweeper will launch (config sweep params + command line), or None."""
     try:
-        if "BasicSweeper" not in str(config.hydra.sweeper.get("_target_", "")):
+        if not str(config.hydra.sweeper.get("_target_", "")).endswith(("BasicSweeper", "QppSweeper")):
             return None
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -929,6 +929,19 @@ def _hydra_message(e: BaseException) -> str:
     return _one_line(first)
 
 
+def _register_sweeper() -> None:
+    """Register hydra/sweeper=qpp's class with Hydra (an editable install hides it from Hydra's plugin scan).
+
+    The scan runs first (`Plugins.instance`): it re-executes the plugin modules, and the sweeper must
+    subclass the `BasicSweeper` that results."""
+    from hydra.core.plugins import Plugins
+
+    plugins = Plugins.instance()
+    from hydra_plugins.qpp_sweeper import QppSweeper
+
+    plugins.register(QppSweeper)
+
+
 def cli() -> int:
     """``python -m pipelines.train``: run Hydra's main and turn user mistakes into one line and exit 2.
 
@@ -944,6 +957,7 @@ def cli() -> int:
     if user_full_error is None:
         os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line
     SWEEP.result = SWEEP.config = SWEEP.folder = None
+    _register_sweeper()
     try:
         main()
     except SystemExit as e:

@@ -1,0 +1,121 @@
+"""hydra/sweeper=qpp: Hydra's basic sweeper whose pre-launch check composes once per config-group choice.
+
+Its check must refuse exactly the sweeps that Hydra's own check refuses, with the same exception and
+message, while composing far fewer configs.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import pytest
+
+from conftest import CONF_DIR, all_runs, run_pipeline
+
+GOOD = [["algorithm=q", "seed=0"], ["algorithm=q", "seed=1"], ["algorithm=sspfq", "seed=0"],
+        ["algorithm=sspfq", "seed=1"], ["algorithm=q", "seed=2"]]
+
+BATCHES = {
+    "good": GOOD,
+    "bad seed in the last job": [*GOOD, ["algorithm=sspfq", "seed=abc"]],
+    "unknown group option": [["algorithm=q"], ["algorithm=nope"]],
+    "unknown key in the second job only": [["seed=1"], ["seed=1", "no_such_key=1"]],
+    "bad type under a preset": [["algorithm=q", "algorithm.alpha=0.5"], ["algorithm=q", "algorithm.alpha=x"]],
+    "good value under a preset": [["algorithm=q", "algorithm.alpha=0.5"], ["algorithm=q", "algorithm.alpha=0.25"]],
+    "value overrides across maps": [["map=env2", "map.moves=8"], ["map=env1", "map.moves=4"]],
+    "bad int under a map": [["map=env2", "map.moves=8"], ["map=env2", "map.moves=eight"]],
+    "append, each job alone": [["+extra=1"], ["+extra=2"]],
+    "append onto an existing key": [["seed=1"], ["+seed=2"]],
+    "delete a key": [["seed=1"], ["~rerun"]],
+    "dict value": [["train={max_episodes: 5}"], ["train={max_episodes: x}"]],
+    "hydra key": [["seed=1"], ["hydra.job.name=x"], ["hydra.no_such=1"]],
+    "experiment and map groups": [["experiment=table2", "map=env1"], ["experiment=table4", "map=env2"]],
+}
+
+
+@pytest.fixture(scope="module")
+def hydra_loader():
+    """Hydra's config loader and the master (sweep) config of qpp's config.yaml, as in a multirun."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from qpp.config import register_configs
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        master = compose("config", return_hydra_config=True)
+        yield GlobalHydra.instance().config_loader(), master
+
+
+def _outcome(check, batch):
+    try:
+        check(batch)
+    except Exception as e:  # noqa: BLE001 - the outcome is what is compared
+        return type(e).__name__, str(e)
+    return None
+
+
+def _counting(loader, calls):
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(loader, name)
+
+        def load_sweep_config(self, **kwargs):
+            calls.append(kwargs["sweep_overrides"])
+            return loader.load_sweep_config(**kwargs)
+
+    return Counting()
+
+
+@pytest.mark.parametrize("name", list(BATCHES))
+def test_qpp_check_refuses_what_hydras_refuses_with_the_same_error(hydra_loader, name):
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra_plugins.qpp_sweeper import validate_batch
+
+    loader, master = hydra_loader
+    batch = BATCHES[name]
+    hydra_sweeper = SimpleNamespace(hydra_context=SimpleNamespace(config_loader=loader), config=master)
+    theirs = _outcome(lambda b: BasicSweeper.validate_batch_is_legal(hydra_sweeper, b), batch)
+    ours = _outcome(lambda b: validate_batch(loader, master, b), batch)
+    assert ours == theirs
+    if name in ("good", "bad seed in the last job"):
+        assert (theirs is None) == (name == "good")
+    if name.startswith("bad") or name in ("unknown group option", "unknown key in the second job only"):
+        assert theirs is not None  # the cases meant to fail do fail
+
+
+def test_jobs_sharing_their_groups_are_composed_once(hydra_loader):
+    """Five jobs over two presets: two full composes (Hydra's check does five)."""
+    from hydra_plugins.qpp_sweeper import validate_batch
+
+    loader, master = hydra_loader
+    calls: list = []
+    validate_batch(_counting(loader, calls), master, GOOD)
+    assert calls == [["algorithm=q", "seed=0"], ["algorithm=sspfq", "seed=0"]]
+    calls.clear()
+    validate_batch(_counting(loader, calls), master, BATCHES["append, each job alone"])
+    assert len(calls) == 2  # '+key' jobs are composed in full
+
+
+def test_sweep_with_a_bad_value_in_its_last_job_stops_before_any_job(tmp_path):
+    """-m seed=0,1,abc: one error line naming the value, exit 2, no job folder and no run."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    proc = run_pipeline(["-m", "experiment=table2", "seed=0,1,abc", "train.max_episodes=20", f"tracking.uri={uri}",
+                         f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert lines[-1].startswith("error: ") and "seed=abc" in lines[-1], proc.stderr[-2000:]
+    assert all_runs(uri) == []
+    assert not [p for p in (tmp_path / "sw").glob("*") if p.is_dir() and not p.name.startswith(".")]
+
+
+def test_sweeps_run_on_the_qpp_sweeper_and_on_hydras(tmp_path):
+    """The default sweeper is qpp's; hydra/sweeper=basic still runs the same sweep (same two runs)."""
+    for sweeper in ("qpp", "basic"):
+        uri = f"sqlite:///{tmp_path}/{sweeper}.db"
+        proc = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=20", f"tracking.uri={uri}",
+                             f"hydra.sweep.dir={tmp_path}/{sweeper}", f"hydra/sweeper={sweeper}"], cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        multirun = (tmp_path / sweeper / "multirun.yaml").read_text()
+        assert ("QppSweeper" in multirun) == (sweeper == "qpp")
+        assert sorted(r.data.tags["qpp.preset"] for r in all_runs(uri)) == ["q", "sspfq"]
