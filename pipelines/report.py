@@ -90,4 +90,8 @@ def cli() -> int:
 if __name__ == "__main__":
     from pipelines.report import cli as _cli
 
-    sys.exit(_cli())
+    code = _cli()
+    import gc
+
+    gc.freeze()  # exiting: the interpreter's shutdown then skips a cyclic-GC walk over every library (~0.5 s)
+    sys.exit(code)

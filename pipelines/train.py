@@ -278,9 +278,12 @@ def _local_folder(uri: str | None) -> Path | None:
     return Path(uri) if "://" not in uri else None
 
 
-def check_artifact_root(client: Any, experiment_id: str) -> None:
-    """OutputError unless the experiment's artifact folder (when local) can be written."""
-    folder = _local_folder(client.get_experiment(experiment_id).artifact_location)
+def check_artifact_root(client: Any, experiment_id: str, location: str | None = None) -> None:
+    """OutputError unless the experiment's artifact folder (when local) can be written; a known `location`
+    spares the client's lookup."""
+    if location is None:
+        location = client.get_experiment(experiment_id).artifact_location
+    folder = _local_folder(location)
     if folder is not None:
         check_writable(folder, "artifact folder")
 
@@ -766,8 +769,8 @@ SWEEP = _SweepState()
 class SweepCallback(Callback):
     """Hydra callback (conf/hydra/callbacks/qpp.yaml): the work done once per run or sweep, before any job.
 
-    Creates the MLflow schema and experiment (so parallel jobs never race on them), compiles or loads the
-    numba kernels once (so workers only read the cache), shows a progress line, and at the end prints the
+    Creates the MLflow schema and experiment (so parallel jobs never race on them), compiles the numba
+    kernels once if their cache is cold (so workers only read it), shows a progress line, and at the end prints the
     sweep summary and records it for the exit status. Stateless: Hydra pickles it to the workers.
     """
 
@@ -787,17 +790,24 @@ class SweepCallback(Callback):
         sweep_dir = SWEEP.folder = Path(str(config.hydra.sweep.dir)).absolute()
         try:
             check_sweep_names(config)  # before any folder is made of them
-            uri, name, experiment_id = self._ensure_experiment(config)
-            check_artifact_root(tracking.client(uri), experiment_id)
+            uri, name = self._store(config)
+            known = tracking.known_experiment(uri, name)  # ~ms; MLflow's imports cost ~1.6 s before any job
+            if known is not None:
+                experiment_id, location = known
+                check_artifact_root(None, experiment_id, location)
+            else:
+                uri, name, experiment_id = self._ensure_experiment(config)
+                check_artifact_root(tracking.client(uri), experiment_id)
             shutil.rmtree(_marker_dir(sweep_dir), ignore_errors=True)
             check_writable(_marker_dir(sweep_dir), "sweep folder (hydra.sweep.dir)")
         except USER_ERRORS as e:
             # Hydra turns a callback's Exception into a warning; SystemExit stops the sweep before any job
             _say(f"error: {_one_line(e)}")
             raise SystemExit(2) from None
-        from qpp.learn import warmup
+        from qpp.learn import kernels_cached, warmup
 
-        warmup()
+        if not kernels_cached():
+            warmup()  # compile here once, so that parallel workers only load the cache
         SWEEP.config = config
         total = count_jobs(config)
         _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
@@ -808,10 +818,17 @@ class SweepCallback(Callback):
         summarize_sweep(config)
 
     @staticmethod
-    def _ensure_experiment(config: DictConfig) -> tuple[str, str, str]:
+    def _store(config: DictConfig) -> tuple[str, str]:
+        """The tracking URI and the MLflow experiment name of `config`."""
         try:
-            uri = tracking.resolve_uri(config.tracking.uri)
-            name = tracking.experiment_name(config)
+            return tracking.resolve_uri(config.tracking.uri), tracking.experiment_name(config)
+        except OmegaConfBaseException as e:
+            raise ConfigError(_one_line(e)) from None
+
+    @staticmethod
+    def _ensure_experiment(config: DictConfig) -> tuple[str, str, str]:
+        uri, name = SweepCallback._store(config)
+        try:
             artifacts = tracking.artifact_location_for(uri, name, config.tracking.get("artifacts"))
         except OmegaConfBaseException as e:
             raise ConfigError(_one_line(e)) from None
@@ -1001,4 +1018,8 @@ if __name__ == "__main__":
     # submitit pickle are `pipelines.train.*` (importable in the workers), not `__main__.*`.
     from pipelines.train import cli as _cli
 
-    sys.exit(_cli())
+    code = _cli()
+    import gc
+
+    gc.freeze()  # exiting: the interpreter's shutdown then skips a cyclic-GC walk over every library (~0.5 s)
+    sys.exit(code)

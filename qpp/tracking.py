@@ -54,6 +54,7 @@ __all__ = [
     "flatten_params",
     "git_commit",
     "is_server",
+    "known_experiment",
     "log_metrics",
     "log_params",
     "log_series",
@@ -305,7 +306,8 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
                 exp = c.get_experiment_by_name(name)
                 if exp is None:
                     try:
-                        return c.create_experiment(name, artifact_location=artifact_location)
+                        tags = {CHECKED_TAG: _mlflow_version()} if db is not None else None
+                        return c.create_experiment(name, artifact_location=artifact_location, tags=tags)
                     except MlflowException as e:
                         if e.error_code != "RESOURCE_ALREADY_EXISTS":
                             raise
@@ -323,7 +325,47 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
             f"MLflow experiment '{name}' is deleted; restore it (mlflow experiments restore "
             f"--experiment-id {exp.experiment_id}) or choose another name with tracking.experiment=NAME"
         )
+    if db is not None and exp.tags.get(CHECKED_TAG) != _mlflow_version():
+        with contextlib.suppress(MlflowException, SQLAlchemyError):  # only a shortcut for the next sweep is lost
+            c.set_experiment_tag(exp.experiment_id, CHECKED_TAG, _mlflow_version())
     return exp.experiment_id
+
+
+CHECKED_TAG = "qpp.checked_with_mlflow"
+"""Experiment tag: the MLflow version whose store (schema verified) last opened the experiment in
+`ensure_experiment`; what lets :func:`known_experiment` trust a SQLite store without importing MLflow."""
+
+
+def _mlflow_version() -> str:
+    from importlib.metadata import version
+
+    return version("mlflow")
+
+
+def known_experiment(uri: str, name: str) -> tuple[str, str] | None:
+    """(id, artifact location) of the active experiment `name` in an existing SQLite store, read with
+    sqlite3 in a few milliseconds instead of MLflow's ~1.6 s of imports and schema checks; None unless
+    `ensure_experiment` has opened it with the installed MLflow (its `CHECKED_TAG`), or on any doubt (no
+    such file, a read-only one, a locked or foreign database). A sweep's launching process uses it before its workers start.
+    """
+    import sqlite3
+    from importlib.metadata import PackageNotFoundError
+
+    db = sqlite_path(resolve_uri(uri))
+    if db is None or not db.is_file() or not (os.access(db, os.W_OK) and os.access(db.parent, os.W_OK)):
+        return None  # ensure_experiment names what is wrong
+    try:
+        con = sqlite3.connect(f"{db.as_uri()}?mode=ro", uri=True, timeout=5)
+        try:
+            row = con.execute(
+                "SELECT e.experiment_id, e.artifact_location FROM experiments e JOIN experiment_tags t "
+                "ON t.experiment_id = e.experiment_id WHERE e.name = ? AND e.lifecycle_stage = 'active' "
+                "AND t.key = ? AND t.value = ?", (name, CHECKED_TAG, _mlflow_version())).fetchone()
+        finally:
+            con.close()
+    except (sqlite3.Error, PackageNotFoundError):
+        return None
+    return (str(row[0]), str(row[1])) if row else None
 
 
 def _store_message(e: BaseException) -> str:

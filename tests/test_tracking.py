@@ -169,6 +169,33 @@ def test_bulk_insert_refuses_a_deleted_run_like_log_batch(tmp_store):
         tracking.log_series(c, run_id, {"x": [1.0, 2.0]}, [1, 2])
 
 
+def test_known_experiment_only_trusts_experiments_checked_with_this_mlflow(tmp_store):
+    """An experiment ensure_experiment made (or opened) is read back by sqlite3; one MLflow made alone, a
+    deleted one, one checked by another MLflow version, a missing name or file give None."""
+    assert tracking.known_experiment(tmp_store.replace("mlflow.db", "none.db"), "x") is None
+    eid = tracking.ensure_experiment(tmp_store, "checked")
+    c = tracking.client(tmp_store)
+    assert tracking.known_experiment(tmp_store, "checked") == (eid, c.get_experiment(eid).artifact_location)
+    assert tracking.known_experiment(tmp_store, "missing") is None
+    plain = c.create_experiment("plain")
+    assert tracking.known_experiment(tmp_store, "plain") is None
+    assert tracking.ensure_experiment(tmp_store, "plain") == plain  # opening it checks it
+    assert tracking.known_experiment(tmp_store, "plain")[0] == plain
+    c.set_experiment_tag(plain, tracking.CHECKED_TAG, "2.0.0")
+    assert tracking.known_experiment(tmp_store, "plain") is None
+    c.delete_experiment(eid)
+    assert tracking.known_experiment(tmp_store, "checked") is None
+
+
+def test_known_experiment_reads_the_store_without_importing_mlflow(tmp_store):
+    """The launching process of a sweep into a known experiment never pays MLflow's imports."""
+    eid = tracking.ensure_experiment(tmp_store, "fast")
+    code = ("import sys; from qpp import tracking; print(tracking.known_experiment(sys.argv[1], 'fast')[0]); "
+            "print(sorted(m for m in ('mlflow', 'sqlalchemy', 'alembic') if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", code, tmp_store], capture_output=True, text=True, check=True)
+    assert proc.stdout.split("\n")[:2] == [eid, "[]"]
+
+
 def test_log_metrics_leaves_out_none_and_nan(tmp_store):
     """Summary metrics that are None (censored) or NaN are not logged at all."""
     eid = tracking.ensure_experiment(tmp_store, "summary")

@@ -112,6 +112,9 @@ def warmup() -> None:
         {"traces": {"enabled": True}},
     ):
         train(algorithm_config(overrides), grid, seed=0, train_cfg=tiny, convergence_cfg=conv)
+    from qpp.learn import _mark_warm
+
+    _mark_warm()
 
 
 def plain(cfg):
