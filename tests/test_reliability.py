@@ -177,13 +177,16 @@ def test_sweep_into_a_known_experiment_of_a_store_turned_readonly_stops_before_a
     """The launcher's sqlite3 shortcut to a known experiment never hides a read-only store: one line naming
     it, exit 2, no job."""
     folder = _tmpfs_or_skip(tmp_path / "store", "4m")
-    uri = f"sqlite:///{folder}/s.db"
-    code = "import sys; from qpp import tracking; tracking.ensure_experiment(sys.argv[1], 'table2')"
-    subprocess.run([sys.executable, "-c", code, uri], check=True, capture_output=True)
-    assert tracking.known_experiment(uri, "table2") is not None
-    subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True, capture_output=True)
-    assert tracking.known_experiment(uri, "table2") is None
-    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path)
+    try:
+        uri = f"sqlite:///{folder}/s.db"
+        code = "import sys; from qpp import tracking; tracking.ensure_experiment(sys.argv[1], 'table2')"
+        subprocess.run([sys.executable, "-c", code, uri], check=True, capture_output=True)
+        assert tracking.known_experiment(uri, "table2") is not None
+        subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True, capture_output=True)
+        assert tracking.known_experiment(uri, "table2") is None
+        proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path)
+    finally:
+        _umount(folder)
     assert proc.returncode == 2, proc.stderr[-3000:]
     assert str(folder) in one_error_line(proc) and "read-only" in one_error_line(proc)
     assert not (tmp_path / "sw").exists() or not any(p.is_dir() for p in (tmp_path / "sw").glob("[0-9]*"))
