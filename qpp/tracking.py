@@ -547,7 +547,17 @@ def log_series(c: Any, run_id: str, series: Mapping[str, Any], steps: Any, prefi
 
 
 METRIC_KEY = re.compile(r"^[\w\-. /:]{1,250}$")
-"""Metric names MLflow accepts (alphanumerics, ``_ - . / :`` and spaces, at most 250 characters)."""
+"""Metric names MLflow accepts (alphanumerics, ``_ - . / :`` and spaces, at most 250 characters), when
+they are also plain paths (:func:`_plain_metric_key`)."""
+
+
+def _plain_metric_key(key: str) -> bool:
+    """A name MLflow's own check would let through: allowed characters, and a path that normalises to
+    itself (no ``//``, ``./``, leading ``/`` or ``..``)."""
+    import posixpath
+
+    norm = posixpath.normpath(key)
+    return bool(METRIC_KEY.match(key)) and norm == key and norm != "." and not norm.startswith(("..", "/"))
 
 
 def _log_metric_rows(c: Any, run_id: str, rows: list[tuple[str, float, int, int]]) -> None:
@@ -585,8 +595,7 @@ def _bulk_insert_metrics(store: Any, run_id: str, rows: list[tuple[str, float, i
     the caller then falls back to log_batch. Other store errors (full disk, locked) propagate as
     MlflowException, as log_batch's would.
     """
-    bad = next((k for k, *_ in rows if not METRIC_KEY.match(k)), None)
-    if bad is not None:
+    if not all(_plain_metric_key(key) for key in {k for k, *_ in rows}):
         return False  # log_batch raises MLflow's own error for it
     try:
         import sqlalchemy

@@ -157,6 +157,26 @@ def test_bulk_insert_falls_back_on_values_already_stored(tmp_store):
     assert len(_history(c, run_id, "train/x")) == 51 and c.get_run(run_id).data.metrics == {"train/x": 99.0}
 
 
+@pytest.mark.parametrize("key", ["train/a b", "x:y-z.w", "../up", "a//b", "/abs", "bad!", "k" * 251])
+def test_bulk_insert_takes_only_names_mlflow_accepts(tmp_store, key):
+    """A name MLflow refuses goes to log_batch and fails there with MLflow's message; others are inserted."""
+    from mlflow.exceptions import MlflowException
+    from mlflow.utils.validation import _validate_metric
+
+    eid = tracking.ensure_experiment(tmp_store, "names")
+    c = tracking.client(tmp_store)
+    run_id = c.create_run(eid).info.run_id
+    try:
+        _validate_metric(key, 1.0, 0, 0)  # what log_batch checks of each value
+        accepted = True
+    except MlflowException:
+        accepted = False
+    assert tracking._bulk_insert_metrics(tracking._sql_store(c), run_id, [(key, 1.0, 0, 0)]) is accepted
+    if not accepted:
+        with pytest.raises(MlflowException):
+            tracking.log_series(c, run_id, {key: [1.0]}, [0])
+
+
 def test_bulk_insert_refuses_a_deleted_run_like_log_batch(tmp_store):
     """A deleted run cannot take metrics on either path: the same MlflowException."""
     from mlflow.exceptions import MlflowException
