@@ -44,7 +44,7 @@ mlflow-server: install  ## a tracking server on 127.0.0.1:5000 for sweeps with t
 		--artifacts-destination $(CURDIR)/mlartifacts-server
 
 clean-cache:  ## drop numba's compiled-kernel cache (it does not track edits of imported kernels)
-	find qpp -name '*.nbi' -delete -o -name '*.nbc' -delete
+	find qpp -name '*.nbi' -delete -o -name '*.nbc' -delete -o -name 'qpp-kernels.warm' -delete
 
 clean: clean-cache
 	rm -rf $(VENV) outputs multirun

@@ -346,7 +346,8 @@ def known_experiment(uri: str, name: str) -> tuple[str, str] | None:
     """(id, artifact location) of the active experiment `name` in an existing SQLite store, read with
     sqlite3 in a few milliseconds instead of MLflow's ~1.6 s of imports and schema checks; None unless
     `ensure_experiment` has opened it with the installed MLflow (its `CHECKED_TAG`), or on any doubt (no
-    such file, a read-only one, a locked or foreign database). A sweep's launching process uses it before its workers start.
+    such file, a read-only one, a locked or foreign database). A sweep's launching process uses it before
+    its workers start.
     """
     import sqlite3
     from importlib.metadata import PackageNotFoundError

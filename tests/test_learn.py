@@ -121,3 +121,24 @@ def test_step_budget_stops_a_run_censored(overrides):
     steps = res.episodes["steps"]
     assert steps.sum() >= 5000 and steps[:-1].sum() < 5000
     assert not res.converged and res.episodes_to_convergence is None
+
+
+def test_kernel_cache_is_marked_warm_only_for_these_sources(tmp_path, monkeypatch):
+    """warmup marks the cache warm for these sources; other sources (a digest change) are not warm, and
+    refreshing for them drops the compiled kernels and the mark."""
+    import qpp.learn as learn
+    import qpp.learn.loop as loop
+
+    monkeypatch.setattr(learn, "_CACHE", tmp_path)
+    monkeypatch.setattr(learn, "_WARM_MARK", tmp_path / "qpp-kernels.warm")
+    assert not learn.kernels_cached()
+    monkeypatch.setattr(loop, "_WARM", False)
+    loop.warmup()
+    assert learn.kernels_cached()
+    (tmp_path / "qpp-kernels.sha256").write_text(learn._DIGEST)
+    (tmp_path / "kernel.nbi").write_text("compiled")
+    monkeypatch.setattr(learn, "_DIGEST", "0" * 64)
+    assert not learn.kernels_cached()
+    learn._refresh_kernel_cache()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["qpp-kernels.sha256"]
+    assert (tmp_path / "qpp-kernels.sha256").read_text() == "0" * 64
