@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -304,3 +305,57 @@ def test_builder_step_invariants(traj):
         assert b.current[-1] == s
         for c in b.chains():
             assert len(set(c)) == len(c)
+
+
+# --------------------------------------------------------------------------------------
+# The numba kernel used by the training loop (qpp.learn.chainset) equals this module
+# --------------------------------------------------------------------------------------
+def _as_ints(traj):
+    labels: dict = {}
+    return [labels.setdefault(s, len(labels)) for s in traj]
+
+
+def _kernel_chains(traj):
+    from qpp.learn.chainset import chain_set
+
+    return [tuple(c.tolist()) for c in chain_set(np.asarray(traj, dtype=np.int64))]
+
+
+@settings(max_examples=300, deadline=None)
+@given(trajectories)
+def test_numba_chain_set_equals_single_chain_set(traj):
+    """The kernel gives exactly single_chain_set's chains, in its order (states relabelled as ints)."""
+    ints = _as_ints(traj)
+    assert _kernel_chains(ints) == single_chain_set(ints)
+
+
+@pytest.mark.parametrize("traj", [
+    [6, 5, 1, 5, 6, 3, 5, 4, 3, 2, 1, 99],  # the case iii repeat (module docstring)
+    [6, 5, 1, 7, 5, 6, 3, 5, 4, 3, 2, 1, 99],  # where a cut would lose state 7
+    [], [3], [3, 3], [1, 2, 1, 2, 3],
+], ids=str)
+def test_numba_chain_set_on_the_documented_cases(traj):
+    assert _kernel_chains(traj) == single_chain_set(traj)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_numba_chain_set_on_long_random_walks(seed):
+    """5000-step walks on a 20 x 20 grid (hundreds of chains, deep heaps, many case i and iii)."""
+    rng = np.random.default_rng(seed)
+    x = y = 0
+    traj = [0]
+    for move in rng.integers(0, 4, 5000):
+        dx, dy = ((1, 0), (-1, 0), (0, 1), (0, -1))[move]
+        if 0 <= x + dx < 20 and 0 <= y + dy < 20:
+            x, y = x + dx, y + dy
+        traj.append(x * 20 + y)
+    expected = single_chain_set(traj)
+    assert len(expected) > 500
+    assert _kernel_chains(traj) == expected
+
+
+def test_numba_chain_set_refuses_negative_states():
+    from qpp.learn.chainset import chain_set
+
+    with pytest.raises(ValueError, match=">= 0"):
+        chain_set([0, -1, 2])

@@ -17,11 +17,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from qpp.chains import single_chain_set
 from qpp.env import EnvTables, build_env
 from qpp.learn import backtracking, convergence, episode as ep
 from qpp.learn import learning_rate as lr_schedule
 from qpp.learn import pathnum
+from qpp.learn.chainset import chain_set
 from qpp.learn.core import greedy_path
 from qpp.learn.pathnum import path_number_update
 from qpp.learn.potential_field import initial_q
@@ -241,7 +241,7 @@ def train(
                 steps = int(stats[ep.STEPS])
                 q_up = 0
                 if stats[ep.REACHED]:
-                    chains = single_chain_set(traj_s[: steps + 1].tolist())
+                    chains = chain_set(traj_s[: steps + 1])
                     library.add(chains)
                     if uses_chains:
                         store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
