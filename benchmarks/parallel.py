@@ -1,11 +1,12 @@
 """Parallel speedup: a paper table swept with 2 joblib workers against 1, side by side in one run.
 
-    python benchmarks/parallel.py [--experiment table2] [--seeds 50] [--workers 2] [--new-store]
+    python benchmarks/parallel.py [--experiment table2] [--seeds 50] [--workers 2] [--repeats 3] [--new-store]
 
 Both sweeps go into one SQLite store, each into an MLflow experiment of its own (so nothing is skipped);
 store and experiments are created first, as they exist after a user's first sweep (MLflow's schema
 creation is a one-off cost, timed and printed apart). The ratio of the sweeps' wall times is the speedup
-(target >= 1.6x on 2 cores). With --new-store each sweep instead creates its own new store, schema and
+(target >= 1.6x on 2 cores). The pair of sweeps is repeated (these machines are noisy): each pair's ratio
+and the median are printed. With --new-store each sweep instead creates its own new store, schema and
 experiment included. Both sweeps run the same jobs, and their summaries are compared.
 """
 
@@ -15,6 +16,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -55,22 +57,32 @@ def main() -> None:
     parser.add_argument("--experiment", default="table2")
     parser.add_argument("--seeds", type=int, default=50)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--new-store", action="store_true", help="each sweep creates its own new store")
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        stores = {"one": tmp / "one.db", "many": tmp / "many.db"} if args.new_store else dict.fromkeys(
-            ("one", "many"), tmp / "store.db")
-        schema = None if args.new_store else create_store(stores["one"], ["bench-one", "bench-many"])
-        one, s1 = sweep(tmp, stores["one"], "one", args.experiment, args.seeds, 1)
-        many, s2 = sweep(tmp, stores["many"], "many", args.experiment, args.seeds, args.workers)
+    pairs, same, schema = [], True, None
+    for rep in range(args.repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            tmp = Path(tmp)
+            stores = {"one": tmp / "one.db", "many": tmp / "many.db"} if args.new_store else dict.fromkeys(
+                ("one", "many"), tmp / "store.db")
+            if not args.new_store:
+                schema = create_store(stores["one"], ["bench-one", "bench-many"])
+            one, s1 = sweep(tmp, stores["one"], "one", args.experiment, args.seeds, 1)
+            many, s2 = sweep(tmp, stores["many"], "many", args.experiment, args.seeds, args.workers)
+        pairs.append((one, many))
+        same = same and s1 == s2 and len(s1) == args.seeds * 2
+        print(f"  pair {rep + 1}: 1 worker {one:.1f} s, {args.workers} workers {many:.1f} s: {one / many:.2f}x",
+              flush=True)
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
     where = ("each sweep into a new SQLite store (schema creation included)" if args.new_store else
              f"both into one SQLite store, store and experiments created first ({schema:.1f} s, in neither)")
+    ratios = sorted(one / many for one, many in pairs)
     print(f"{args.experiment}, seeds 0..{args.seeds - 1} ({len(s1)} jobs), {where}:")
-    print(f"  1 worker {one:.1f} s, {args.workers} workers {many:.1f} s; speedup {one / many:.2f}x "
-          f"(target >= 1.6x on 2 cores)")
-    print(f"identical summaries: {s1 == s2} ({len(s1)} vs {len(s2)} jobs)")
+    print(f"  speedup median {statistics.median(ratios):.2f}x over {len(pairs)} pairs "
+          f"(range {ratios[0]:.2f}-{ratios[-1]:.2f}; target >= 1.6x on 2 cores); median walls "
+          f"{statistics.median(p[0] for p in pairs):.1f} s vs {statistics.median(p[1] for p in pairs):.1f} s")
+    print(f"identical summaries in every pair: {same}")
 
 
 if __name__ == "__main__":
