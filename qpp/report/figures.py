@@ -37,6 +37,17 @@ def _figure(width: float, height: float, nrows: int = 1, ncols: int = 1):
     return new_figure(width, height, nrows, ncols)
 
 
+def _panel_grid(n: int, max_cols: int, panel_width: float, panel_height: float):
+    """(Figure, flat array of n Axes) on a grid of at most `max_cols` columns; cells beyond n are hidden."""
+    ncols = min(n, max_cols)
+    nrows = math.ceil(n / ncols)
+    fig, axes = _figure(panel_width * ncols, panel_height * nrows, nrows, ncols)
+    axes = np.atleast_1d(axes).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n]
+
+
 def palette(presets: Sequence[str]) -> dict[str, Any]:
     """One colour per preset (seaborn's colour-blind palette)."""
     import seaborn as sns
@@ -279,10 +290,7 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
     presets = sorted(points["preset"].unique())
     colours = palette(presets)
     with style():
-        ncols = min(len(quantities), 2)
-        nrows = math.ceil(len(quantities) / ncols)
-        fig, axes = _figure(6.2 * ncols, 4.4 * nrows, nrows, ncols)
-        axes = np.atleast_1d(axes).ravel()
+        fig, axes = _panel_grid(len(quantities), 2, 6.2, 4.4)
         for ax, (col, label) in zip(axes, quantities):
             data = points[np.isfinite(points[col]) & (points[col] > 0)]
             if not data.empty:
@@ -307,8 +315,6 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
             ax.set_ylabel(f"{label} (log)")
             ax.set_title(f"{label} against free cells (n={len(data)} runs)", fontsize=10)
             ax.legend(handles=handles, fontsize=7.5, framealpha=0.85)
-        for ax in axes[len(quantities):]:
-            ax.set_visible(False)
         fig.suptitle("Scaling on random maps: converged runs, least-squares fits on log-log axes", fontsize=11)
     return fig
 
@@ -319,10 +325,7 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
 
     presets = list(curves)
     with style():
-        ncols = min(len(presets), 3)
-        nrows = math.ceil(len(presets) / ncols)
-        fig, axes = _figure(5.2 * ncols, 4.2 * nrows, nrows, ncols)
-        axes = np.atleast_1d(axes).ravel()
+        fig, axes = _panel_grid(len(presets), 3, 5.2, 4.2)
         for ax, preset in zip(axes, presets):
             sizes = sorted(curves[preset])
             colours = dict(zip(sizes, sns.color_palette("viridis", max(len(sizes), 1))))
@@ -337,8 +340,6 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
             ax.set_ylabel("share-set length (states over all chains)")
             ax.set_title(f"{preset} (n={n} runs)", fontsize=10)
             ax.legend(fontsize=7.5, framealpha=0.85)
-        for ax in axes[len(presets):]:
-            ax.set_visible(False)
         fig.suptitle("Share-set growth per episode on random maps (mean, 95% band over runs still training)",
                      fontsize=11)
     return fig
