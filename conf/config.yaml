@@ -16,6 +16,7 @@ train:
   max_episodes: 2000
   max_steps: null       # null: 10 x free cells
 convergence:
+  criterion: length     # headline: length | identical | optimal (all three are logged; SPEC 2)
   patience: 10
   stop: true
 rerun: false

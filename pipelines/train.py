@@ -36,8 +36,10 @@ What a run logs (the MLflow schema; the report stage reads exactly this):
   (``<preset>-<map>-s<seed>``), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
 * params: the resolved config flattened (`qpp.tracking.flatten_params`);
 * series (step = episode): ``train/<f>`` for f in `SERIES`; transfer runs also ``source/train/<f>``;
-* summary metrics (step 0): `SUMMARY_METRICS` (episodes_to_convergence only when converged, path_length
-  and path_over_optimal only when the final greedy path reaches the goal); transfer runs also
+* summary metrics (step 0): `SUMMARY_METRICS`: ``episodes_to_convergence`` and ``converged`` of the
+  configured ``convergence.criterion``, and ``episodes_to_convergence_<c>`` and ``converged_<c>`` (0/1) for
+  c in length, identical, optimal (each episodes_to_convergence* only when converged; path_length and
+  path_over_optimal only when the final greedy path reaches the goal); transfer runs also
   ``source/<metric>``;
 * artifacts: ``config.yaml``, ``command.txt``, ``episodes.csv``, ``q_table.npy``, ``path.png``; transfer
   runs also ``source_episodes.csv``, ``source_path.png``.
@@ -92,7 +94,9 @@ ALWAYS_LOGGED = frozenset(("steps", "return", "epsilon", "learning_rate", "q_upd
 """The series every run logs (issue 4's list), even when zero."""
 
 SUMMARY_METRICS = (
-    "episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
+    "episodes_to_convergence", "converged", "episodes_to_convergence_length", "converged_length",
+    "episodes_to_convergence_identical", "converged_identical", "episodes_to_convergence_optimal", "converged_optimal",
+    "path_length", "path_steps", "optimal_length", "path_optimal",
     "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
     "share_set_size", "share_set_length", "n_subtargets", "free_cells",
 )
@@ -571,8 +575,11 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
     seed = int(cfg.seed)
     source = None
     if plan.source is not None:
-        # SPEC 6, Table 4: phase 1 trains on the source map until convergence (always stops there)
-        conv = {"patience": int(cfg.convergence.patience), "stop": True}
+        # SPEC 6, Table 4: phase 1 trains on the source map until convergence, always under SPEC 2's stop rule
+        # (length and identical both converged, whatever convergence.criterion heads), so the source Q table
+        # handed to env2 is the same for every criterion; source/episodes_to_convergence is the configured one's
+        conv = {"patience": int(cfg.convergence.patience), "stop": True,
+                "criterion": str(cfg.convergence.criterion)}
         update, close = _episode_bar(f"{plan.run_name} [source {plan.source.name}]", int(cfg.train.max_episodes),
                                      show, position)
         try:

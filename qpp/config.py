@@ -209,10 +209,12 @@ class TrainConfig:
 
 @dataclass
 class ConvergenceConfig:
+    criterion: str = "length"
+    """Headline criterion (SPEC 2): 'length' (K goal-reaching greedy paths of equal length), 'identical' (the same path) or 'optimal' (oracle: the optimal length); all three are always reported."""
     patience: int = 10
-    """K: identical goal-reaching greedy paths in a row that mean convergence (SPEC 2)."""
+    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (SPEC 2)."""
     stop: bool = True
-    """Stop at convergence (false trains all max_episodes, still reporting e*)."""
+    """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 
 
 def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
@@ -268,8 +270,12 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
         budget = getattr(train, "max_total_steps", None)
         if budget is not None and budget < 1:
             bad("train.max_total_steps", budget, ">= 1 or null")
-    if convergence is not None and convergence.patience < 1:
-        bad("convergence.patience", convergence.patience, ">= 1")
+    if convergence is not None:
+        if convergence.patience < 1:
+            bad("convergence.patience", convergence.patience, ">= 1")
+        criterion = getattr(convergence, "criterion", "length")
+        if criterion not in ("length", "identical", "optimal"):
+            bad("convergence.criterion", criterion, "one of length, identical, optimal")
 
 
 def algorithm_config(overrides: dict | DictConfig | None = None) -> DictConfig:

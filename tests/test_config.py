@@ -36,6 +36,7 @@ def check(cfg) -> None:
         ("train.max_episodes=0", "train.max_episodes"),
         ("train.max_steps=-5", "train.max_steps"),
         ("convergence.patience=0", "convergence.patience"),
+        ("convergence.criterion=shortest", "convergence.criterion"),
         ("algorithm.epsilon.schedule=sometimes", "algorithm.epsilon.schedule"),
         ("algorithm.backtrack.when=never", "algorithm.backtrack.when"),
         ("algorithm.apf.per=cell", "algorithm.apf.per"),
@@ -54,7 +55,8 @@ def test_out_of_range_values_name_their_key(override, key):
 
 
 @pytest.mark.parametrize("override", ["algorithm.alpha=1", "algorithm.gamma=0", "algorithm.gamma=1",
-                                      "train.max_steps=1", "algorithm.learning_rate.lambda_a=1"])
+                                      "train.max_steps=1", "algorithm.learning_rate.lambda_a=1",
+                                      "convergence.criterion=identical", "convergence.criterion=optimal"])
 def test_boundary_values_are_accepted(override):
     """The closed ends of each range are valid: alpha and lambda_a 1, gamma 0 and 1, max_steps 1."""
     check(composed(override))

@@ -66,9 +66,9 @@ def test_same_seed_same_result_and_seeds_differ():
 def test_baseline_converges_on_optimal_path_env1():
     """Baseline Q-learning converges on env1 and reports an episodes count, path length and optimal length."""
     grid = load_map(ENV1)
-    res = train(algorithm_config(), grid, seed=0)
+    res = train(algorithm_config(), grid, seed=0, convergence_cfg={"criterion": "identical"})
     assert res.converged and res.episodes_to_convergence is not None
-    assert res.n_episodes == res.episodes_to_convergence + 10 - 1
+    assert res.n_episodes == res.episodes_to_convergence + 10 - 1  # the stop rule waits for identical
     assert res.reached_goal and res.path[0] == grid.start and res.path[-1] == grid.goal
     assert res.path_length >= res.optimal_length
     assert res.env_steps == int(res.episodes["steps"].sum())
@@ -90,15 +90,17 @@ def test_convergence_stop_false_trains_all_episodes_and_reports_e_star():
     full = train(algo, grid, seed=1, train_cfg={"max_episodes": 300}, convergence_cfg={"stop": False})
     assert full.n_episodes == 300
     assert full.episodes_to_convergence == stopped.episodes_to_convergence is not None
+    assert full.e_star == stopped.e_star
 
 
 def test_patience_counts_identical_goal_reaching_paths():
     """e* is the first episode of K identical goal-reaching greedy paths: larger K never converges earlier."""
     grid = load_map(ENV1)
     algo = algorithm_config()
-    e = [train(algo, grid, seed=2, convergence_cfg={"patience": k}).episodes_to_convergence for k in (1, 10, 40)]
+    e = [train(algo, grid, seed=2, convergence_cfg={"patience": k, "criterion": "identical"}).episodes_to_convergence
+         for k in (1, 10, 40)]
     assert e[0] <= e[1] <= e[2]
-    res = train(algo, grid, seed=2, convergence_cfg={"patience": 10})
+    res = train(algo, grid, seed=2, convergence_cfg={"patience": 10, "criterion": "identical"})
     lengths = res.episodes["greedy_path_length"][res.episodes_to_convergence - 1:]
     assert len(lengths) == 10 and np.all(lengths == lengths[0]) and not math.isnan(lengths[0])
 

@@ -48,7 +48,9 @@ from pipelines.train import ALWAYS_LOGGED  # noqa: E402
 
 SERIES = ("steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
           "share_set_size", "share_set_length", "subtargets")
-SUMMARY = ("episodes_to_convergence", "converged", "path_length", "path_steps", "optimal_length", "path_optimal",
+CRITERIA_SUFFIXES = ("", "_length", "_identical", "_optimal")
+"""episodes_to_convergence<suffix> and converged<suffix>: the configured criterion's, then each criterion's."""
+SUMMARY = (*(f"{m}{c}" for c in CRITERIA_SUFFIXES for m in ("episodes_to_convergence", "converged")), "path_length", "path_steps", "optimal_length", "path_optimal",
            "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
            "share_set_size", "share_set_length", "n_subtargets", "free_cells")
 ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv", "q_table.npy", "path.png"}
@@ -383,12 +385,18 @@ def test_tiny_sweep_summary_metrics(tiny_sweep):
         rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
         reached = rows[-1]["greedy_path_length"] != ""  # the final greedy path is the last episode's
         expected = set(SUMMARY)
-        if m["converged"] == 0:
-            expected.discard("episodes_to_convergence")
+        for c in CRITERIA_SUFFIXES:
+            if m[f"converged{c}"] == 0:
+                expected.discard(f"episodes_to_convergence{c}")
         if not reached:
             expected -= {"path_length", "path_over_optimal"}
         logged = {k for k in m if not k.startswith("train/")}
-        assert expected <= logged and ("episodes_to_convergence" in logged) == (m["converged"] == 1)
+        assert expected <= logged
+        for c in CRITERIA_SUFFIXES:
+            assert (f"episodes_to_convergence{c}" in logged) == (m[f"converged{c}"] == 1), c
+        # the configured criterion (default length) is the headline
+        assert m["converged"] == m["converged_length"]
+        assert m.get("episodes_to_convergence") == m.get("episodes_to_convergence_length")
         assert logged == {k for k, v in job.items() if isinstance(v, (int, float)) and k not in ("job",)}
         if reached:
             assert m["path_length"] == float(rows[-1]["greedy_path_length"])

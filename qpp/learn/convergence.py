@@ -1,46 +1,155 @@
-"""SPEC 2 convergence, one kernel shared by every driver of the training loop.
+"""SPEC 2 convergence: three criteria, one kernel shared by every driver of the training loop.
 
-After each episode the greedy path (lowest action index on ties) is taken from the start; a run has
-converged at episode e* when the greedy paths after episodes e*, ..., e*+K-1 all reach the goal and are
-identical (K = ``convergence.patience``).
+After each episode the greedy path (lowest action index on ties) is taken from the start, and each
+criterion advances its own streak (K = ``convergence.patience``):
+
+* ``length``: the greedy path reaches the goal with the same cost as the previous episode's;
+* ``identical``: the greedy path reaches the goal and is the previous episode's path, cell for cell;
+* ``optimal``: the greedy path reaches the goal and its cost is the planner's optimum (an oracle score:
+  it never steers learning).
+
+A greedy path that misses the goal breaks every streak; a goal-reaching path that differs from the
+previous one (in cost, or in cells) starts a new streak of 1 at this episode. A criterion has converged at
+e* when its streak that began at episode e* reaches K, i.e. after episodes e*, ..., e*+K-1; e* is then
+fixed for the run.
+
+The cost of a path is measured in the map's metric (``map.diagonal_cost``): ``METRIC_STEPS`` counts moves,
+``METRIC_OCTILE`` counts a straight move 1 and a diagonal sqrt 2. Paths are compared by their counts of
+straight and diagonal moves, which is exact (a + b sqrt 2 = c + d sqrt 2 only when a = c and b = d, sqrt 2
+being irrational): two paths have equal length exactly when the counts say so, with no float tolerance.
+Only the optimum may come from a file (a Moving AI scenario prints its length with 8 decimals), so the
+``optimal`` criterion compares the float cost with it to within `OPTIMAL_TOL`.
+
+Training stops (``convergence.stop: true``) when ``length`` and ``identical`` have both converged
+(`stopped`); ``optimal`` is scored within that horizon.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
 
 from qpp.learn.core import greedy_path
 
-STREAK_START, STREAK, PREV_LEN, E_STAR = 0, 1, 2, 3
+CRITERIA = ("length", "identical", "optimal")
+"""The criteria, in the order of their slots in the state array."""
+LENGTH, IDENTICAL, OPTIMAL = 0, 1, 2
+
+METRIC_STEPS, METRIC_OCTILE = 0, 1
+"""Path cost: number of moves, or octile length (straight 1, diagonal sqrt 2)."""
+
+OPTIMAL_TOL = 1e-6
+"""A path is optimal when its cost is within this of the optimum (scenario files print 8 decimals)."""
+
+SQRT2 = math.sqrt(2.0)
+
+# state array: per criterion c, slots 3c..3c+2 = [streak start, streak length, e* (-1 until converged)];
+# then the previous greedy path's number of states (0 after a miss) and its straight and diagonal moves
+STREAK_START, STREAK, E_STAR = 0, 1, 2
+PREV_N, PREV_STRAIGHT, PREV_DIAGONAL = 9, 10, 11
 
 
 def new_state() -> np.ndarray:
-    """Convergence state: [streak start, streak length, previous path length, e* (-1 until converged)]."""
-    return np.array([0, 0, 0, -1], dtype=np.int64)
+    """A fresh convergence state (no streaks, no e*)."""
+    conv = np.zeros(12, dtype=np.int64)
+    for c in range(len(CRITERIA)):
+        conv[3 * c + E_STAR] = -1
+    return conv
+
+
+def e_star(conv: np.ndarray, criterion: int) -> int | None:
+    """e* of `criterion` (LENGTH, IDENTICAL or OPTIMAL), None while it has not converged."""
+    value = int(conv[3 * criterion + E_STAR])
+    return value if value >= 0 else None
 
 
 @njit(cache=True)
-def after_episode(Q, next_state, start, goal, max_steps, path_buf, prev_path, conv, episode, patience):
-    """Take the greedy path after `episode`, advance the streak; returns the greedy path length (-1 if it misses)."""
-    n, ok = greedy_path(Q, next_state, start, goal, max_steps, path_buf)
-    if ok:
-        same = conv[STREAK] > 0 and conv[PREV_LEN] == n
-        if same:
-            for i in range(n):
-                if prev_path[i] != path_buf[i]:
-                    same = False
-                    break
-        if same:
-            conv[STREAK] += 1
+def stopped(conv):
+    """The stop rule of SPEC 2: `length` and `identical` have both converged."""
+    return conv[3 * LENGTH + E_STAR] >= 0 and conv[3 * IDENTICAL + E_STAR] >= 0
+
+
+@njit(cache=True)
+def path_moves(path, n, width):
+    """(straight moves, diagonal moves) of the cell path path[:n] of distinct states on a grid `width` wide."""
+    straight = 0
+    diagonal = 0
+    for i in range(1, n):
+        a, b = path[i - 1], path[i]
+        if a // width != b // width and a % width != b % width:
+            diagonal += 1
         else:
-            conv[STREAK_START] = episode
-            conv[STREAK] = 1
-        prev_path[:n] = path_buf[:n]
-        conv[PREV_LEN] = n
+            straight += 1
+    return straight, diagonal
+
+
+@njit(cache=True)
+def path_cost(straight, diagonal, metric):
+    """The cost of a path of `straight` + `diagonal` moves in `metric`."""
+    if metric == METRIC_OCTILE:
+        return straight + diagonal * SQRT2
+    return float(straight + diagonal)
+
+
+@njit(cache=True)
+def _advance(conv, c, keeps, episode, patience):
+    """One criterion's streak after an episode: `keeps` continues it (or starts one at this episode)."""
+    base = 3 * c
+    if keeps:
+        if conv[base + STREAK] == 0:
+            conv[base + STREAK_START] = episode
+        conv[base + STREAK] += 1
     else:
-        conv[STREAK] = 0
-        conv[PREV_LEN] = 0
-    if conv[E_STAR] < 0 and conv[STREAK] >= patience:
-        conv[E_STAR] = conv[STREAK_START]
-    return n - 1 if ok else -1
+        conv[base + STREAK] = 0
+    if conv[base + E_STAR] < 0 and conv[base + STREAK] >= patience:
+        conv[base + E_STAR] = conv[base + STREAK_START]
+
+
+@njit(cache=True)
+def observe(path, n, ok, prev_path, conv, episode, patience, width, metric, optimal):
+    """Advance all three criteria with the greedy path path[:n] after `episode` (`ok`: it reaches the goal).
+
+    Returns the path's cost in `metric` (NaN if it misses the goal). `prev_path` keeps the path for the next
+    call.
+    """
+    if not ok:
+        for c in range(3):
+            _advance(conv, c, False, episode, patience)
+        conv[PREV_N] = 0
+        return np.nan
+    straight, diagonal = path_moves(path, n, width)
+    cost = path_cost(straight, diagonal, metric)
+    had = conv[PREV_N] > 0
+    if metric == METRIC_OCTILE:
+        same_length = had and conv[PREV_STRAIGHT] == straight and conv[PREV_DIAGONAL] == diagonal
+    else:
+        same_length = had and conv[PREV_STRAIGHT] + conv[PREV_DIAGONAL] == straight + diagonal
+    same_path = had and conv[PREV_N] == n
+    if same_path:
+        for i in range(n):
+            if prev_path[i] != path[i]:
+                same_path = False
+                break
+    # a goal-reaching path always keeps (or starts) a streak of length and identical: a different one starts anew
+    if not same_length:
+        conv[3 * LENGTH + STREAK] = 0
+    if not same_path:
+        conv[3 * IDENTICAL + STREAK] = 0
+    _advance(conv, LENGTH, True, episode, patience)
+    _advance(conv, IDENTICAL, True, episode, patience)
+    _advance(conv, OPTIMAL, abs(cost - optimal) <= OPTIMAL_TOL, episode, patience)
+    prev_path[:n] = path[:n]
+    conv[PREV_N] = n
+    conv[PREV_STRAIGHT] = straight
+    conv[PREV_DIAGONAL] = diagonal
+    return cost
+
+
+@njit(cache=True)
+def after_episode(Q, next_state, start, goal, max_steps, path_buf, prev_path, conv, episode, patience,
+                  width, metric, optimal):
+    """Take the greedy path after `episode` and advance every criterion; returns its cost (NaN if it misses)."""
+    n, ok = greedy_path(Q, next_state, start, goal, max_steps, path_buf)
+    return observe(path_buf, n, ok, prev_path, conv, episode, patience, width, metric, optimal)

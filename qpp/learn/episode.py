@@ -110,7 +110,7 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
 
 @njit(cache=True)
 def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, eps_given, patience, stop,
-              judge, budget, steps_before, Q, next_state, reward, gamma, start, goal, max_steps, rng,
+              judge, budget, steps_before, width, metric, optimal, Q, next_state, reward, gamma, start, goal, max_steps, rng,
               bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
               model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
               pred, pred_count, heap_p, heap_i, heap_size, queued,
@@ -119,8 +119,9 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
     """Episodes e_first..e_last with their schedules and records; returns the last episode run.
 
     With `judge` the greedy path and convergence follow each episode here (variants without episode-level
-    Python pieces run whole in one call, stopping at convergence when `stop`); without it the caller does
-    its share-set work first and then calls ``convergence.after_episode`` itself. `budget` > 0 stops after
+    Python pieces run whole in one call, stopping when `stop` and ``convergence.stopped``); without it the
+    caller does its share-set work first and then calls ``convergence.after_episode`` itself (`width`,
+    `metric` and `optimal` are its path-cost arguments). `budget` > 0 stops after
     the episode at which the run's environment steps (`steps_before` of the episodes before e_first,
     plus these) reach it.
     """
@@ -144,10 +145,9 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
         rec[R_PLANNING, i] = stats[PLANNING_UPDATES]
         rec[R_REACHED, i] = stats[REACHED]
         if judge:
-            g = convergence.after_episode(Q, next_state, start, goal, max_steps, path_buf, prev_path, conv, e,
-                                          patience)
-            rec[R_GREEDY, i] = g if g >= 0 else np.nan
-            if stop and conv[convergence.E_STAR] >= 0:
+            rec[R_GREEDY, i] = convergence.after_episode(Q, next_state, start, goal, max_steps, path_buf,
+                                                         prev_path, conv, e, patience, width, metric, optimal)
+            if stop and convergence.stopped(conv):
                 return e
         total += stats[STEPS]
         if budget > 0 and total >= budget:

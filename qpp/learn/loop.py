@@ -1,10 +1,13 @@
 """The shared training loop: episodes of the numba kernel, then the episode-level pieces, then convergence.
 
-SPEC 2 convergence: after each episode the greedy path (lowest action index on ties) is taken from the
-start; a run has converged at episode e* when the greedy paths after episodes e*, ..., e*+K-1 all reach the
-goal and are identical (K = ``convergence.patience``). Training stops at e*+K-1 (or trains on with
-``convergence.stop: false``), or at ``train.max_episodes``: then the run is censored (converged = false,
-episodes_to_convergence = None), never counted as max_episodes.
+SPEC 2 convergence (``qpp.learn.convergence``): after each episode the greedy path (lowest action index on
+ties) is taken from the start, and three criteria are scored, each with its own streak of K =
+``convergence.patience`` episodes: ``length`` (goal-reaching paths of equal cost), ``identical`` (the same
+path) and ``optimal`` (cost equal to the planner's optimum; an oracle score). ``convergence.criterion``
+names the headline one (`RunResult.episodes_to_convergence`, `converged`); every run reports all three.
+Training stops once ``length`` and ``identical`` have both converged (or trains on with
+``convergence.stop: false``), or at ``train.max_episodes``: a criterion not met by then is censored
+(converged = false, e* = None), never counted as max_episodes.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from qpp.learn.prioritized import make_queue
 from qpp.learn.share_set import ChainStore, sq_update
 from qpp.learn.subtargets import bonus_table, find_subtargets, subtarget_field
 from qpp.maps import Grid
-from qpp.planning import path_length, shortest_path
+from qpp.planning import shortest_path
 
 RECORD_FIELDS = (
     "episode", "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates",
@@ -43,6 +46,7 @@ class RunResult:
     """Everything one training run produced."""
 
     episodes_to_convergence: int | None
+    """e* of the configured criterion (`criterion`); None when censored."""
     converged: bool
     path: list[tuple[int, int]]
     """The final greedy path, start first (cells)."""
@@ -65,12 +69,22 @@ class RunResult:
     share_set_length: int = 0
     subtargets: list[tuple[int, int]] = field(default_factory=list)
     free_cells: int = 0
+    criterion: str = "length"
+    """The configured convergence criterion (``convergence.criterion``)."""
+    e_star: dict[str, int | None] = field(default_factory=dict)
+    """e* of every criterion of ``qpp.learn.convergence.CRITERIA``; None when censored."""
 
     def summary(self) -> dict[str, Any]:
-        """The summary metrics, as plain numbers (episodes_to_convergence is None when censored)."""
+        """The summary metrics, as plain numbers (an episodes_to_convergence* is None when censored)."""
+        per_criterion = {}
+        for c in convergence.CRITERIA:
+            e = self.e_star.get(c)
+            per_criterion[f"episodes_to_convergence_{c}"] = e
+            per_criterion[f"converged_{c}"] = int(e is not None)
         return {
             "episodes_to_convergence": self.episodes_to_convergence,
             "converged": int(self.converged),
+            **per_criterion,
             "path_length": self.path_length,
             "path_steps": self.path_steps,
             "optimal_length": self.optimal_length,
@@ -139,6 +153,16 @@ def _get(cfg, key, default=None):
     return default if value is None else value
 
 
+def scoring(grid: Grid) -> tuple[int, float]:
+    """The path-cost metric of `grid` and its optimal cost: steps (BFS) for 4 moves; for 8 moves the octile
+    length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s."""
+    plan = shortest_path(grid)
+    if grid.moves == 8:
+        optimal = float(grid.optimal_length) if grid.optimal_length else float(plan.length)
+        return convergence.METRIC_OCTILE, optimal
+    return convergence.METRIC_STEPS, float(plan.steps)
+
+
 def train(
     algo,
     grid: Grid,
@@ -161,6 +185,10 @@ def train(
     budget = int(_get(train_cfg, "max_total_steps", 0))
     patience = int(_get(convergence_cfg, "patience", 10))
     stop = bool(_get(convergence_cfg, "stop", True))
+    criterion = str(_get(convergence_cfg, "criterion", "length"))
+    if criterion not in convergence.CRITERIA:
+        raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
+    metric, optimal = scoring(grid)
     rng = np.random.default_rng(seed)
 
     S, A = tables.n_states, tables.n_actions
@@ -215,7 +243,7 @@ def train(
     def block(e_first: int, e_last: int, judge: bool, steps_before: int = 0) -> int:
         return ep.run_block(
             e_first, e_last, lr_mode, float(algo.alpha), float(algo.learning_rate.lambda_a), eps_mode,
-            float(eps_cfg.initial), eps, patience, stop, judge, budget, steps_before,
+            float(eps_cfg.initial), eps, patience, stop, judge, budget, steps_before, grid.W, metric, optimal,
             Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, rng,
             bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
             model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
@@ -263,19 +291,19 @@ def train(
                 rec[ep.R_Q_UPDATES, e - 1] += q_up
                 rec[ep.R_SHARE_SIZE, e - 1] = len(library)
                 rec[ep.R_SHARE_LENGTH, e - 1] = library.total_length
-                g = convergence.after_episode(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf,
-                                              prev_path, conv, e, patience)
-                rec[ep.R_GREEDY, e - 1] = g if g >= 0 else math.nan
+                rec[ep.R_GREEDY, e - 1] = convergence.after_episode(
+                    Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf, prev_path, conv, e,
+                    patience, grid.W, metric, optimal)
             n_done = e
             if progress is not None:
                 progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
-            if stop and conv[convergence.E_STAR] >= 0:
+            if stop and convergence.stopped(conv):
                 break
             total_steps += int(stats[ep.STEPS])
             if budget > 0 and total_steps >= budget:
                 break
     train_seconds = time.perf_counter() - t0
-    e_star = int(conv[convergence.E_STAR]) if conv[convergence.E_STAR] >= 0 else None
+    e_stars = {c: convergence.e_star(conv, i) for i, c in enumerate(convergence.CRITERIA)}
     episodes = {k: rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
     env_steps = int(episodes["steps"].sum())
     q_total = int(episodes["q_updates"].sum())
@@ -283,18 +311,18 @@ def train(
 
     n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
     cells = [grid.cell(int(s)) for s in path_buf[:n]]
-    length = path_length(cells) if ok else math.nan
-    plan = shortest_path(grid)
-    optimal = float(grid.optimal_length) if (grid.moves == 8 and grid.optimal_length) else float(plan.length)
+    length = convergence.path_cost(*convergence.path_moves(path_buf, n, grid.W), metric) if ok else math.nan
     return RunResult(
-        episodes_to_convergence=e_star,
-        converged=e_star is not None,
+        episodes_to_convergence=e_stars[criterion],
+        converged=e_stars[criterion] is not None,
+        criterion=criterion,
+        e_star=e_stars,
         path=cells,
         path_steps=n - 1,
         path_length=length,
         reached_goal=bool(ok),
         optimal_length=optimal,
-        path_optimal=bool(ok) and abs(length - optimal) < 1e-4,
+        path_optimal=bool(ok) and abs(length - optimal) <= convergence.OPTIMAL_TOL,
         train_seconds=train_seconds,
         env_steps=env_steps,
         q_updates=q_total,

@@ -1,8 +1,10 @@
-"""A straightforward pure-Python loop of baseline Q-learning (SPEC 3), for tests and the kernel benchmark.
+"""Straightforward pure-Python references, for tests and the kernel benchmark: baseline Q-learning (SPEC 3)
+and the convergence criteria (SPEC 2).
 
-It draws random numbers exactly as the kernels do, so on the same seed it reproduces ``train`` of the
-``q`` preset bit for bit (episode steps and the Q table). It is deliberately plain Python lists and floats:
-the benchmark measures the kernel against it.
+The Q-learning loop draws random numbers exactly as the kernels do, so on the same seed it reproduces
+``train`` of the ``q`` preset bit for bit (episode steps and the Q table). It is deliberately plain Python
+lists and floats: the benchmark measures the kernel against it. The convergence reference reads SPEC 2 as
+windows of K episodes, independently of the kernel's streak counters.
 """
 
 from __future__ import annotations
@@ -44,3 +46,28 @@ def q_learning_python(tables, seed: int, episodes: int, max_steps: int, alpha: f
                 break
         steps_per_episode.append(t)
     return np.array(Q), steps_per_episode
+
+
+def convergence_python(paths, patience: int, cost, optimal: float) -> dict[str, int | None]:
+    """SPEC 2's three criteria on recorded greedy paths, read as windows: e* of a criterion is the first
+    episode e (from 1) such that the paths after episodes e..e+K-1 all reach the goal and have equal cost
+    (`length`), are equal (`identical`), or all cost the optimum within 1e-6 (`optimal`); None if no window.
+
+    `paths[i]` is (cells, reached) after episode i + 1; `cost(cells)` is the path's cost in the map's metric.
+    """
+    k = patience
+    found: dict[str, int | None] = {"length": None, "identical": None, "optimal": None}
+    for first in range(len(paths) - k + 1):
+        window = paths[first:first + k]
+        if not all(reached for _, reached in window):
+            continue
+        costs = [cost(cells) for cells, _ in window]
+        tests = {
+            "length": all(abs(c - costs[0]) <= 1e-9 for c in costs),
+            "identical": all(list(cells) == list(window[0][0]) for cells, _ in window),
+            "optimal": all(abs(c - optimal) <= 1e-6 for c in costs),
+        }
+        for name, holds in tests.items():
+            if holds and found[name] is None:
+                found[name] = first + 1
+    return found
