@@ -30,7 +30,11 @@ from qpp.report import ReportError, build_report  # noqa: E402
 from qpp.report.md import esc, fmt_p, slug  # noqa: E402
 
 MAX_EPISODES = 280
-"""Small enough that some q runs on env1 (which need about 250-290 episodes) censor."""
+"""Small enough that some q runs on env1 censor under CRITERION (they need about 250-290 episodes there)."""
+
+CRITERION = "identical"
+"""The store's headline convergence criterion: under `length` (the default) every q run converges by
+MAX_EPISODES, and the tests of censored runs need some censored."""
 
 SEEDS = (0, 1, 2)
 
@@ -165,7 +169,8 @@ def filled(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
             choice = f"ablation={member}" if experiment.startswith("ablation") else f"algorithm={member}"
             for seed in seeds:
                 cfg = compose_config([f"experiment={experiment}", *extra, choice, f"seed={seed}",
-                                      f"train.max_episodes={MAX_EPISODES}", f"tracking.uri={uri}"])
+                                      f"train.max_episodes={MAX_EPISODES}", f"convergence.criterion={CRITERION}",
+                                      f"tracking.uri={uri}"])
                 assert run_job(cfg, show_progress=False)["status"] == "FINISHED"
     client = tracking.client(uri)
     table1 = client.get_experiment_by_name("table1").experiment_id
