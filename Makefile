@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 export MLFLOW_DISABLE_TELEMETRY := true
 
-.PHONY: install reproduce report test test-slow test-all bench mlflow-ui mlflow-server clean-cache clean
+.PHONY: install reproduce study report test test-slow test-all bench mlflow-ui mlflow-server clean-cache clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,9 @@ install: $(VENV)/.installed
 
 reproduce: install  ## Tables 1-4 (50 seeds each, parallel workers) into the embedded store, then the report
 	$(BIN)/python -m pipelines.reproduce
+
+study: install  ## every experiment of the committed report (resumable: finished runs are skipped), then the report
+	$(BIN)/python -m pipelines.reproduce --all
 
 report: install  ## regenerate reports/ from the runs in the store
 	$(BIN)/python -m pipelines.report

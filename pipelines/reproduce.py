@@ -2,6 +2,7 @@
 
     python -m pipelines.reproduce [--experiments table1 table2 table3 table4] [--jobs N] [--serial]
                                   [-- extra Hydra overrides for every sweep]
+    python -m pipelines.reproduce --all      # the whole study of the committed report (make study)
 
 Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
 launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
@@ -20,6 +21,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = ["table1", "table2", "table3", "table4"]
+STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
+         "beyond", "generalisation"]
+"""Every experiment of the committed report, in the order `--all` runs them (those without a config are skipped)."""
 
 
 def run(cmd: list[str]) -> int:
@@ -29,7 +33,8 @@ def run(cmd: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
-    parser.add_argument("--experiments", nargs="+", default=TABLES)
+    parser.add_argument("--experiments", nargs="+", default=None, help="experiments to run (default: Tables 1-4)")
+    parser.add_argument("--all", action="store_true", help="every experiment of the committed report (STUDY)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers per sweep")
     parser.add_argument("--serial", action="store_true", help="run the sweeps in one process (basic launcher)")
     parser.add_argument("--no-report", action="store_true")
@@ -40,7 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     timings: list[tuple[str, float, int]] = []
     failed = 0
-    for name in args.experiments:
+    if args.all and args.experiments:
+        parser.error("--all and --experiments exclude each other")
+    names = STUDY if args.all else (args.experiments or TABLES)
+    names = [n for n in names if (ROOT / "conf" / "experiment" / f"{n}.yaml").is_file() or not args.all]
+    for name in names:
         t0 = time.perf_counter()
         code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher, *args.overrides])
         timings.append((name, time.perf_counter() - t0, code))

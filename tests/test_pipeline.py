@@ -37,8 +37,11 @@ DECLARED_SWEEPS = {
     "table2": {"algorithm": ["q", "sspfq"], "map": ["env1"], "seed": list(range(50))},
     "table3": {"algorithm": ["sspfq", "dyna_sspfq"], "map": ["env1"], "seed": list(range(50))},
     "table4": {"algorithm": ["q", "dyna_q"], "map": ["env2"], "seed": list(range(50))},
-    "ablation_ladder": {"algorithm": ["q"], "ablation": LADDER, "map": ["env1"], "seed": list(range(10))},
-    "ablation_loo": {"algorithm": ["dyna_sspfq"], "ablation": LOO, "map": ["env1"], "seed": list(range(10))},
+    "ablation_ladder": {"algorithm": ["q"], "ablation": LADDER, "map": ["env1", "room-32-32-4"],
+                        "seed": list(range(50))},
+    "ablation_loo": {"algorithm": ["dyna_sspfq"], "ablation": LOO, "map": ["env1", "room-32-32-4"],
+                     "seed": list(range(50))},
+
     "baselines": {"algorithm": ["q", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda"],
                   "map": ["env1"], "seed": list(range(50))},
 }
@@ -145,12 +148,13 @@ def test_experiment_file_starts_with_package_then_its_command(name):
 
 
 def test_sweep_sizes_count_config_and_command_line():
-    """The sweep sizes: 100 runs per paper table, 110 ladder, 100 leave-one-out, 250 baselines."""
+    """The sweep sizes: 100 runs per paper table, 1100 ladder and 1000 leave-one-out (50 seeds on two maps), 250
+    baselines."""
     from pipelines.train import count_jobs
 
     sizes = {n: count_jobs(compose_config([f"experiment={n}"], return_hydra_config=True)) for n in DECLARED_SWEEPS}
-    assert sizes == {"table1": 100, "table2": 100, "table3": 100, "table4": 100, "ablation_ladder": 110,
-                     "ablation_loo": 100, "baselines": 250}
+    assert sizes == {"table1": 100, "table2": 100, "table3": 100, "table4": 100, "ablation_ladder": 1100,
+                     "ablation_loo": 1000, "baselines": 250}
 
 
 def test_table4_transfers_from_env1_to_env2():

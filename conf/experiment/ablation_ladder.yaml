@@ -1,11 +1,11 @@
 # @package _global_
 # python -m pipelines.train -m experiment=ablation_ladder
 # The ablation ladder (SPEC 5): Q-learning with the paper's switches added one at a time, in the order
-# L, B (side branch), C, S, T, P, PT, E, R, D (conf/ablation/ladder_*.yaml), on env1: 11 rungs.
-# Seeds 0..9 by default, not 0..49: the ladder is a screen of 11 variants, and 11 x 10 = 110 runs take
-# about 2 minutes here (~1 s a run, mostly logging) instead of 9; 10 against 10 runs already detect a
-# shift of about 1.3 seed SDs (two-sided Mann-Whitney, 5 %, 80 % power), and the steps worth reporting are
-# larger. For the paper tables' precision add seed='range(0,50)' (Hydra replaces the default).
+# L, B (side branch), C, S, T, P, PT, E, R, D (conf/ablation/ladder_*.yaml): 11 rungs.
+# On env1 and on room-32-32-4 (its default scenario, line 3, 4 moves: one where q converges), seeds
+# 0..49 on each (11 x 2 x 50 = 1100 runs): 10 seeds gave intervals of +-40 episodes, too wide for
+# effects of the size measured. The report's effects table shows each switch's effect on both maps and
+# under two criteria, and marks the effects whose sign flips. One map only: map=env1.
 defaults:
   - override /algorithm: q
   - override /map: env1
@@ -20,5 +20,5 @@ hydra:
     params:
       algorithm: q
       ablation: ladder_00_q,ladder_01_L,ladder_02_LB,ladder_03_LC,ladder_04_LCS,ladder_05_T,ladder_06_P,ladder_07_PT,ladder_08_E,ladder_09_R,ladder_10_D
-      map: env1
-      seed: range(0,10)
+      map: env1,room-32-32-4
+      seed: range(0,50)

@@ -36,7 +36,9 @@ STATUSES = ("FINISHED", "FAILED", "KILLED", "RUNNING", "SCHEDULED")
 OUTCOMES = ("converged", "censored", "unknown")
 """A FINISHED run's convergence outcome; 'unknown' when its convergence metrics are missing."""
 
-IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random.size", "map.random.density", "map.random.seed")
+IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random.size", "map.random.density", "map.random.seed",
+                   "map.perturb.seed", "map.perturb.cells", "map.kind", "map.size", "map.seed", "map.pair",
+                   "map.diagonal_cost")
 """Params that tell apart runs of one experiment, preset, map name and seed (besides those)."""
 
 
@@ -196,6 +198,9 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     superseded = _tag(df, "qpp.superseded_by").notna() & (df["excluded"] == "")
     df.loc[superseded, "excluded"] = "superseded"
     ident = ["experiment", "preset", "map", "seed"]
+    if "tags.qpp.variant" in df.columns:  # a run supersedes only older runs of its own variant
+        df["_id.variant"] = df["tags.qpp.variant"].astype(str)
+        ident.append("_id.variant")
     for p in IDENTITY_PARAMS:
         col = f"params.{p}"
         if col in df.columns:

@@ -36,11 +36,16 @@ READINGS: tuple[Reading, ...] = (
     Reading("Path-number exploration (Eq. 8)",
             "n >= n_max lowers epsilon: epsilon -= step_renew e / f_e (the paper prints a plus; its text says "
             "epsilon is reduced, more slowly for larger f_e). Between n_min and n_max the paper gives no rule: "
-            "epsilon is left unchanged. Epsilon starts at 1 and is clipped to [0, 1].",
+            "epsilon is left unchanged (`epsilon.mid: hold`). Epsilon starts at 1 and is clipped to [0, 1]. "
+            "Consequence, measured: with epsilon held at 1, sspfq acts at random until 50 start-goal chains exist "
+            "(about episode 70 on env1, never on long mazes). The alternative `epsilon.mid: inverse` (the baseline's "
+            "1/episode in the middle band) is run as a sensitivity (section Readings).",
             "SPEC 4 E; qpp/learn/pathnum.py"),
     Reading("Chain count n of Eq. 8",
             "n = the number of distinct chains in the share-set that join the goal and the start: the chains "
-            "(stored goal first) whose last element is the start. Only episodes that reach the goal add chains.",
+            "(stored goal first) whose last element is the start. Only episodes that reach the goal add chains. "
+            "Alternative, run as a sensitivity: `epsilon.count: episodes` (goal-reaching episodes that contributed "
+            "a start-goal chain; one random walk that revisits the start yields several chains).",
             "SPEC 4 E; qpp/learn/pathnum.py"),
     Reading("SQ update direction (Algorithm 3.1, line 10)",
             "Line 10 swaps the names of `state` and `prestate`; we follow the Bellman direction its text "
@@ -75,13 +80,19 @@ READINGS: tuple[Reading, ...] = (
             "SPEC 4 L, B; qpp/learn/learning_rate.py, qpp/learn/backtracking.py"),
     Reading("Distance reward and discount (Eq. 9-10)",
             "For a move that does not reach the goal: r = -k_d d(s_new, goal), and -1 more on a collision; "
-            "gamma(s_new) = clip(C_gamma - k_gamma d(s_new, goal), 0, 1); the goal reward stays +10.",
+            "gamma(s_new) = clip(C_gamma - k_gamma d(s_new, goal), 0, 1) (`distance_reward.gamma_clip`; unclipped as "
+            "printed is a sensitivity); the goal reward stays +10; d is the straight line. Consequence, proven by "
+            "value iteration (section \"Where the paper's design breaks\"): on maps with walls between start and "
+            "goal the optimal policy of the MDP these equations define does not reach the goal at all, because d "
+            "ignores walls and gamma is 0 beyond C_gamma / k_gamma = 29.4 cells. sspfq's failures there are the "
+            "reward's, not a lack of exploration: no exploration schedule can fix them. Map-aware variants "
+            "(geodesic d, potential-based shaping) are variants of their own, never sspfq's defaults.",
             "SPEC 4 R; qpp/env.py"),
     Reading("Dyna-2 rollouts and depth (Algorithm 6.1)",
             "The paper gives neither: our defaults are 2 rollouts of at most 10 steps before each real action "
             "(`algorithm.dyna2.rollouts`, `algorithm.dyna2.depth`), acting epsilon-greedily with the episode's "
             "epsilon in the known model, with the variant's own update. Simulated steps count as planning "
-            "updates, never as episodes.",
+            "updates, never as episodes. 1 x 5 and 5 x 20 are run as sensitivities (section Readings).",
             "SPEC 4 D; qpp/learn/dyna2.py", ours=True),
     Reading("The maps env1 and env2",
             "The paper's maps are not in its text; env1 and env2 are our own 20 x 20 maps (86 cells blocked; "
@@ -96,14 +107,26 @@ READINGS: tuple[Reading, ...] = (
             "SPEC 7; conf/map/env1.yaml, conf/map/env2.yaml", ours=True),
     Reading("Convergence criterion",
             "The paper's \"training episodes when the algorithm converges\" is read as: the first episode e* "
-            "after which the greedy paths of episodes e*, ..., e*+K-1 all reach the goal and are identical "
-            "(K = `convergence.patience`, 10). Training stops at e*+K-1; a run that has not converged by "
-            "`train.max_episodes` (2000) is censored.",
+            "after which the greedy paths of episodes e*, ..., e*+K-1 all reach the goal with equal length "
+            "(`convergence.criterion: length`, K = `convergence.patience`, 10), the headline. Every run also "
+            "scores `identical` (the paths identical, this project's first reading: it counts switches among "
+            "equally short routes, of which env1 has about 130,000) and `optimal` (as short as the planner's "
+            "optimum; an oracle score). Why length heads: the paper's SDs (10-16 episodes for Q-learning) are of "
+            "the order `length` gives, not `identical` (section \"Tables 1-4 under each convergence criterion\"). "
+            "Training stops when length and identical have both converged; a run that has not by "
+            "`train.max_episodes` (2000) is censored for the criteria not met.",
             "SPEC 2; qpp/learn/convergence.py, qpp/learn/loop.py", ours=True),
     Reading("Episode length",
             "An episode is truncated after `train.max_steps` steps (default 10 x free cells); truncation is not "
             "termination, and no update bootstraps as if it were.",
             "SPEC 1; qpp/learn/episode.py", ours=True),
+    Reading("Diagonal moves (8 moves)",
+            "Eq. 11 charges -1 per move, diagonal or not (`map.diagonal_cost: 1`, the default), so the learner's "
+            "optimum is the path of fewest moves: runs are scored against the fewest-moves optimum (BFS over the "
+            "8 moves without corner cutting). With `map.diagonal_cost: sqrt2` a move's reward is scaled by its "
+            "length and runs are scored against the octile optimum (the Moving AI scenario length). The Moving AI "
+            "section names which optimum each row uses.",
+            "SPEC 1, 8; qpp/env.py, qpp/planning.py"),
     Reading("Epsilon schedule of the baseline",
             "epsilon = 1/episode with episodes counted from 1 (episode 1 explores fully).",
             "SPEC 3; qpp/learn/pathnum.py"),

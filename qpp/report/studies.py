@@ -41,6 +41,7 @@ def movingai_section(ctx: Context) -> Section:
     sample = param(runs, "map.scen_sample").map(lambda k: None if k is None else f"sample {k}")
     runs["_scen"] = param(runs, "map.scen_index").fillna(sample).fillna("–").astype(str)
     runs["_moves"] = param(runs, "map.moves").fillna("–").astype(str)
+    runs["_optimum"] = optimum_kind(runs)
     header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
               "optimal length", "mean path / optimal", "optimal path"]
     rows, records = [], []
@@ -57,21 +58,32 @@ def movingai_section(ctx: Context) -> Section:
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
                         "optimal_length": opt.iloc[0] if len(opt) else math.nan,
                         "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0]})
-    summary_header = ["map", "moves", "preset", "runs", "converged", "median episodes", "mean path / optimal",
-                      "optimal path"]
+    summary_header = ["map", "moves", "scored against", "preset", "runs", "converged", "median episodes",
+                      "mean path / optimal", "optimal path"]
     summary_rows = []
-    for (m, moves, preset), part in runs.groupby(["map", "_moves", "preset"], sort=True):
-        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/all/{moves}")
-        summary_rows.append([esc(m), esc(moves), esc(preset), str(v.n), converged_text(v), fmt(v.summary.median, 1),
-                             known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v)])
+    for (m, moves, optimum, preset), part in runs.groupby(["map", "_moves", "_optimum", "preset"], sort=True):
+        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/all/{moves}/{optimum}")
+        summary_rows.append([esc(m), esc(moves), esc(optimum), esc(preset), str(v.n), converged_text(v),
+                             fmt(v.summary.median, 1), known_text(v.over_optimal, v.n, 3, " reaching the goal"),
+                             optimal_text(v)])
     md = [f"## {title}", "",
-          f"Experiment {MOVINGAI} ({seeds_text(runs)}): each Moving AI scenario's start and goal, scored against the "
-          "scenario's optimal length (with 4 moves an octile length is only a lower bound).", "",
-          "Per map and preset, over all its sampled scenarios and seeds:", "",
-          table(summary_header, summary_rows, ["l", "r", "l", "r", "l", "r", "r", "r"]), "",
+          f"Experiment {MOVINGAI} ({seeds_text(runs)}): each Moving AI scenario's start and goal, with 4 and with 8 "
+          "moves. Each row names the optimum it is scored against: with 4 moves the fewest-moves path (BFS); with 8 "
+          "moves and Eq. 11's -1 per move (`map.diagonal_cost: 1`) the fewest-moves path over the 8 moves, which is "
+          "what that reward makes optimal; with `map.diagonal_cost: sqrt2` the octile length (the scenario's own).",
+          "", "Per map and preset, over all its sampled scenarios and seeds:", "",
+          table(summary_header, summary_rows, ["l", "r", "l", "l", "r", "l", "r", "r", "r"]), "",
           "Per scenario:", "",
           table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 6), ""]
     return Section(MOVINGAI, title, "\n".join(md), tables={MOVINGAI: pd.DataFrame(records)})
+
+
+def optimum_kind(runs: pd.DataFrame) -> pd.Series:
+    """Which optimum each run is scored against (SPEC 1, 8): fewest moves, or octile with diagonal_cost sqrt2."""
+    moves = param(runs, "map.moves").astype(str)
+    cost = param(runs, "map.diagonal_cost").fillna("1").astype(str)
+    return pd.Series(np.where(moves == "8", np.where(cost == "sqrt2", "octile length", "fewest moves (8)"),
+                              "fewest moves (4)"), index=runs.index)
 
 
 def free_cells(runs: pd.DataFrame) -> pd.Series:

@@ -16,7 +16,7 @@ from qpp.report import figures, stats
 from qpp.report.core import (Context, Section, VariantStats, converged_text, known_text, optimal_text,
                              representative_run, seeds_text, stats_cells, variant_stats)
 from qpp.report.load import param
-from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, table
+from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, slug, table
 from qpp.report.paper import (ABLATION_LADDER, ABLATION_LOO, BASELINE_ORDER, BASELINES, LADDER, LOO, LOO_FULL,
                               PAPER_RUNS, TABLES, Rung, TableSpec)
 
@@ -469,19 +469,16 @@ def _chart_rows(members: list[Rung], per: dict[str, VariantStats]) -> pd.DataFra
     } for r in members])
 
 
-def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
-    gate = ctx.gate("ladder", "Ablation ladder", [ABLATION_LADDER], heading="###")
-    if gate is not None:
-        return [gate.markdown], None, None, gate.status
-    runs = ctx.experiment(ABLATION_LADDER)
-    members, missing, per = _member_rows(ctx, runs, LADDER, ABLATION_LADDER)
+def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
+            ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
+    members, missing, per = _member_rows(ctx, runs, LADDER, f"{ABLATION_LADDER}{where}")
     header = ["rung", "switches", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "vs",
               "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)", "runs with sub-targets"]
     rows, records = [], []
     for r in members:
         v = per[r.preset]
         ref = per.get(r.parent) if r.parent else None
-        delta, ci, p = _effect(ctx, v, ref, ABLATION_LADDER)
+        delta, ci, p = _effect(ctx, v, ref, f"{ABLATION_LADDER}{where}")
         parent = next((x.label for x in LADDER if x.preset == r.parent), "–") if r.parent else "–"
         if r.parent and ref is None:
             parent += " (not run)"
@@ -492,8 +489,8 @@ def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame 
                         "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
                         "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p})
-    md = ["### Ablation ladder", "",
-          f"Experiment {esc(ABLATION_LADDER)} (env1, {seeds_text(runs)}): the paper's switches added one at a time. "
+    md = [heading, "",
+          f"Experiment {esc(ABLATION_LADDER)} ({esc(_map_text(runs))}, {seeds_text(runs)}): the paper's switches added one at a time. "
           "A rung's own effect is its mean minus its parent's (the rung it adds one switch to; B is a side "
           "branch off L, and C builds on L); negative means the switch saves episodes. Means over converged "
           "runs; intervals are percentile bootstraps; p is the two-sided Mann-Whitney U against the parent.", "",
@@ -506,12 +503,9 @@ def _ladder(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame 
     return md, _chart_rows(members, per), pd.DataFrame(records), "ok" if not missing else "partial"
 
 
-def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
-    gate = ctx.gate("loo", "Leave-one-out", [ABLATION_LOO], heading="###")
-    if gate is not None:
-        return [gate.markdown], None, None, gate.status
-    runs = ctx.experiment(ABLATION_LOO)
-    members, missing, per = _member_rows(ctx, runs, LOO, ABLATION_LOO)
+def _loo(ctx: Context, runs: pd.DataFrame, where: str, heading: str
+         ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
+    members, missing, per = _member_rows(ctx, runs, LOO, f"{ABLATION_LOO}{where}")
     full = per.get(LOO_FULL)
     header = ["member", "removed", "runs", "converged", "mean", "SD", "median", "95% CI of mean",
               "effect of removing (member − full)", "95% CI", "p (vs full)", "runs with sub-targets"]
@@ -519,7 +513,7 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
     for r in members:
         v = per[r.preset]
         ref = full if r.preset != LOO_FULL else None
-        delta, ci, p = _effect(ctx, v, ref, ABLATION_LOO)
+        delta, ci, p = _effect(ctx, v, ref, f"{ABLATION_LOO}{where}")
         rows.append([esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean),
                      fmt(v.summary.sd), fmt(v.summary.median, 1), fmt_ci(v.summary.ci), _effect_text(delta, v, ref),
                      fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
@@ -527,8 +521,8 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
                         "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
                         "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p})
-    md = ["### Leave-one-out", "",
-          f"Experiment {esc(ABLATION_LOO)} (env1, {seeds_text(runs)}): dyna\\_sspfq with one switch removed each. A "
+    md = [heading, "",
+          f"Experiment {esc(ABLATION_LOO)} ({esc(_map_text(runs))}, {seeds_text(runs)}): dyna\\_sspfq with one switch removed each. A "
           "switch's effect is the member's mean minus the full algorithm's; positive means removing it costs "
           "episodes (the switch helps).", "",
           table(header, rows, ["l", "l", "r", "l"] + ["r"] * 8), "", SUBTARGET_NOTE, ""]
@@ -541,23 +535,64 @@ def _loo(ctx: Context) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | N
     return md, _chart_rows(members, per), pd.DataFrame(records), "ok" if not missing else "partial"
 
 
+def _map_text(runs: pd.DataFrame) -> str:
+    maps = sorted(set(runs["map"]))
+    return ", ".join(maps) if maps else "no map"
+
+
+def _ablation_maps(ctx: Context) -> list[str]:
+    """The maps of the two ablation experiments, env1 (the paper's) first."""
+    used = ctx.used
+    maps = set(used.loc[used["experiment"].isin([ABLATION_LADDER, ABLATION_LOO]), "map"])
+    return sorted(maps, key=lambda m: (m != "env1", m))
+
+
 def ablation_section(ctx: Context) -> Section:
-    """The ladder and leave-one-out tables (each switch's own effect) and the ablation chart."""
+    """The ladder and leave-one-out tables (each switch's own effect) per map, the chart, and the effects table."""
+    from qpp.report.robust import ablation_effects
+
     title = "Ablations"
-    ladder_md, ladder_chart, ladder_tab, s1 = _ladder(ctx)
-    loo_md, loo_chart, loo_tab, s2 = _loo(ctx)
-    md = [f"## {title}", "", *ladder_md, *loo_md]
-    figs, tabs = {}, {}
-    if ladder_chart is not None or loo_chart is not None:
-        figs["ablation.png"] = figures.ablation(ladder_chart, loo_chart)
-        md += ["![Ablation: episodes to convergence per ladder rung and leave-one-out member](figures/ablation.png)",
-               "", "Ablation chart: grey dots are converged runs; the marker and bar are the mean and its 95% "
-               "bootstrap interval; (converged/total) under each label.", ""]
-    if ladder_tab is not None:
-        tabs["ablation_ladder"] = ladder_tab
-    if loo_tab is not None:
-        tabs["ablation_loo"] = loo_tab
-    statuses = {s1, s2}
+    md = [f"## {title}", ""]
+    figs, tabs, statuses = {}, {}, set()
+    maps = _ablation_maps(ctx)
+    for kind, fn, name, heading in (("ladder", _ladder, ABLATION_LADDER, "### Ablation ladder"),
+                                    ("loo", _loo, ABLATION_LOO, "### Leave-one-out")):
+        gate = ctx.gate(kind, heading[4:], [name], heading="###")
+        if gate is not None:
+            md.append(gate.markdown)
+            statuses.add(gate.status)
+    charts: dict[str, tuple] = {}
+    for i, m in enumerate(maps):
+        where = "" if i == 0 else f"/{m}"
+        suffix = "" if i == 0 else f" on {m}"
+        parts = []
+        for kind, fn, name, heading in (("ladder", _ladder, ABLATION_LADDER, "### Ablation ladder"),
+                                        ("loo", _loo, ABLATION_LOO, "### Leave-one-out")):
+            runs = ctx.experiment(name)
+            runs = runs[runs["map"] == m]
+            if runs.empty:
+                parts.append(None)
+                continue
+            text, chart, tab, status = fn(ctx, runs, where, heading + suffix)
+            md += text
+            statuses.add(status)
+            parts.append(chart)
+            if tab is not None:
+                tabs[f"{name}{'' if i == 0 else '_' + slug(m)}"] = tab
+        charts[m] = tuple(parts)
+    for i, (m, (ladder_chart, loo_chart)) in enumerate(charts.items()):
+        if ladder_chart is None and loo_chart is None:
+            continue
+        fname = "ablation.png" if i == 0 else f"ablation_{slug(m)}.png"
+        figs[fname] = figures.ablation(ladder_chart, loo_chart)
+        md += [f"![Ablation on {esc(m)}: episodes to convergence per ladder rung and leave-one-out member]"
+               f"(figures/{fname})", "", f"Ablation chart ({esc(m)}): grey dots are converged runs; the marker and "
+               "bar are the mean and its 95% bootstrap interval; (converged/total) under each label.", ""]
+    if len(maps):
+        eff = ablation_effects(ctx, maps)
+        md += eff.markdown.splitlines()
+        figs.update(eff.figures)
+        tabs.update(eff.tables)
     status = "ok" if statuses == {"ok"} else ("not run" if statuses <= {"not run", "not selected"} else "partial")
     return Section("ablation", title, "\n".join(md), figures=figs, tables=tabs, status=status)
 
