@@ -190,7 +190,7 @@ def prepare(cfg: DictConfig) -> Plan:
     """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
     try:
         check_names(cfg)
-        check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
+        check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
@@ -563,7 +563,7 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
     import numpy as np
 
     from qpp.learn import train
-    from qpp.planning import shortest_path
+    from qpp.planning import scored_plan
     from qpp.plots import save_path_png
 
     artifacts = _local_folder(artifact_uri) or artifact_uri
@@ -608,14 +608,14 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
         if out is not None:
             shutil.copyfile(csv, art / "episodes.csv")
         np.save(art / "q_table.npy", np.ascontiguousarray(result.q_table, dtype=np.float64), allow_pickle=False)
-        optimal = shortest_path(plan.grid)
+        optimal = scored_plan(plan.grid)
         subs = {"sub-targets": result.subtargets} if result.subtargets else None
         save_path_png(art / "path.png", plan.grid, result.path if result.reached_goal else None,
                       list(optimal.path) if optimal else None, markers=subs,
                       title=_png_title(plan.run_name, plan.grid, result))
         if source is not None:
             write_episodes_csv(art / "source_episodes.csv", source.episodes)
-            src_opt = shortest_path(plan.source)
+            src_opt = scored_plan(plan.source)
             save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
                           list(src_opt.path) if src_opt else None,
                           title=_png_title(f"{plan.run_name} [source]", plan.source, source))

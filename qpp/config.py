@@ -43,6 +43,10 @@ class EpsilonConfig:
     """E: at least this many start-goal chains lower epsilon (Eq. 8)."""
     f_e: float = 50.0
     """E: exploration factor; larger means slower decrease (Eq. 8)."""
+    mid: str = "hold"
+    """E between n_min and n_max: 'hold' epsilon (SPEC 4 E) or 'inverse' (initial / episode, which Eq. 8 then adjusts; SPEC 8)."""
+    count: str = "chains"
+    """E's n: 'chains' (distinct start-goal chains of the share-set) or 'episodes' (goal-reaching episodes that added one; SPEC 8)."""
 
 
 @dataclass
@@ -111,6 +115,8 @@ class DistanceRewardConfig:
     """R: gamma(s_new) = C_gamma - k_gamma * d(s_new, goal), clipped to [0, 1] (Eq. 10)."""
     k_gamma: float = 1.0 / 30.0
     """R: slope of Eq. 10."""
+    gamma_clip: bool = True
+    """R: clip Eq. 10's gamma to [0, 1] (SPEC 4 R); false keeps it as printed, negative beyond C_gamma / k_gamma (SPEC 8)."""
 
 
 @dataclass
@@ -192,6 +198,8 @@ class MapConfig:
     """Instead of scen_index: the k-th line of a fixed seeded sample of the scenario file (qpp.maps.scenario_sample)."""
     moves: int = 4
     """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting)."""
+    diagonal_cost: str = "1"
+    """8 moves: '1' (Eq. 11's reward per move; scored against the fewest moves) or 'sqrt2' (move reward times the move's length; scored against the octile optimum). No effect with 4 moves."""
     random: Optional[RandomMapConfig] = None
     """A random square map for the scaling study (instead of layout or file)."""
 
@@ -217,7 +225,7 @@ class ConvergenceConfig:
     """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 
 
-def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
+def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None) -> None:  # noqa: A002
     """Raise ConfigError naming the first key whose value is out of range."""
 
     def bad(key: str, value: Any, rule: str) -> None:
@@ -236,7 +244,11 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
         "algorithm.backtrack.when": (a.backtrack.when, ("step", "episode")),
         "algorithm.apf.per": (a.apf.per, ("state", "successor")),
         "algorithm.model.kind": (a.model.kind, ("none", "dynaq", "prioritized")),
+        "algorithm.epsilon.mid": (a.epsilon.mid, ("hold", "inverse")),
+        "algorithm.epsilon.count": (a.epsilon.count, ("chains", "episodes")),
     }
+    if not isinstance(a.distance_reward.gamma_clip, bool):
+        bad("algorithm.distance_reward.gamma_clip", a.distance_reward.gamma_clip, "true or false")
     for key, (value, allowed) in choices.items():
         if value not in allowed:
             bad(key, value, "one of " + ", ".join(allowed))
@@ -270,6 +282,10 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
         budget = getattr(train, "max_total_steps", None)
         if budget is not None and budget < 1:
             bad("train.max_total_steps", budget, ">= 1 or null")
+    if map is not None:
+        cost = getattr(map, "diagonal_cost", "1")
+        if cost not in ("1", "sqrt2"):
+            bad("map.diagonal_cost", cost, "one of 1, sqrt2")
     if convergence is not None:
         if convergence.patience < 1:
             bad("convergence.patience", convergence.patience, ">= 1")

@@ -64,13 +64,25 @@ def distances_to(grid: Grid, cell: tuple[int, int]) -> np.ndarray:
     return np.hypot(rows - cell[0], cols - cell[1]).ravel().astype(np.float64)
 
 
+def move_lengths(grid: Grid) -> np.ndarray:
+    """Length of each action's move in the grid's reward metric: 1, or sqrt 2 for a diagonal with
+    ``map.diagonal_cost: sqrt2`` on an 8-move grid (SPEC 8)."""
+    lengths = np.ones(len(actions_of(grid.moves)), dtype=np.float64)
+    if grid.moves == 8 and grid.diagonal_cost == "sqrt2":
+        lengths[[a for a, (dr, dc) in enumerate(actions_of(8)) if dr and dc]] = np.sqrt(2.0)
+    return lengths
+
+
 def build_env(grid: Grid, algo) -> EnvTables:
     """Tables for `grid` under the algorithm config's rewards, discount and switch R.
 
     Paper rewards (Eq. 11): `rewards.move` for a normal move, `rewards.collide` for a collision,
-    `rewards.goal` on reaching the goal. With switch R (paper 5.2, Eq. 9-10, SPEC 4 R), a move that does
-    not reach the goal into s_new earns -k_d d(s_new, goal), plus (collide - move) more on a collision, and
-    bootstrapping from s_new is discounted by clip(C_gamma - k_gamma d(s_new, goal), 0, 1).
+    `rewards.goal` on reaching the goal. On an 8-move grid with ``map.diagonal_cost: sqrt2`` (SPEC 8) a
+    normal move earns `rewards.move` times its length (sqrt 2 for a diagonal); collisions are unchanged.
+    With switch R (paper 5.2, Eq. 9-10, SPEC 4 R), a move that does not reach the goal into s_new earns
+    -k_d d(s_new, goal) (whatever its length), plus (collide - move) more on a collision, and bootstrapping
+    from s_new is discounted by C_gamma - k_gamma d(s_new, goal), clipped to [0, 1] unless
+    ``distance_reward.gamma_clip`` is false (then negative beyond C_gamma / k_gamma, as printed).
     """
     next_state, collide = transition_tables(grid)
     dist_goal = distances_to(grid, grid.goal)
@@ -79,9 +91,11 @@ def build_env(grid: Grid, algo) -> EnvTables:
     dr = algo.distance_reward
     if dr.enabled:
         reward = -dr.k_d * dist_goal[next_state] + np.where(collide, rw.collide - rw.move, 0.0)
-        gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, 0.0, 1.0)
+        gamma = dr.C_gamma - dr.k_gamma * dist_goal
+        if dr.gamma_clip:
+            gamma = np.clip(gamma, 0.0, 1.0)
     else:
-        reward = np.where(collide, rw.collide, rw.move).astype(np.float64)
+        reward = np.where(collide, rw.collide, rw.move * move_lengths(grid)).astype(np.float64)
         gamma = np.full(grid.n_cells, float(algo.gamma))
     reward = np.where(next_state == goal, rw.goal, reward).astype(np.float64)
     # A state cannot move into the goal by colliding, so only true arrivals earn the goal reward;

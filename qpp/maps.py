@@ -73,6 +73,10 @@ def _where(source: object, line: int | None = None, col: int | None = None) -> s
     return text
 
 
+DIAGONAL_COSTS = ("1", "sqrt2")
+"""Values of ``map.diagonal_cost``."""
+
+
 def actions_of(moves: int) -> tuple[tuple[int, int], ...]:
     """The (row, col) deltas of the 4- or 8-move action set."""
     if isinstance(moves, bool) or moves not in (4, 8):
@@ -175,9 +179,15 @@ class Grid:
     """Where the map came from (file path or config name), used in error messages."""
     optimal_length: float | None = None
     """The scenario's own octile optimal length, when start and goal came from a .scen line."""
+    diagonal_cost: str = "1"
+    """8 moves: "1" (a diagonal is one move: Eq. 11's reward, fewest-moves scoring) or "sqrt2" (reward and
+    scoring by octile length); see ``MapConfig.diagonal_cost``."""
 
     def __post_init__(self) -> None:
         where = str(self.source)
+        if self.diagonal_cost not in DIAGONAL_COSTS:
+            raise MapError(f"{where}: map.diagonal_cost must be one of {', '.join(DIAGONAL_COSTS)}, "
+                           f"got {self.diagonal_cost!r}")
         blocked = np.array(self.blocked, dtype=bool, copy=True)
         if blocked.ndim != 2 or blocked.size == 0:
             raise MapError(f"{where}: blocked must be a non-empty 2-D array, got shape {blocked.shape}")
@@ -537,6 +547,15 @@ def scenario_sample(n: int, seed: int = 0) -> list[int]:
 
 
 def load_map(cfg: Mapping) -> Grid:
+    """The Grid described by a `map` config (dict or DictConfig), with its ``map.diagonal_cost``; see
+    `_load_map` and conf/map/*.yaml."""
+    cost = cfg.get("diagonal_cost") if hasattr(cfg, "get") else None
+    cost = "1" if cost is None else str(cost)
+    grid = _load_map(cfg)
+    return grid if cost == grid.diagonal_cost else dataclasses.replace(grid, diagonal_cost=cost)
+
+
+def _load_map(cfg: Mapping) -> Grid:
     """The Grid described by a `map` config (dict or DictConfig); see conf/map/*.yaml.
 
     Exactly one of `layout` (ASCII), `file` (Moving AI .map) or `random` ({size, density, seed}).

@@ -1,4 +1,5 @@
-"""Optimal reference paths (SPEC 1): BFS for 4 moves, octile A* for 8 moves.
+"""Optimal reference paths (SPEC 1): BFS for 4 moves, octile A* for 8 moves, and for 8 moves scored in
+moves (``map.diagonal_cost: "1"``, SPEC 8) the fewest-moves BFS over all 8 moves.
 
 Both are deterministic: neighbours are expanded in action order (ACTIONS4 / ACTIONS8) and A*'s
 queue ties are broken by insertion order, so the same grid always gives the same path.
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 
 from qpp.maps import ACTIONS4, ACTIONS8, Grid
 
-__all__ = ["SQRT2", "Plan", "astar_octile", "bfs", "path_length", "shortest_path"]
+__all__ = ["SQRT2", "Plan", "astar_octile", "bfs", "fewest_moves", "path_length", "scored_plan", "shortest_path"]
 
 SQRT2 = math.sqrt(2.0)
 """Cost of a diagonal step."""
@@ -59,21 +60,30 @@ def _plan(parent: dict, goal: tuple[int, int]) -> Plan:
     return Plan(path=tuple(path), steps=len(path) - 1, length=path_length(path))
 
 
-def bfs(grid: Grid) -> Plan | None:
-    """Shortest 4-connected path (unit steps) by breadth-first search over `grid.step`; None if none."""
+def _breadth_first(grid: Grid, n_actions: int) -> Plan | None:
     parent: dict[tuple[int, int], tuple[int, int] | None] = {grid.start: None}
     queue = deque([grid.start])
-    n4 = len(ACTIONS4)  # ACTIONS8 begins with ACTIONS4, so indices 0..3 are the 4 moves on any grid
     while queue:
         cell = queue.popleft()
         if cell == grid.goal:
             return _plan(parent, cell)
-        for a in range(n4):
+        for a in range(n_actions):
             nxt = grid.step(cell, a)
             if nxt not in parent:
                 parent[nxt] = cell
                 queue.append(nxt)
     return None
+
+
+def bfs(grid: Grid) -> Plan | None:
+    """Shortest 4-connected path (unit steps) by breadth-first search over `grid.step`; None if none."""
+    return _breadth_first(grid, len(ACTIONS4))  # ACTIONS8 begins with ACTIONS4: indices 0..3 on any grid
+
+
+def fewest_moves(grid: Grid) -> Plan | None:
+    """A path with the fewest moves over all of the grid's moves (8-connected without corner cutting on an
+    8-move grid: `grid.step`), by breadth-first search; None if none. Its octile length may exceed A*'s."""
+    return _breadth_first(grid, len(grid.actions))
 
 
 def astar_octile(grid: Grid) -> Plan | None:
@@ -126,3 +136,16 @@ def astar_octile(grid: Grid) -> Plan | None:
 def shortest_path(grid: Grid) -> Plan | None:
     """The optimal reference of SPEC 1: `bfs` for a 4-move grid, `astar_octile` for 8 moves."""
     return bfs(grid) if grid.moves == 4 else astar_octile(grid)
+
+
+def octile_scored(grid: Grid) -> bool:
+    """Whether runs on `grid` are scored by octile length (8 moves with ``map.diagonal_cost: sqrt2``), not moves."""
+    return grid.moves == 8 and grid.diagonal_cost == "sqrt2"
+
+
+def scored_plan(grid: Grid) -> Plan | None:
+    """The optimum a run on `grid` is scored against (SPEC 8): `bfs` for 4 moves; for 8 moves `astar_octile`
+    with ``diagonal_cost: sqrt2``, else `fewest_moves` (Eq. 11 charges every move the same)."""
+    if grid.moves == 4:
+        return bfs(grid)
+    return astar_octile(grid) if octile_scored(grid) else fewest_moves(grid)

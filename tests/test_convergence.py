@@ -116,8 +116,8 @@ def test_kernel_equals_python_reference_on_sequences(picks, patience, metric):
         float(cost_of(metric, 3)(p)) if p is not None else None for p in seq]
 
 
-@pytest.mark.parametrize("moves", [4, 8])
-def test_kernel_equals_python_reference_on_recorded_greedy_paths(monkeypatch, moves):
+@pytest.mark.parametrize("moves, cost", [(4, "1"), (8, "1"), (8, "sqrt2")])
+def test_kernel_equals_python_reference_on_recorded_greedy_paths(monkeypatch, moves, cost):
     """ssq on env1: the e* of each criterion equal the reference applied to the greedy paths recorded after
     every episode (the chain presets call convergence.after_episode from Python, so it can be watched)."""
     warmup()  # compile the kernels first: numba reads convergence.after_episode when it compiles run_block
@@ -130,11 +130,11 @@ def test_kernel_equals_python_reference_on_recorded_greedy_paths(monkeypatch, mo
         return original(Q, next_state, start, goal, max_steps, path_buf, *rest)
 
     monkeypatch.setattr(convergence, "after_episode", watch)
-    grid = load_map({**OmegaConf.to_container(ENV1), "moves": moves})
+    grid = load_map({**OmegaConf.to_container(ENV1), "moves": moves, "diagonal_cost": cost})
     algo = algorithm_config({"chains": {"enabled": True, "share": True}, "learning_rate": {"schedule": "paper"}})
     res = train(algo, grid, seed=5, train_cfg={"max_episodes": 120}, convergence_cfg={"stop": False, "patience": 5})
     assert len(recorded) == res.n_episodes == 120
-    metric, optimal = (METRIC_OCTILE if moves == 8 else METRIC_STEPS), res.optimal_length
+    metric, optimal = (METRIC_OCTILE if cost == "sqrt2" else METRIC_STEPS), res.optimal_length
     ref = convergence_python(recorded, 5, cost_of(metric, grid.W), optimal)
     assert res.e_star == ref
     assert ref["length"] is not None  # the recorded sequence does exercise the rules

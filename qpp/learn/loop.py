@@ -32,7 +32,7 @@ from qpp.learn.prioritized import make_queue
 from qpp.learn.share_set import ChainStore, sq_update
 from qpp.learn.subtargets import bonus_table, find_subtargets, subtarget_field
 from qpp.maps import Grid
-from qpp.planning import shortest_path
+from qpp.planning import octile_scored, scored_plan
 
 RECORD_FIELDS = (
     "episode", "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates",
@@ -52,10 +52,10 @@ class RunResult:
     """The final greedy path, start first (cells)."""
     path_steps: int
     path_length: float
-    """Length of the final greedy path: steps for 4 moves, octile length for 8 moves."""
+    """Length of the final greedy path in the map's metric (`scoring`): moves, or octile length."""
     reached_goal: bool
     optimal_length: float
-    """The planner's optimal length (for 8 moves from a scenario: the scenario's own)."""
+    """The optimal length in the map's metric (`scoring`; octile from a scenario: the scenario's own)."""
     path_optimal: bool
     train_seconds: float
     """Wall time of the training loop only (kernels compiled beforehand)."""
@@ -154,10 +154,11 @@ def _get(cfg, key, default=None):
 
 
 def scoring(grid: Grid) -> tuple[int, float]:
-    """The path-cost metric of `grid` and its optimal cost: steps (BFS) for 4 moves; for 8 moves the octile
+    """The path-cost metric of `grid` and its optimal cost (SPEC 8, `qpp.planning.scored_plan`): moves, against
+    BFS (4 moves) or the fewest-moves BFS (8 moves, ``map.diagonal_cost: "1"``); or with ``sqrt2`` the octile
     length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s."""
-    plan = shortest_path(grid)
-    if grid.moves == 8:
+    plan = scored_plan(grid)
+    if octile_scored(grid):
         optimal = float(grid.optimal_length) if grid.optimal_length else float(plan.length)
         return convergence.METRIC_OCTILE, optimal
     return convergence.METRIC_STEPS, float(plan.steps)
@@ -259,9 +260,11 @@ def train(
     else:
         n_done = 0
         total_steps = 0
+        contributing = 0  # goal-reaching episodes that added a start-goal chain (epsilon.count: episodes)
         for e in range(1, max_episodes + 1):
             if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
-                eps = path_number_update(eps_cfg, eps, library.n_joining, e - 1)
+                n_paths = library.n_joining if eps_cfg.count == "chains" else contributing
+                eps = path_number_update(eps_cfg, eps, n_paths, e - 1)
             if library is None:
                 block(e, e, True, total_steps)
             else:
@@ -270,7 +273,9 @@ def train(
                 q_up = 0
                 if stats[ep.REACHED]:
                     chains = chain_set(traj_s[: steps + 1])
+                    joining = library.n_joining
                     library.add(chains)
+                    contributing += library.n_joining > joining
                     if uses_chains:
                         store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
                         if store is not library:

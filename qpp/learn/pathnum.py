@@ -1,12 +1,19 @@
 """Switch E: the path-number exploration rate (paper section 5.1, Algorithm 5.1, Eq. 8).
 
 After each episode e, n = the number of distinct chains of the share-set that join the goal and the start
-(we count the chains whose far end, their last element, is the start). Then
+(we count the chains whose far end, their last element, is the start). Then epsilon of episode e + 1 is
     n < n_min:          epsilon += step_renew (n_min - n)
     n >= n_max:         epsilon -= step_renew e / f_e
-    otherwise:          epsilon unchanged
-clipped to [0, 1]. Readings (SPEC 4 E): the paper prints a plus in the second case while its text says
-epsilon is reduced, more slowly for larger f_e; it gives no rule between n_min and n_max.
+    otherwise:          epsilon unchanged                      (epsilon.mid: hold, the default)
+                        epsilon = initial / (e + 1)            (epsilon.mid: inverse)
+clipped to [0, 1]. Readings (SPEC 4 E, 8): the paper prints a plus in the second case while its text says
+epsilon is reduced, more slowly for larger f_e; it gives no rule between n_min and n_max. ``mid: inverse``
+reads it as "between the bounds epsilon follows the baseline's initial / episode schedule, which Eq. 8 then
+adjusts": inside the band epsilon is the baseline's value for the next episode, and outside it Eq. 8's
+steps move epsilon from wherever it is (n never decreases, since the share-set only grows, so a run passes
+the bands in order: raised from `initial` while n < n_min, then initial / (e + 1), then lowered from there
+once n >= n_max). ``epsilon.count: episodes`` counts instead of chains the goal-reaching episodes that added
+at least one new start-goal chain to the share-set (one walk that revisits the start yields several).
 The other schedules: 'inverse' (epsilon = initial / e, the paper's baseline) and 'constant'.
 """
 
@@ -35,12 +42,14 @@ def scheduled(mode, initial, episode, previous):
 
 
 def path_number_update(cfg, previous: float, n_paths: int, episode: int) -> float:
-    """Eq. 8 after episode `episode` ended with `n_paths` start-goal chains in the share-set."""
+    """Eq. 8 after episode `episode` ended with n = `n_paths` (``epsilon.count``): epsilon of episode + 1."""
     eps = previous
     if n_paths < cfg.n_min:
         eps += cfg.step_renew * (cfg.n_min - n_paths)
     elif n_paths >= cfg.n_max:
         eps -= cfg.step_renew * episode / cfg.f_e
+    elif cfg.mid == "inverse":
+        eps = cfg.initial / (episode + 1)
     return min(1.0, max(0.0, eps))
 
 
