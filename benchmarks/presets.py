@@ -1,6 +1,11 @@
 """Every preset on env1: train seconds per run and episodes to convergence (10 seeds), and how the
 per-episode chain-update work grows with the share-set.
 
+"episodes to convergence" is the configured criterion's mean e* (convergence.criterion, default length).
+"run" is the mean number of episodes trained under SPEC 2's stop rule (length and identical both converged);
+"length only" is what a stop at length's convergence alone would have trained: e*_length + K - 1 (the runs
+are the same up to there), or the episodes run when length never converged.
+
     python benchmarks/presets.py [--seeds 10] [--map env1]
 """
 
@@ -36,7 +41,7 @@ def main() -> None:
     warmup()
     print(f"machine: {platform.machine()}, python {platform.python_version()}; map {args.map}, {args.seeds} seeds")
     print(f"{'preset':22s} {'train s/run':>11s} {'max s':>7s} {'episodes (mean)':>15s} {'converged':>9s} "
-          f"{'Q updates/run':>14s} {'planning/run':>13s}")
+          f"{'Q updates/run':>14s} {'planning/run':>13s} {'run':>7s} {'length only':>11s}")
     grid = None
     ssq_result = None
     for name in PRESETS:
@@ -46,9 +51,12 @@ def main() -> None:
                 for s in range(args.seeds)]
         secs = np.array([r.train_seconds for r in runs])
         eps = [r.episodes_to_convergence for r in runs if r.converged]
+        patience = int(cfg.convergence.patience)
+        length_only = [r.n_episodes if r.e_star["length"] is None else r.e_star["length"] + patience - 1 for r in runs]
         print(f"{name:22s} {secs.mean():11.3f} {secs.max():7.3f} {np.mean(eps) if eps else float('nan'):15.1f} "
               f"{len(eps):>6d}/{len(runs):<2d} {np.mean([r.q_updates for r in runs]):14.0f} "
-              f"{np.mean([r.planning_updates for r in runs]):13.0f}")
+              f"{np.mean([r.planning_updates for r in runs]):13.0f} {np.mean([r.n_episodes for r in runs]):7.1f} "
+              f"{np.mean(length_only):11.1f}")
         if name == "ssq":
             ssq_result = runs[0]
     if ssq_result is not None:
