@@ -42,6 +42,9 @@ DECLARED_SWEEPS = {
     "ablation_loo": {"algorithm": ["dyna_sspfq"], "ablation": LOO, "map": ["env1", "room-32-32-4"],
                      "seed": list(range(50))},
 
+    "readings": {"algorithm": ["q_pathnum", "sspfq", "dyna_sspfq"],
+                 "reading": ["mid_inverse", "count_episodes", "apf_successor", "gamma_unclipped", "dyna_1x5",
+                             "dyna_5x20"], "map": ["env1"], "seed": list(range(50))},
     "baselines": {"algorithm": ["q", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda"],
                   "map": ["env1"], "seed": list(range(50))},
 }
@@ -148,13 +151,13 @@ def test_experiment_file_starts_with_package_then_its_command(name):
 
 
 def test_sweep_sizes_count_config_and_command_line():
-    """The sweep sizes: 100 runs per paper table, 1100 ladder and 1000 leave-one-out (50 seeds on two maps), 250
-    baselines."""
+    """The sweep sizes: 100 runs per paper table, 1100 ladder and 1000 leave-one-out (50 seeds on two maps), 900
+    readings, 250 baselines."""
     from pipelines.train import count_jobs
 
     sizes = {n: count_jobs(compose_config([f"experiment={n}"], return_hydra_config=True)) for n in DECLARED_SWEEPS}
     assert sizes == {"table1": 100, "table2": 100, "table3": 100, "table4": 100, "ablation_ladder": 1100,
-                     "ablation_loo": 1000, "baselines": 250}
+                     "ablation_loo": 1000, "readings": 900, "baselines": 250}
 
 
 def test_table4_transfers_from_env1_to_env2():

@@ -149,3 +149,27 @@ def test_effects_table_marks_a_sign_flip_between_maps(tmp_path):
     assert row["env1, length"].startswith(f"{np.mean([40, 42, 44, 41, 43, 45]) - 102.5:.2f}")
     assert "**significant** flip between maps (env1 vs room-32-32-4)" in row["sign flips"]
     assert "### Ablation ladder on room-32-32-4" in text
+
+
+def test_the_study_runs_every_experiment_of_the_project():
+    """`pipelines.reproduce --all` (make study) covers every experiment config in conf/experiment/, tables first."""
+    from pipelines.reproduce import STUDY, TABLES
+    from qpp.report.core import CONF_DIR
+
+    configs = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")}
+    assert configs <= set(STUDY), f"experiments missing from the study: {sorted(configs - set(STUDY))}"
+    assert STUDY[:4] == TABLES
+
+
+def test_each_reading_config_sets_exactly_its_alternative():
+    """conf/reading/<key>.yaml composed on sspfq changes only the params that mark that reading (run_reading)."""
+    from conftest import compose_config
+    from qpp.tracking import flatten_params
+
+    base = flatten_params(compose_config(["algorithm=dyna_sspfq"]).algorithm)
+    for reading in READING_SWITCHES:
+        alt = flatten_params(compose_config(["algorithm=dyna_sspfq", f"reading={reading.key}"]).algorithm)
+        changed = {k: v for k, v in alt.items() if base.get(k) != v}
+        assert changed == {k.removeprefix("algorithm."): v for k, v in reading.params}, reading.key
+        frame = pd.DataFrame([{f"params.algorithm.{k}": v for k, v in alt.items()}])
+        assert run_reading(frame).iloc[0] == reading.key
