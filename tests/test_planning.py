@@ -153,6 +153,28 @@ S....
     assert astar_octile(open_room).length == pytest.approx(1 + 3 * SQRT2)
 
 
+def test_astar_prices_a_diagonal_at_sqrt2_where_routes_compete():
+    """Hand-made: over the top is 8 diagonals + 3 straight (3 + 8 sqrt 2 = 14.31), along the bottom 1 diagonal +
+    13 straight (13 + sqrt 2 = 14.41). A* takes the top, as an independent Dijkstra does; a diagonal priced 1.5
+    would cost them 15 and 14.5 and take the bottom (7 diagonals against 10 straight steps: 7 sqrt 2 < 10 < 10.5)."""
+    layout = """
+..............
+....#.........
+.S.#..........
+..#...........
+....#.........
+..#...........
+............G.
+"""
+    grid = parse_layout(layout, name="two_routes", moves=8)
+    plan = astar_octile(grid)
+    diagonals = sum(1 for (r0, c0), (r1, c1) in zip(plan.path, plan.path[1:]) if r0 != r1 and c0 != c1)
+    assert (diagonals, plan.steps - diagonals) == (8, 3)
+    assert plan.length == pytest.approx(3 + 8 * SQRT2)
+    assert plan.length == pytest.approx(dijkstra_octile(grid.blocked, grid.start, grid.goal))
+    assert_valid_plan(grid, plan, 8)
+
+
 def test_bfs_around_a_wall():
     """BFS goes around a wall: a U-turn of 8 steps, not the blocked 2-step line."""
     layout = """

@@ -1,0 +1,164 @@
+"""Worked examples and a reference loop for formulas that once changed unnoticed (issue 16's survivors):
+the backtracking sweep's order, R's gamma clip, the sub-target bonus on first entry, Watkins's trace cut."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qpp.config import algorithm_config
+from qpp.env import build_env
+from qpp.learn import episode as ep
+from qpp.learn import train
+from qpp.learn.backtracking import backtrack_sweep
+from qpp.learn.prioritized import make_queue
+from qpp.maps import parse_layout
+
+DYNA_MAZE = "\n".join([
+    ".......#G",
+    "..#....#.",
+    "S.#....#.",
+    "..#......",
+    ".....#...",
+    ".........",
+])
+
+
+def test_backtracking_sweeps_from_the_newest_step_back():
+    """B (2.1): with a memory of 3 steps the sweep runs k = 1 then k = 0, so the goal's value reaches the start
+    in one sweep: Q(1, right) = 0.5 (-1 + 0.95 * 5) = 1.875, then Q(0, right) = 0.5 (-1 + 0.95 * 1.875).
+    (Run k = 0 first and Q(0, right) would see Q(1, .) = 0 and get -0.5.)"""
+    grid = parse_layout("S..G", name="corridor4")
+    t = build_env(grid, algorithm_config())
+    Q = np.zeros((t.n_states, t.n_actions))
+    right = 1
+    traj_s = np.array([0, 1, 2, 3])
+    traj_a = np.array([right, right, right])
+    traj_r = np.array([-1.0, -1.0, 10.0])
+    Q[2, right] = 0.5 * 10  # the one-step update of the last step (t = 2), lr 0.5
+    assert backtrack_sweep(Q, traj_s, traj_a, traj_r, 2, t.gamma, t.goal, 0.5) == 2
+    assert Q[1, right] == pytest.approx(1.875)
+    assert Q[0, right] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))
+    assert Q[2, right] == 5.0 and np.count_nonzero(Q) == 3
+
+
+def test_eq10_gamma_is_clipped_to_zero_beyond_29_4_cells():
+    """Eq. 10 (SPEC 4 R): gamma = clip(0.98 - d / 30, 0, 1); on a 1 x 40 corridor the cells more than 29.4 cells
+    from the goal get gamma 0 (unclipped, the start's would be 0.98 - 39 / 30 = -0.32)."""
+    grid = parse_layout("S" + "." * 38 + "G", name="corridor40")
+    t = build_env(grid, algorithm_config({"distance_reward": {"enabled": True}}))
+    d = 39 - np.arange(40)
+    assert t.gamma[0] == 0.0
+    assert t.gamma[39 - 30] == 0.0 and t.gamma[39 - 29] == pytest.approx(0.98 - 29 / 30)
+    expected = [max(0.0, 0.98 - k / 30) for k in d]
+    assert t.gamma.tolist() == pytest.approx(expected)
+    assert np.all(t.gamma >= 0.0) and np.all(t.gamma <= 1.0)
+
+
+def episode_workspace(tables, max_steps):
+    """The arguments of ``episode.run_episode`` after `lr` and `rng`, for a plain one-step Q-learning episode."""
+    S, A = tables.n_states, tables.n_actions
+    heap_p, heap_i, heap_size, queued = make_queue(S * A)
+    return dict(
+        bt_mode=0, d2_rollouts=0, d2_depth=0, model_kind=ep.MODEL_NONE, model_n=0, theta=0.0,
+        m_next=np.full((S, A), -1, dtype=np.int64), m_reward=np.zeros((S, A)),
+        obs_list=np.zeros(S * A, dtype=np.int64), obs_count=np.zeros(1, dtype=np.int64),
+        pred=np.zeros((S, 2 * A), dtype=np.int64), pred_count=np.zeros(S, dtype=np.int64),
+        heap_p=heap_p, heap_i=heap_i, heap_size=heap_size, queued=queued,
+        lam=-1.0, tr_idx=np.zeros(S * A, dtype=np.int64), tr_val=np.zeros(S * A),
+        tr_pos=np.full(S * A, -1, dtype=np.int64), tr_count=np.zeros(1, dtype=np.int64),
+        traj_s=np.zeros(max_steps + 1, dtype=np.int64), traj_a=np.zeros(max_steps, dtype=np.int64),
+        traj_r=np.zeros(max_steps), obs_reward=np.array(tables.reward, copy=True),
+        stats=np.zeros(4, dtype=np.int64),
+    )
+
+
+def test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode():
+    """T (3.4, Eq. 3): a random walk on S...G with a hand-made bonus table (0.5 at cell 1, 0.25 at cell 2) earns
+    each bonus once an episode, on the step that first enters the cell, although it enters them many times;
+    the next episode pays them again."""
+    grid = parse_layout("S...G", name="corridor5")
+    t = build_env(grid, algorithm_config())
+    bonus = np.array([0.0, 0.5, 0.25, 0.0, 0.0])
+    rng = np.random.default_rng(1)
+    Q = np.zeros((t.n_states, t.n_actions))
+    max_steps = 200
+    for _ in range(2):
+        w = episode_workspace(t, max_steps)
+        ret = ep.run_episode(Q, t.next_state, t.reward, t.gamma, t.start, t.goal, max_steps, 1.0, 0.1, rng,
+                             bonus, True, **w)
+        steps = int(w["stats"][ep.STEPS])
+        assert w["stats"][ep.REACHED] == 1
+        s, a, r = w["traj_s"][: steps + 1], w["traj_a"][:steps], w["traj_r"][:steps]
+        entered = s[1:]
+        for cell in (1, 2):  # entered again and again from another cell: the bonus could repeat
+            assert np.count_nonzero((entered == cell) & (s[:-1] != cell)) >= 3
+        first = {cell: int(np.flatnonzero(entered == cell)[0]) for cell in (1, 2)}
+        expected = t.reward[s[:-1], a].copy()
+        for cell, k in first.items():
+            expected[k] += bonus[cell]
+        assert r.tolist() == expected.tolist()
+        assert ret == pytest.approx(expected.sum())
+
+
+def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, lam: float):
+    """Watkins's Q(lambda) with replacing traces, Sutton & Barto (2nd ed.) 12.10, in plain Python.
+
+    epsilon = 1 / episode; it draws random numbers as the kernels do (``qpp.learn.core``): one draw per
+    epsilon-greedy choice, one more to break a tie among greedy actions. Returns (Q, steps per episode).
+    """
+    rng = np.random.default_rng(seed)
+    rand = rng.random
+    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
+    n_actions, goal = tables.n_actions, tables.goal
+    Q = [[0.0] * n_actions for _ in range(tables.n_states)]
+
+    def act(s, eps):
+        u = rand()
+        if u < eps:
+            return min(int(u / eps * n_actions), n_actions - 1)
+        best = max(Q[s])
+        ties = [i for i in range(n_actions) if Q[s][i] == best]
+        return ties[0] if len(ties) == 1 else ties[min(int(rand() * len(ties)), len(ties) - 1)]
+
+    steps_per_episode = []
+    for e in range(1, episodes + 1):
+        eps = 1.0 / e
+        z: dict[tuple[int, int], float] = {}
+        s = tables.start
+        a = act(s, eps)
+        t = 0
+        while t < max_steps:
+            s2, r = next_state[s][a], reward[s][a]
+            if s2 == goal:
+                a2, delta, greedy = 0, r - Q[s][a], False
+            else:
+                a2 = act(s2, eps)
+                best = max(Q[s2])
+                delta = r + gamma[s2] * best - Q[s][a]
+                greedy = Q[s2][a2] == best  # A' ties for the max: A* = A'
+            z[(s, a)] = 1.0
+            for (i, j), trace in z.items():
+                Q[i][j] += alpha * delta * trace
+            decay = gamma[s2] * lam
+            z = {key: trace * decay for key, trace in z.items()} if greedy else {}
+            t += 1
+            s, a = s2, a2
+            if s2 == goal:
+                break
+        steps_per_episode.append(t)
+    return np.array(Q), steps_per_episode
+
+
+@pytest.mark.parametrize("lam", [0.9, 0.5])
+def test_watkins_kernel_equals_plain_python_q_lambda(lam):
+    """The Q(lambda) kernel gives bit-identical Q tables and steps to the plain-Python Watkins loop on the same
+    seed: traces decay by gamma lambda after a greedy action and are cut after an exploratory one."""
+    grid = parse_layout(DYNA_MAZE, name="dyna_maze")
+    algo = algorithm_config({"traces": {"enabled": True, "lam": lam}})
+    tables = build_env(grid, algo)
+    res = train(algo, grid, seed=11, train_cfg={"max_episodes": 30, "max_steps": 400},
+                convergence_cfg={"stop": False})
+    q_ref, steps_ref = watkins_python(tables, seed=11, episodes=30, max_steps=400, alpha=0.3, lam=lam)
+    assert res.episodes["steps"].astype(int).tolist() == steps_ref
+    assert np.array_equal(res.q_table, q_ref)
