@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 export MLFLOW_DISABLE_TELEMETRY := true
 
-.PHONY: install reproduce study report test test-slow test-all bench mlflow-ui mlflow-server clean-cache clean
+.PHONY: install reproduce study report test test-slow test-all mutants bench mlflow-ui mlflow-server clean-cache clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,9 @@ test-slow: install  ## only the slow tests
 
 test-all: install
 	$(BIN)/python -m pytest -q -m "slow or not slow"
+
+mutants: install  ## apply each curated semantic mutant alone, run its fast tests, print the kill rate
+	$(BIN)/python tests/mutants.py
 
 bench: install  ## every benchmark of benchmarks/, each prints its figures
 	$(BIN)/python benchmarks/kernel.py

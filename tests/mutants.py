@@ -1,0 +1,420 @@
+"""`make mutants`: a curated list of semantic mutants of the formulas, each applied alone to the source, and
+the fast tests that must kill it (issue 16). Not collected by pytest (its name does not start with test_).
+
+Each mutant is (file, exact old text, new text, one-line description), or is marked equivalent with the
+reason. For each in turn the runner replaces the old text (it must occur exactly once: a mutant whose text
+moved fails the whole run before anything is changed, so the list is kept in step with the code), clears
+numba's compiled-kernel cache (for a mutant of the kernels' package), runs the test files that `TESTS` maps the source file to
+(``pytest -x -q``, fast tests only), and restores the source. A mutant is killed when a test fails. The
+table lists every mutant, the test that killed it and the seconds it took, then the kill rate over the
+non-equivalent mutants; the exit status is 0 only when every one was killed.
+
+The source is restored after every mutant, also on Ctrl-C, SIGTERM or SIGHUP (try/finally and signal
+handlers; every write is atomic: a temporary file, then a rename). Before changing a file the runner
+writes its original bytes to a journal (`JOURNAL` in the project root), so that even after a SIGKILL the
+next run (or ``--restore``) puts the file back first.
+
+    python tests/mutants.py                  # every mutant (make mutants)
+    python tests/mutants.py --list           # the list, nothing run
+    python tests/mutants.py --only R-gamma-clip B-order
+    python tests/mutants.py --restore        # undo an interrupted run (SIGKILL), nothing else
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import hashlib
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+JOURNAL = ".mutants-journal.json"
+"""Original bytes of the file under mutation, in the project root while a mutant is applied."""
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One semantic change of one source file."""
+
+    id: str
+    file: str
+    """Path relative to the project root."""
+    old: str
+    """Exact text to replace; it must occur exactly once in the file."""
+    new: str
+    what: str
+    """One line: what the mutant breaks."""
+    equivalent: str | None = None
+    """Why the mutant cannot change any result (then it is listed, not run)."""
+
+
+L = "qpp/learn/"
+MUTANTS: list[Mutant] = [
+    # ---- switch L, B (learning rate, backtracking) -------------------------------------------------------
+    Mutant("L-exponent", L + "learning_rate.py", "lambda_a / episode ** 0.2", "lambda_a / episode ** 0.5",
+           "Eq. 1: lambda_a / e^(1/2) instead of e^(1/5)"),
+    Mutant("B-order", L + "backtracking.py", "for k in range(last - 1, -1, -1):", "for k in range(0, last):",
+           "B: the sweep runs k = 0..t-1 instead of t-1..0 (issue 16 survivor)"),
+    Mutant("B-successor", L + "backtracking.py", "traj_s[k], traj_a[k], traj_s[k + 1]", "traj_s[k], traj_a[k], traj_s[k]",
+           "B: bootstraps from s_k instead of its successor s_{k+1}"),
+    # ---- core: action selection, the one-step update, the greedy path -----------------------------------
+    Mutant("core-no-terminal", L + "core.py", "    if s2 == goal:\n        return r\n    return r + gamma",
+           "    if s2 < 0:\n        return r\n    return r + gamma", "SPEC 3: bootstraps past the goal"),
+    Mutant("core-explore-action", L + "core.py", "return min(int(u / eps * n_actions), n_actions - 1), 1",
+           "return min(int(u * n_actions), n_actions - 1), 1",
+           "epsilon-greedy: the exploring action is floor(u A), no longer uniform given u < eps"),
+    Mutant("core-tie-break", L + "core.py", "k = min(int(u * count), count - 1)", "k = 0",
+           "acting: ties among greedy actions go to the lowest index, not uniformly at random"),
+    Mutant("core-greedy-revisit", L + "core.py", "        if seen[s]:\n            return n, False",
+           "        if seen[s] and s != start:\n            return n, False",
+           "greedy path: a return to the start is not a revisit"),
+    Mutant("core-update-sign", L + "core.py", "Q[s, a] += lr * (td_target(Q, s2, r, gamma, goal) - Q[s, a])",
+           "Q[s, a] += lr * (td_target(Q, s2, r, gamma, goal) + Q[s, a])", "SPEC 3: the TD error adds Q(s, a)"),
+    # ---- episode kernel ------------------------------------------------------------------------------------
+    Mutant("T-every-entry", L + "episode.py", "if has_bonus and bonus[s2] > 0.0 and not seen[s2]:",
+           "if has_bonus and bonus[s2] > 0.0:",
+           "T: the sub-target bonus is paid on every entry, not the first of the episode (issue 16 survivor)"),
+    Mutant("episode-truncation-terminal", L + "episode.py", "    traj_s[t] = s\n    if bt_mode == backtracking.EPISODE:",
+           "    traj_s[t] = s\n    if t == max_steps:\n        Q[s, :] = 0.0\n    if bt_mode == backtracking.EPISODE:",
+           "SPEC 1: a truncated episode treats its last state as terminal (value 0)"),
+    # ---- convergence (SPEC 2) ---------------------------------------------------------------------------
+    Mutant("conv-miss-keeps-streak", L + "convergence.py", "    else:\n        conv[STREAK] = 0\n        conv[PREV_LEN] = 0",
+           "    else:\n        conv[PREV_LEN] = 0",
+           "SPEC 2: a greedy path that misses the goal does not break the streak (issue 16 survivor)"),
+    Mutant("conv-patience", L + "convergence.py", "conv[STREAK] >= patience:", "conv[STREAK] >= patience - 1:",
+           "SPEC 2: K - 1 paths in a row count as convergence"),
+    # ---- switches C, S, T, P, PT, E, D and the baselines -----------------------------------------------
+    Mutant("C-direction", L + "share_set.py", "q_update(Q, earlier, a, states[j - 1], obs_reward[earlier, a], gamma, goal, lr)",
+           "q_update(Q, earlier, a, states[j + 1] if j + 1 < offsets[c + 1] else states[j - 1], obs_reward[earlier, a], gamma, goal, lr)",
+           "C (3.2): each pair bootstraps from the state farther from the goal"),
+    Mutant("S-joining", L + "share_set.py", "if arr[-1] == self._start:", "if arr[0] == self._start:",
+           "E/S: start-goal chains counted by their goal end instead of their far end"),
+    Mutant("T-value-th", "qpp/learn/subtargets.py", "mask = (value >= cfg.value_th) & free",
+           "mask = (value > cfg.value_th) & free", "T (Eq. 2): value_th is a strict threshold"),
+    Mutant("T-bonus-exponent", "qpp/learn/subtargets.py", "cfg.basic_reward / dist_goal[mask] ** 0.1",
+           "cfg.basic_reward / dist_goal[mask] ** 0.5", "T (Eq. 3): basic_reward / d^(1/2)"),
+    Mutant("PT-closer", "qpp/learn/subtargets.py", "closer = d_sub[tables.next_state[s]] < d_sub[s]",
+           "closer = d_sub[tables.next_state[s]] <= d_sub[s]", "PT (Eq. 6-7): a collision (not closer) also gets the field"),
+    Mutant("P-sign", "qpp/learn/potential_field.py", "return cfg.C_sc - attraction - rep", "return cfg.C_sc + attraction - rep",
+           "P (Eq. 4, SPEC 4.1): attraction added as printed, the field rises away from the goal"),
+    Mutant("P-repulsion-le", "qpp/learn/potential_field.py", "near = (dist_obstacle <= cfg.d_0)", "near = (dist_obstacle < cfg.d_0)",
+           "P (Eq. 5): rep only strictly inside d_0",
+           equivalent="rep = p_r (1/d_o - 1/d_0) is 0 at d_o = d_0, so including that ring or not changes nothing"),
+    Mutant("P-per-state", "qpp/learn/potential_field.py", '    if cfg.per == "successor":', '    if cfg.per == "state":',
+           "P: per state and per successor swapped"),
+    Mutant("E-raise", L + "pathnum.py", "eps += cfg.step_renew * (cfg.n_min - n_paths)", "eps += cfg.step_renew * (cfg.n_max - n_paths)",
+           "E (Eq. 8): the raise scales with n_max - n"),
+    Mutant("E-lower-sign", L + "pathnum.py", "eps -= cfg.step_renew * episode / cfg.f_e", "eps += cfg.step_renew * episode / cfg.f_e",
+           "E (Eq. 8): epsilon raised, as printed, instead of lowered at n >= n_max"),
+    Mutant("E-clip", L + "pathnum.py", "return min(1.0, max(0.0, eps))", "return max(0.0, eps)",
+           "E: epsilon not clipped to 1"),
+    Mutant("D-depth", L + "dyna2.py", "        for _ in range(depth):", "        for _ in range(depth + 1):",
+           "D (6.1): rollouts one step deeper than planning.depth"),
+    Mutant("D-no-goal-stop", L + "dyna2.py", "            if x2 == goal:\n                break\n",
+           "            if x2 == goal:\n                x2 = s\n", "D: a rollout goes on from its start after reaching the goal"),
+    Mutant("dynaq-sample", L + "dynaq.py", "k = int(rng.random() * count)", "k = int(rng.random() * (count - 1))",
+           "Dyna-Q (S&B 8.2): the newest observed pair is never sampled"),
+    Mutant("ps-theta", L + "prioritized.py", "    if p > theta:\n        push(", "    if p >= 0.0:\n        push(",
+           "prioritized sweeping (S&B 8.4): the real pair is queued whatever its priority"),
+    Mutant("ps-predecessor-target", L + "prioritized.py", "pp = abs(td_target(Q, x, m_reward[ps, pa], gamma, goal) - Q[ps, pa])",
+           "pp = abs(td_target(Q, x, m_reward[x, b], gamma, goal) - Q[ps, pa])",
+           "prioritized sweeping: a predecessor's priority uses the popped pair's reward"),
+    Mutant("W-no-cut", L + "watkins.py", "    if not greedy:\n        clear(tr_idx, tr_pos, tr_count)\n", "",
+           "Watkins (S&B 12.10): traces not cut after an exploratory action (issue 16 survivor)"),
+    Mutant("W-accumulate", L + "watkins.py", "tr_val[tr_pos[idx]] = 1.0", "tr_val[tr_pos[idx]] += 1.0",
+           "Watkins: accumulating instead of replacing traces"),
+    Mutant("W-decay", L + "watkins.py", "decay = gamma[s2] * lam", "decay = lam",
+           "Watkins: traces decay by lambda instead of gamma lambda"),
+    # ---- chain sets (3.1): the reference and the kernel ---------------------------------------------------
+    Mutant("chains-case-ii", "qpp/chains.py", "        elif k == index:  # ii)\n            self._append_current(s)",
+           "        elif k == index:  # ii)\n            pass",
+           "3.1 case ii: s is dropped instead of appended to the current chain"),
+    Mutant("chains-self-loops", "qpp/chains.py", "        if not out or out[-1] != s:", "        if True:",
+           "3.1: self-loops from collisions are kept"),
+    Mutant("chainset-case-i", L + "chainset.py", "if m >= 0 and k > index:  # i)", "if m >= 0 and k > index + 1:  # i)",
+           "3.1 case i in the kernel: k = index + 1 appends s instead of copying l^m up to s"),
+    Mutant("chainset-case-iii-cut", L + "chainset.py", "            length[m] = index - 1\n", "            length[m] = index\n",
+           "3.1 case iii in the kernel: l^m keeps s instead of being cut before it"),
+    # ---- environment (SPEC 1, switch R) --------------------------------------------------------------------
+    Mutant("R-gamma-clip", "qpp/env.py", "gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, 0.0, 1.0)",
+           "gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, -np.inf, 1.0)",
+           "R (Eq. 10): gamma left unclipped below 0 (issue 16 survivor)"),
+    Mutant("R-k-gamma", "qpp/env.py", "dr.C_gamma - dr.k_gamma * dist_goal", "dr.C_gamma - 2 * dr.k_gamma * dist_goal",
+           "R (Eq. 10): k_gamma doubled"),
+    Mutant("R-reward-successor", "qpp/env.py", "reward = -dr.k_d * dist_goal[next_state]", "reward = -dr.k_d * dist_goal[:, None]",
+           "R (Eq. 9): distance of the state left, not of s_new"),
+    Mutant("env-collision", "qpp/env.py", "reward = np.where(collide, rw.collide, rw.move)", "reward = np.where(collide, rw.move, rw.move)",
+           "SPEC 1: a collision costs a normal move"),
+    Mutant("env-goal-by-collision", "qpp/env.py", "reward = np.where(next_state == goal, rw.goal, reward)",
+           "reward = np.where((next_state == goal) | (np.arange(len(next_state))[:, None] == goal), rw.goal, reward)",
+           "SPEC 1: acting from the goal also earns the goal reward",
+           equivalent="the goal is terminal: no episode acts from it, and no update bootstraps past it"),
+    # ---- maps and planning -----------------------------------------------------------------------------------
+    Mutant("maps-corner-cut", "qpp/maps.py", "    if dr and dc and (blocked[nr, c] or blocked[r, nc]):",
+           "    if dr and dc and (blocked[nr, c] and blocked[r, nc]):",
+           "SPEC 1: a diagonal needs only one free orthogonal neighbour (corner cutting)"),
+    Mutant("maps-reachable", "qpp/maps.py", "        for dr, dc in ACTIONS4:\n", "        for dr, dc in ACTIONS4[1:3]:\n",
+           "map check: reachability searched with right and down moves only (good maps refused)"),
+    Mutant("maps-scen-xy", "qpp/maps.py", "(sy, sx), (gy, gx), length", "(sx, sy), (gx, gy), length",
+           "Moving AI scenarios: x and y not swapped into (row, col)"),
+    Mutant("A-diagonal-cost", "qpp/planning.py", "(dr, dc, SQRT2 if dr and dc else 1.0)", "(dr, dc, 1.5 if dr and dc else 1.0)",
+           "octile A*: a diagonal costs 1.5 instead of sqrt 2 (issue 16 survivor)"),
+    Mutant("A-heuristic", "qpp/planning.py", "return max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)",
+           "return max(dr, dc) + 1.0 * min(dr, dc)", "octile A*: inadmissible Manhattan heuristic"),
+    Mutant("bfs-4-moves", "qpp/planning.py", "        for a in range(n4):", "        for a in range(grid.moves):",
+           "BFS on an 8-move grid uses diagonals"),
+    Mutant("path-length", "qpp/planning.py", "    return straight + diagonal * SQRT2", "    return straight + diagonal * 1.5",
+           "path length: a diagonal step counts 1.5"),
+    # ---- report statistics, tracking ---------------------------------------------------------------------
+    Mutant("stats-ddof", "qpp/report/stats.py", "sd=float(a.std(ddof=1))", "sd=float(a.std(ddof=0))",
+           "report: population SD instead of the sample SD"),
+    Mutant("stats-one-sided", "qpp/report/stats.py", 'alternative="two-sided"', 'alternative="less"',
+           "report: one-sided Mann-Whitney p"),
+    Mutant("stats-censored-rank", "qpp/report/stats.py", "top = float(censor_at) + 1.0", "top = float(censor_at) - 1.0",
+           "report: censored runs ranked below the slowest converged run"),
+    Mutant("stats-ci-level", "qpp/report/stats.py", "tail = (1.0 - level) / 2.0 * 100.0\n    lo, hi = np.percentile(means",
+           "tail = (1.0 - level) * 100.0\n    lo, hi = np.percentile(means", "report: a 90% interval labelled 95%"),
+    Mutant("run-key-seed", "qpp/tracking.py", 'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")',
+           'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun", "seed")',
+           "run key: the seed left out, so seeds of a sweep would be skipped as done"),
+]
+
+TESTS: dict[str, list[str]] = {
+    L + "learning_rate.py": ["tests/test_improvements.py"],
+    L + "backtracking.py": ["tests/test_formulas.py", "tests/test_improvements.py"],
+    L + "core.py": ["tests/test_learn.py", "tests/test_formulas.py", "tests/test_improvements.py"],
+    L + "episode.py": ["tests/test_formulas.py", "tests/test_learn.py", "tests/test_improvements.py"],
+    L + "convergence.py": ["tests/test_learn.py", "tests/test_improvements.py"],
+    L + "share_set.py": ["tests/test_improvements.py", "tests/test_chains.py"],
+    "qpp/learn/subtargets.py": ["tests/test_improvements.py"],
+    "qpp/learn/potential_field.py": ["tests/test_improvements.py"],
+    L + "pathnum.py": ["tests/test_improvements.py"],
+    L + "dyna2.py": ["tests/test_improvements.py"],
+    L + "dynaq.py": ["tests/test_improvements.py"],
+    L + "prioritized.py": ["tests/test_improvements.py"],
+    L + "watkins.py": ["tests/test_formulas.py", "tests/test_improvements.py"],
+    L + "chainset.py": ["tests/test_chains.py"],
+    "qpp/chains.py": ["tests/test_chains.py"],
+    "qpp/env.py": ["tests/test_env.py", "tests/test_formulas.py", "tests/test_improvements.py"],
+    "qpp/maps.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
+    "qpp/planning.py": ["tests/test_planning.py"],
+    "qpp/report/stats.py": ["tests/test_report.py"],
+    "qpp/tracking.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
+}
+"""Source file -> the fast test files that cover it, the most pointed first (pytest -x stops at a kill)."""
+
+CACHE_GLOBS = ("qpp/**/*.nbi", "qpp/**/*.nbc", "qpp/**/qpp-kernels.warm")
+"""numba's compiled kernels (as `make clean-cache`): a mutated kernel must be compiled from its source."""
+KERNEL_DIRS = ("qpp/learn/",)
+"""Where the numba kernels live: the cache is cleared around a mutant of these files only (a mutant of any
+other file leaves every kernel as it is, so the warm cache stays valid and saves ~20 s of compiling)."""
+
+
+class Interrupted(Exception):
+    """A signal arrived: restore and stop."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise(signum, _frame):
+    raise Interrupted(signum)
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Replace `path` by `data` in one rename (a reader sees the old or the new bytes, never a mix)."""
+    tmp = path.with_name(f".{path.name}.mutant-tmp")
+    mode = path.stat().st_mode if path.exists() else 0o644
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.chmod(tmp, mode & 0o7777)
+    os.replace(tmp, path)
+
+
+def restore_from_journal(root: Path) -> str | None:
+    """Put back the file a previous, killed run left mutated; returns its path (None without a journal)."""
+    journal = root / JOURNAL
+    if not journal.exists():
+        return None
+    entry = json.loads(journal.read_text())
+    data = base64.b64decode(entry["original"])
+    if hashlib.sha256(data).hexdigest() != entry["sha256"]:
+        raise SystemExit(f"error: {journal}: corrupt journal (digest mismatch); restore {entry['file']} with git")
+    atomic_write(root / entry["file"], data)
+    journal.unlink()
+    return entry["file"]
+
+
+def clear_cache(root: Path) -> None:
+    for pattern in CACHE_GLOBS:
+        for path in root.glob(pattern):
+            path.unlink(missing_ok=True)
+
+
+def check(mutants: list[Mutant], tests: dict[str, list[str]], root: Path) -> list[str]:
+    """Every problem of the list against the sources: old text missing or repeated, file without tests."""
+    problems = []
+    for m in mutants:
+        path = root / m.file
+        if not path.exists():
+            problems.append(f"{m.id}: {m.file} does not exist")
+            continue
+        count = path.read_text().count(m.old)
+        if count != 1:
+            where = "not found" if count == 0 else f"found {count} times"
+            problems.append(f"{m.id}: old text {where} in {m.file} (the code moved: update the list)")
+        if m.old == m.new:
+            problems.append(f"{m.id}: new text equals old text")
+        if m.equivalent is None and not tests.get(m.file):
+            problems.append(f"{m.id}: no tests mapped for {m.file}")
+    ids = [m.id for m in mutants]
+    problems += [f"{i}: duplicate id" for i in sorted({i for i in ids if ids.count(i) > 1})]
+    return problems
+
+
+_FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
+
+
+def run_tests(files: list[str], root: Path, timeout: float) -> tuple[str, str]:
+    """Run pytest -x -q on `files`; returns (verdict, detail): 'killed'/'survived'/'error' and the killer."""
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *files]
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        _stop(proc)
+        return "killed", f"timeout after {timeout:.0f} s"
+    finally:
+        if proc.poll() is None:
+            _stop(proc)
+    text = out.decode(errors="replace")
+    if proc.returncode == 0:
+        return "survived", ""
+    if proc.returncode == 1:
+        found = _FAILED.search(text)
+        return "killed", found.group(1) if found else "a failing test"
+    tail = " | ".join(text.strip().splitlines()[-3:])
+    return "error", f"pytest exit {proc.returncode}: {tail}"
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """End the test process group (SIGTERM, then SIGKILL after 5 s)."""
+    for sig, wait in ((signal.SIGTERM, 5), (signal.SIGKILL, 5)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=wait)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def apply_and_test(m: Mutant, tests: dict[str, list[str]], root: Path, timeout: float) -> tuple[str, str]:
+    """Apply mutant `m`, run its tests, restore the source (always); returns the verdict."""
+    path = root / m.file
+    original = path.read_bytes()
+    text = original.decode()
+    assert text.count(m.old) == 1, m.id
+    entry = {"file": m.file, "sha256": hashlib.sha256(original).hexdigest(),
+             "original": base64.b64encode(original).decode()}
+    atomic_write(root / JOURNAL, json.dumps(entry).encode())
+    kernel = m.file.startswith(KERNEL_DIRS)
+    try:
+        atomic_write(path, text.replace(m.old, m.new).encode())
+        if kernel:
+            clear_cache(root)
+        return run_tests(tests[m.file], root, timeout)
+    finally:
+        atomic_write(path, original)
+        (root / JOURNAL).unlink(missing_ok=True)
+        if kernel:
+            clear_cache(root)
+
+
+def load_spec(path: Path) -> tuple[list[Mutant], dict[str, list[str]]]:
+    """Mutants and test map from a JSON file {"mutants": [{id, file, old, new, what, equivalent?}], "tests": {}}."""
+    spec = json.loads(path.read_text())
+    return [Mutant(**m) for m in spec["mutants"]], spec["tests"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--only", nargs="+", metavar="ID", help="run only these mutants")
+    parser.add_argument("--list", action="store_true", help="print the list and check it, run nothing")
+    parser.add_argument("--restore", action="store_true", help="restore a file left by a killed run and stop")
+    parser.add_argument("--root", type=Path, default=ROOT, help="project root (default: this checkout)")
+    parser.add_argument("--spec", type=Path, help="JSON file with other mutants and test map (the runner's own test)")
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's tests (default 900)")
+    args = parser.parse_args(argv)
+    root = args.root.resolve()
+    mutants, tests = load_spec(args.spec) if args.spec else (MUTANTS, TESTS)
+
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _raise)
+    restored = restore_from_journal(root)
+    if restored:
+        print(f"restored {restored} from the journal of an interrupted run", flush=True)
+    if args.restore:
+        return 0
+
+    problems = check(mutants, tests, root)
+    if problems:
+        for p in problems:
+            print(f"error: {p}", file=sys.stderr)
+        return 2
+    if args.only:
+        unknown = sorted(set(args.only) - {m.id for m in mutants})
+        if unknown:
+            print(f"error: --only: unknown mutant ids {', '.join(unknown)}", file=sys.stderr)
+            return 2
+        mutants = [m for m in mutants if m.id in args.only]
+    if args.list:
+        for m in mutants:
+            print(f"{m.id:30} {m.file:32} {m.what}" + (f"  [equivalent: {m.equivalent}]" if m.equivalent else ""))
+        return 0
+
+    width = max(len(m.id) for m in mutants)
+    print(f"{'mutant':{width}}  {'file':32} {'verdict':9} {'seconds':>7}  killed by", flush=True)
+    rows = []
+    try:
+        for m in mutants:
+            if m.equivalent:
+                rows.append((m, "equiv", 0.0, m.equivalent))
+            else:
+                t0 = time.monotonic()
+                verdict, detail = apply_and_test(m, tests, root, args.timeout)
+                rows.append((m, verdict, time.monotonic() - t0, detail))
+            m, verdict, seconds, detail = rows[-1]
+            print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
+    except Interrupted as exc:
+        print(f"interrupted by {exc}: source restored, {len(rows)} of {len(mutants)} mutants done", file=sys.stderr)
+        return 128 + exc.signum
+    live = [r for r in rows if r[1] != "equiv"]
+    killed = sum(1 for r in live if r[1] == "killed")
+    errors = sum(1 for r in live if r[1] == "error")
+    rate = 100.0 * killed / len(live) if live else 100.0
+    print(f"\nkill rate: {killed}/{len(live)} non-equivalent mutants killed ({rate:.1f}%); "
+          f"{len(rows) - len(live)} equivalent; {errors} errors; {sum(r[2] for r in rows):.0f} s", flush=True)
+    survivors = [r[0].id for r in live if r[1] != "killed"]
+    if survivors:
+        print("not killed: " + ", ".join(survivors), flush=True)
+    return 0 if not survivors else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
