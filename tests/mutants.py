@@ -57,6 +57,7 @@ class Mutant:
 
 
 L = "qpp/learn/"
+"""The learning package, where the numba kernels live."""
 MUTANTS: list[Mutant] = [
     # ---- switch L, B (learning rate, backtracking) -------------------------------------------------------
     Mutant("L-exponent", L + "learning_rate.py", "lambda_a / episode ** 0.2", "lambda_a / episode ** 0.5",
@@ -187,29 +188,34 @@ MUTANTS: list[Mutant] = [
            "run key: the seed left out, so seeds of a sweep would be skipped as done"),
 ]
 
+I = "tests/test_improvements.py"
 TESTS: dict[str, list[str]] = {
-    L + "learning_rate.py": ["tests/test_improvements.py"],
-    L + "backtracking.py": ["tests/test_formulas.py", "tests/test_improvements.py"],
-    L + "core.py": ["tests/test_learn.py", "tests/test_formulas.py", "tests/test_improvements.py"],
-    L + "episode.py": ["tests/test_formulas.py", "tests/test_learn.py", "tests/test_improvements.py"],
-    L + "convergence.py": ["tests/test_learn.py", "tests/test_improvements.py"],
-    L + "share_set.py": ["tests/test_improvements.py", "tests/test_chains.py"],
-    "qpp/learn/subtargets.py": ["tests/test_improvements.py"],
-    "qpp/learn/potential_field.py": ["tests/test_improvements.py"],
-    L + "pathnum.py": ["tests/test_improvements.py"],
-    L + "dyna2.py": ["tests/test_improvements.py"],
-    L + "dynaq.py": ["tests/test_improvements.py"],
-    L + "prioritized.py": ["tests/test_improvements.py"],
-    L + "watkins.py": ["tests/test_formulas.py", "tests/test_improvements.py"],
+    L + "learning_rate.py": [I + "::test_eq1_learning_rate", "tests/test_learn.py::test_records_have_one_row_per_episode", I],
+    L + "backtracking.py": ["tests/test_formulas.py", I + "::test_backtracking_sweep_hand_worked", I],
+    L + "core.py": ["tests/test_learn.py::test_kernel_equals_pure_python_loop", "tests/test_formulas.py",
+                    "tests/test_learn.py", I],
+    L + "episode.py": ["tests/test_formulas.py", "tests/test_learn.py", I],
+    L + "convergence.py": ["tests/test_learn.py", I],
+    L + "share_set.py": [I + "::test_sq_update_hand_worked", I + "::test_run_records_chain_library_and_subtargets",
+                         "tests/test_chains.py", I],
+    L + "subtargets.py": [I + "::test_eq2_eq3_subtargets_and_bonus", I + "::test_eq6_eq7_subtarget_field", I],
+    L + "potential_field.py": [I + "::test_eq4_eq5_potential_field", I],
+    L + "pathnum.py": [I + "::test_eq8_path_number_epsilon", I],
+    L + "dyna2.py": [I + "::test_dyna2_search_updates_in_the_known_model", I],
+    L + "dynaq.py": [I + "::test_more_planning_fewer_episodes_on_dyna_maze", I],
+    L + "prioritized.py": [I + "::test_more_planning_fewer_episodes_on_dyna_maze", I],
+    L + "watkins.py": ["tests/test_formulas.py", I],
     L + "chainset.py": ["tests/test_chains.py"],
     "qpp/chains.py": ["tests/test_chains.py"],
-    "qpp/env.py": ["tests/test_env.py", "tests/test_formulas.py", "tests/test_improvements.py"],
+    "qpp/env.py": ["tests/test_env.py", "tests/test_formulas.py", I + "::test_eq9_eq10_distance_reward_and_discount", I],
     "qpp/maps.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
     "qpp/planning.py": ["tests/test_planning.py"],
     "qpp/report/stats.py": ["tests/test_report.py"],
     "qpp/tracking.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }
-"""Source file -> the fast test files that cover it, the most pointed first (pytest -x stops at a kill)."""
+"""Source file -> the fast tests that cover it (files or test ids): the hand-worked tests of its formulas first,
+then whole files (pytest -x stops at the first failure, so a kill costs little; a test named before its
+file runs twice when it passes)."""
 
 CACHE_GLOBS = ("qpp/**/*.nbi", "qpp/**/*.nbc", "qpp/**/qpp-kernels.warm")
 """numba's compiled kernels (as `make clean-cache`): a mutated kernel must be compiled from its source."""

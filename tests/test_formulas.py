@@ -14,13 +14,11 @@ from qpp.learn.backtracking import backtrack_sweep
 from qpp.learn.prioritized import make_queue
 from qpp.maps import parse_layout
 
-DYNA_MAZE = "\n".join([
-    ".......#G",
-    "..#....#.",
-    "S.#....#.",
-    "..#......",
-    ".....#...",
-    ".........",
+ROOM = "\n".join([
+    "S....#..",
+    ".##..#..",
+    "....##.G",
+    "..#.....",
 ])
 
 
@@ -154,7 +152,7 @@ def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: floa
 def test_watkins_kernel_equals_plain_python_q_lambda(lam):
     """The Q(lambda) kernel gives bit-identical Q tables and steps to the plain-Python Watkins loop on the same
     seed: traces decay by gamma lambda after a greedy action and are cut after an exploratory one."""
-    grid = parse_layout(DYNA_MAZE, name="dyna_maze")
+    grid = parse_layout(ROOM, name="room")
     algo = algorithm_config({"traces": {"enabled": True, "lam": lam}})
     tables = build_env(grid, algo)
     res = train(algo, grid, seed=11, train_cfg={"max_episodes": 30, "max_steps": 400},

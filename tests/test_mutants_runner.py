@@ -168,4 +168,4 @@ def test_the_real_mutant_list_is_in_step_with_the_sources():
         assert needed in files
     assert any(f.startswith("qpp/learn/") for f in files)
     for test_files in runner.TESTS.values():
-        assert all((runner.ROOT / f).exists() for f in test_files)
+        assert all((runner.ROOT / f.split("::")[0]).exists() for f in test_files)
