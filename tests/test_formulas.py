@@ -1,5 +1,6 @@
 """Worked examples and a reference loop for formulas that once changed unnoticed (issue 16's survivors):
-the backtracking sweep's order, R's gamma clip, the sub-target bonus on first entry, Watkins's trace cut."""
+the backtracking sweep's order, R's gamma clip, the sub-target bonus on first entry, Watkins's trace cut, and
+Dyna-Q's planning draws."""
 
 from __future__ import annotations
 
@@ -99,17 +100,9 @@ def test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode():
         assert ret == pytest.approx(expected.sum())
 
 
-def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, lam: float):
-    """Watkins's Q(lambda) with replacing traces, Sutton & Barto (2nd ed.) 12.10, in plain Python.
-
-    epsilon = 1 / episode; it draws random numbers as the kernels do (``qpp.learn.core``): one draw per
-    epsilon-greedy choice, one more to break a tie among greedy actions. Returns (Q, steps per episode).
-    """
-    rng = np.random.default_rng(seed)
-    rand = rng.random
-    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
-    n_actions, goal = tables.n_actions, tables.goal
-    Q = [[0.0] * n_actions for _ in range(tables.n_states)]
+def epsilon_greedy_python(Q, rand, n_actions):
+    """act(s, eps): the kernels' epsilon-greedy choice (``qpp.learn.core``) in plain Python: one draw u, the
+    exploring action floor(u / eps * A) when u < eps, else the greedy one, one more draw to break a tie."""
 
     def act(s, eps):
         u = rand()
@@ -119,6 +112,19 @@ def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: floa
         ties = [i for i in range(n_actions) if Q[s][i] == best]
         return ties[0] if len(ties) == 1 else ties[min(int(rand() * len(ties)), len(ties) - 1)]
 
+    return act
+
+
+def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, lam: float):
+    """Watkins's Q(lambda) with replacing traces, Sutton & Barto (2nd ed.) 12.10, in plain Python.
+
+    epsilon = 1 / episode, actions drawn as the kernels draw them. Returns (Q, steps per episode).
+    """
+    rng = np.random.default_rng(seed)
+    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
+    goal = tables.goal
+    Q = [[0.0] * tables.n_actions for _ in range(tables.n_states)]
+    act = epsilon_greedy_python(Q, rng.random, tables.n_actions)
     steps_per_episode = []
     for e in range(1, episodes + 1):
         eps = 1.0 / e
@@ -146,6 +152,59 @@ def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: floa
                 break
         steps_per_episode.append(t)
     return np.array(Q), steps_per_episode
+
+
+def dynaq_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, n: int):
+    """Tabular Dyna-Q, Sutton & Barto (2nd ed.) 8.2, in plain Python: after each real step's update the model
+    records (s, a) -> (r, s'), then n updates on observed pairs drawn uniformly (one draw each). epsilon =
+    1 / episode. Returns (Q, steps per episode)."""
+    rng = np.random.default_rng(seed)
+    rand = rng.random
+    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
+    goal = tables.goal
+    Q = [[0.0] * tables.n_actions for _ in range(tables.n_states)]
+    act = epsilon_greedy_python(Q, rand, tables.n_actions)
+
+    def update(s, a, s2, r):
+        target = r if s2 == goal else r + gamma[s2] * max(Q[s2])
+        Q[s][a] += alpha * (target - Q[s][a])
+
+    model: dict[tuple[int, int], tuple[int, float]] = {}
+    observed: list[tuple[int, int]] = []  # in order of first observation
+    steps_per_episode = []
+    for e in range(1, episodes + 1):
+        eps = 1.0 / e
+        s = tables.start
+        t = 0
+        while t < max_steps:
+            a = act(s, eps)
+            s2, r = next_state[s][a], reward[s][a]
+            update(s, a, s2, r)
+            if (s, a) not in model:
+                observed.append((s, a))
+            model[(s, a)] = (s2, r)
+            for _ in range(n):
+                ps, pa = observed[min(int(rand() * len(observed)), len(observed) - 1)]
+                update(ps, pa, *model[(ps, pa)])
+            t += 1
+            s = s2
+            if s2 == goal:
+                break
+        steps_per_episode.append(t)
+    return np.array(Q), steps_per_episode
+
+
+def test_dynaq_kernel_equals_plain_python_dyna_q():
+    """The Dyna-Q kernel gives bit-identical Q tables and steps to the plain-Python Dyna-Q on the same seed:
+    every observed pair, the newest included, is drawn for planning with probability 1 / (pairs observed)."""
+    grid = parse_layout(ROOM, name="room")
+    algo = algorithm_config({"model": {"kind": "dynaq", "n": 5}})
+    tables = build_env(grid, algo)
+    res = train(algo, grid, seed=4, train_cfg={"max_episodes": 25, "max_steps": 400},
+                convergence_cfg={"stop": False})
+    q_ref, steps_ref = dynaq_python(tables, seed=4, episodes=25, max_steps=400, alpha=0.3, n=5)
+    assert res.episodes["steps"].astype(int).tolist() == steps_ref
+    assert np.array_equal(res.q_table, q_ref)
 
 
 @pytest.mark.parametrize("lam", [0.9, 0.5])
