@@ -192,8 +192,7 @@ I = "tests/test_improvements.py"
 TESTS: dict[str, list[str]] = {
     L + "learning_rate.py": [I + "::test_eq1_learning_rate", "tests/test_learn.py::test_records_have_one_row_per_episode", I],
     L + "backtracking.py": ["tests/test_formulas.py", I + "::test_backtracking_sweep_hand_worked", I],
-    L + "core.py": ["tests/test_learn.py::test_kernel_equals_pure_python_loop", "tests/test_formulas.py",
-                    "tests/test_learn.py", I],
+    L + "core.py": ["tests/test_formulas.py", "tests/test_learn.py", I],
     L + "episode.py": ["tests/test_formulas.py", "tests/test_learn.py", I],
     L + "convergence.py": ["tests/test_learn.py", I],
     L + "share_set.py": [I + "::test_sq_update_hand_worked", I + "::test_run_records_chain_library_and_subtargets",

@@ -23,6 +23,23 @@ ROOM = "\n".join([
 ])
 
 
+def test_no_bootstrap_past_the_goal_even_when_its_q_is_not_zero():
+    """SPEC 3: the move into the goal backs up its reward alone. P's initial Q gives the goal's own row
+    U(goal) = 40 (it is never acted from, so it stays): Q(2, right) = 0.5 U(2) + 0.5 * 10, no 0.95 * 40 added."""
+    from qpp.learn.core import q_update, td_target
+
+    grid = parse_layout("S..G", name="corridor4")
+    algo = algorithm_config({"apf": {"enabled": True}})
+    t = build_env(grid, algo)
+    Q = train(algo, grid, seed=0, train_cfg={"max_episodes": 1}, convergence_cfg={"stop": False}).q_table
+    assert np.all(Q[t.goal] == pytest.approx(40.0))  # U(goal) = C_sc: no attraction, no obstacle
+    right = 1
+    q0 = Q[2, right]
+    assert td_target(Q, t.goal, 10.0, t.gamma, t.goal) == 10.0
+    q_update(Q, 2, right, t.goal, 10.0, t.gamma, t.goal, 0.5)
+    assert Q[2, right] == pytest.approx(0.5 * q0 + 5.0)
+
+
 def test_backtracking_sweeps_from_the_newest_step_back():
     """B (2.1): with a memory of 3 steps the sweep runs k = 1 then k = 0, so the goal's value reaches the start
     in one sweep: Q(1, right) = 0.5 (-1 + 0.95 * 5) = 1.875, then Q(0, right) = 0.5 (-1 + 0.95 * 1.875).
