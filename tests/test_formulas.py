@@ -71,6 +71,46 @@ def test_eq10_gamma_is_clipped_to_zero_beyond_29_4_cells():
     assert np.all(t.gamma >= 0.0) and np.all(t.gamma <= 1.0)
 
 
+def test_dyna2_rollout_ends_at_the_goal():
+    """D (6.1): a rollout stops at the goal: from the cell next to it, greedy, depth 3, each of 2 rollouts makes
+    one update, Q(1, right) = 1 + 0.5 (10 - 1) = 5.5, then 5.5 + 0.5 (10 - 5.5) = 7.75."""
+    from qpp.learn.dyna2 import search
+
+    grid = parse_layout("S.G", name="corridor3")
+    t = build_env(grid, algorithm_config())
+    Q = np.zeros((t.n_states, t.n_actions))
+    Q[1] = [0, 1, 0, 0]  # greedy: right, into the goal
+    n = search(Q, t.next_state, t.reward, t.gamma, t.goal, 1, 2, 3, 0.0, 0.5, np.random.default_rng(0))
+    assert n == 2 and Q[1, 1] == pytest.approx(7.75)
+    assert np.count_nonzero(Q) == 1
+
+
+def test_prioritized_sweeping_hand_worked():
+    """S&B 8.4 on S.G with a known model: the real pair (1, right) enters with priority 10; n = 1 updates it,
+    Q = 5, and queues its predecessor (0, right) with priority |-1 + 0.95 * 5 - 0| = 3.75; the next real
+    pair is (0, right) itself, already queued as high: its sweep updates it, Q = 0.5 * 3.75, and the queue
+    is empty."""
+    from qpp.learn.prioritized import learn_predecessor, sweep
+
+    grid = parse_layout("S.G", name="corridor3")
+    t = build_env(grid, algorithm_config())
+    S, A = t.n_states, t.n_actions
+    right = 1
+    Q = np.zeros((S, A))
+    m_next, m_reward = np.full((S, A), -1, dtype=np.int64), np.zeros((S, A))
+    pred, pred_count = np.zeros((S, 2 * A), dtype=np.int64), np.zeros(S, dtype=np.int64)
+    for s in (0, 1):  # the model after the real steps 0 -> 1 -> 2
+        learn_predecessor(m_next, pred, pred_count, s, right, s + 1)
+        m_next[s, right], m_reward[s, right] = s + 1, t.reward[s, right]
+    heap_p, heap_i, heap_size, queued = make_queue(S * A)
+    args = (m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size, queued)
+    assert sweep(Q, *args, 1, right, 1, 1e-4, t.gamma, t.goal, 0.5) == 1
+    assert Q[1, right] == 5.0 and np.count_nonzero(Q) == 1
+    assert queued[0 * A + right] == pytest.approx(3.75) and np.count_nonzero(queued) == 1
+    assert sweep(Q, *args, 0, right, 1, 1e-4, t.gamma, t.goal, 0.5) == 1
+    assert Q[0, right] == pytest.approx(0.5 * 3.75) and np.count_nonzero(queued) == 0
+
+
 def episode_workspace(tables, max_steps):
     """The arguments of ``episode.run_episode`` after `lr` and `rng`, for a plain one-step Q-learning episode."""
     S, A = tables.n_states, tables.n_actions
