@@ -12,10 +12,13 @@ non-equivalent mutants; the exit status is 0 only when every one was killed.
 The source is restored after every mutant, also on Ctrl-C, SIGTERM or SIGHUP (try/finally and signal
 handlers; every write is atomic: a temporary file, then a rename). Before changing a file the runner
 writes its original bytes to a journal (`JOURNAL` in the project root), so that even after a SIGKILL the
-next run (or ``--restore``) puts the file back first.
+next run (or ``--restore``) puts the file back first. With ``--jobs N`` the mutants run N at a time, each
+worker on its own throwaway copy of the project (tracked and untracked files, not ignored ones), so the
+project itself is never changed.
 
     python tests/mutants.py                  # every mutant (make mutants)
     python tests/mutants.py --list           # the list, nothing run
+    python tests/mutants.py --jobs 2          # two at a time, on copies
     python tests/mutants.py --only R-gamma-clip B-order
     python tests/mutants.py --restore        # undo an interrupted run (SIGKILL), nothing else
 """
@@ -27,10 +30,14 @@ import base64
 import hashlib
 import json
 import os
+import queue
 import re
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,6 +133,11 @@ MUTANTS: list[Mutant] = [
            "E (Eq. 8): the raise scales with n_max - n"),
     Mutant("E-lower-sign", L + "pathnum.py", "eps -= cfg.step_renew * episode / cfg.f_e", "eps += cfg.step_renew * episode / cfg.f_e",
            "E (Eq. 8): epsilon raised, as printed, instead of lowered at n >= n_max"),
+    Mutant("E-mid-inverse", L + "pathnum.py", "eps = cfg.initial / (episode + 1)", "eps = cfg.initial / episode",
+           "SPEC 8 epsilon.mid inverse: the band takes this episode's 1/e, not the next one's"),
+    Mutant("E-count-episodes", L + "loop.py", "contributing += library.n_joining > joining",
+           "contributing += library.n_joining >= joining",
+           "SPEC 8 epsilon.count episodes: every goal-reaching episode counts, not only those adding a start-goal chain"),
     Mutant("E-clip", L + "pathnum.py", "return min(1.0, max(0.0, eps))", "return max(0.0, eps)",
            "E: epsilon not clipped to 1"),
     Mutant("D-depth", L + "dyna2.py", "        for _ in range(depth):", "        for _ in range(depth + 1):",
@@ -156,15 +168,19 @@ MUTANTS: list[Mutant] = [
     Mutant("chainset-case-iii-cut", L + "chainset.py", "            length[m] = index - 1\n", "            length[m] = index\n",
            "3.1 case iii in the kernel: l^m keeps s instead of being cut before it"),
     # ---- environment (SPEC 1, switch R) --------------------------------------------------------------------
-    Mutant("R-gamma-clip", "qpp/env.py", "gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, 0.0, 1.0)",
-           "gamma = np.clip(dr.C_gamma - dr.k_gamma * dist_goal, -np.inf, 1.0)",
+    Mutant("R-gamma-clip", "qpp/env.py", "gamma = np.clip(gamma, 0.0, 1.0)", "gamma = np.clip(gamma, -np.inf, 1.0)",
            "R (Eq. 10): gamma left unclipped below 0 (issue 16 survivor)"),
+    Mutant("R-gamma-clip-switch", "qpp/env.py", "        if dr.gamma_clip:\n", "        if not dr.gamma_clip:\n",
+           "SPEC 8: distance_reward.gamma_clip inverted"),
     Mutant("R-k-gamma", "qpp/env.py", "dr.C_gamma - dr.k_gamma * dist_goal", "dr.C_gamma - 2 * dr.k_gamma * dist_goal",
            "R (Eq. 10): k_gamma doubled"),
     Mutant("R-reward-successor", "qpp/env.py", "reward = -dr.k_d * dist_goal[next_state]", "reward = -dr.k_d * dist_goal[:, None]",
            "R (Eq. 9): distance of the state left, not of s_new"),
-    Mutant("env-collision", "qpp/env.py", "reward = np.where(collide, rw.collide, rw.move)", "reward = np.where(collide, rw.move, rw.move)",
+    Mutant("env-collision", "qpp/env.py", "reward = np.where(collide, rw.collide, rw.move * move_lengths(grid))",
+           "reward = np.where(collide, rw.move * move_lengths(grid), rw.move * move_lengths(grid))",
            "SPEC 1: a collision costs a normal move"),
+    Mutant("env-diagonal-length", "qpp/env.py", "if dr and dc]] = np.sqrt(2.0)", "if dr and dc]] = 2.0",
+           "SPEC 8 diagonal_cost sqrt2: a diagonal move's reward scaled by 2 instead of sqrt 2"),
     Mutant("env-goal-by-collision", "qpp/env.py", "reward = np.where(next_state == goal, rw.goal, reward)",
            "reward = np.where((next_state == goal) | (np.arange(len(next_state))[:, None] == goal), rw.goal, reward)",
            "SPEC 1: acting from the goal also earns the goal reward",
@@ -181,8 +197,11 @@ MUTANTS: list[Mutant] = [
            "octile A*: a diagonal costs 1.5 instead of sqrt 2 (issue 16 survivor)"),
     Mutant("A-heuristic", "qpp/planning.py", "return max(dr, dc) + (SQRT2 - 1.0) * min(dr, dc)",
            "return max(dr, dc) + 1.0 * min(dr, dc)", "octile A*: inadmissible Manhattan heuristic"),
-    Mutant("bfs-4-moves", "qpp/planning.py", "        for a in range(n4):", "        for a in range(grid.moves):",
-           "BFS on an 8-move grid uses diagonals"),
+    Mutant("bfs-4-moves", "qpp/planning.py", "    return _breadth_first(grid, len(ACTIONS4))",
+           "    return _breadth_first(grid, len(grid.actions))", "BFS on an 8-move grid uses diagonals"),
+    Mutant("plan-scored", "qpp/planning.py", "return astar_octile(grid) if octile_scored(grid) else fewest_moves(grid)",
+           "return fewest_moves(grid) if octile_scored(grid) else astar_octile(grid)",
+           "SPEC 8: 8-move runs scored against the other metric's optimum"),
     Mutant("path-length", "qpp/planning.py", "    return straight + diagonal * SQRT2", "    return straight + diagonal * 1.5",
            "path length: a diagonal step counts 1.5"),
     # ---- report statistics, tracking ---------------------------------------------------------------------
@@ -210,16 +229,18 @@ TESTS: dict[str, list[str]] = {
                          "tests/test_chains.py", I],
     L + "subtargets.py": [I + "::test_eq2_eq3_subtargets_and_bonus", I + "::test_eq6_eq7_subtarget_field", I],
     L + "potential_field.py": [I + "::test_eq4_eq5_potential_field", I],
-    L + "pathnum.py": [I + "::test_eq8_path_number_epsilon", I],
+    L + "pathnum.py": [I + "::test_eq8_path_number_epsilon", "tests/test_sensitivities.py", I],
+    L + "loop.py": ["tests/test_sensitivities.py", "tests/test_learn.py", I],
     L + "dyna2.py": ["tests/test_formulas.py::test_dyna2_rollout_ends_at_the_goal", I],
     L + "dynaq.py": ["tests/test_formulas.py::test_dynaq_kernel_equals_plain_python_dyna_q", I],
     L + "prioritized.py": ["tests/test_formulas.py::test_prioritized_sweeping_hand_worked", I],
     L + "watkins.py": ["tests/test_formulas.py", I],
     L + "chainset.py": ["tests/test_chains.py"],
     "qpp/chains.py": ["tests/test_chains.py"],
-    "qpp/env.py": ["tests/test_env.py", "tests/test_formulas.py", I + "::test_eq9_eq10_distance_reward_and_discount", I],
+    "qpp/env.py": ["tests/test_env.py", "tests/test_sensitivities.py", I + "::test_eq9_eq10_distance_reward_and_discount",
+                   "tests/test_formulas.py", I],
     "qpp/maps.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
-    "qpp/planning.py": ["tests/test_planning.py"],
+    "qpp/planning.py": ["tests/test_planning.py", "tests/test_sensitivities.py"],
     "qpp/report/stats.py": ["tests/test_report.py"],
     "qpp/tracking.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }
@@ -302,12 +323,17 @@ def check(mutants: list[Mutant], tests: dict[str, list[str]], root: Path) -> lis
 _FAILED = re.compile(r"^(?:FAILED|ERROR) (\S+)", re.M)
 
 
-def run_tests(files: list[str], root: Path, timeout: float) -> tuple[str, str]:
+_LIVE: set[subprocess.Popen] = set()
+"""Test processes running now (the parallel runner stops them all on an interrupt)."""
+
+
+def run_tests(files: list[str], root: Path, timeout: float, env: dict | None = None) -> tuple[str, str]:
     """Run pytest -x -q on `files`; returns (verdict, detail): 'killed'/'survived'/'error' and the killer."""
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *files]
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", **(env or {})}
     proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
+    _LIVE.add(proc)
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -316,6 +342,7 @@ def run_tests(files: list[str], root: Path, timeout: float) -> tuple[str, str]:
     finally:
         if proc.poll() is None:
             _stop(proc)
+        _LIVE.discard(proc)
     text = out.decode(errors="replace")
     if proc.returncode == 0:
         return "survived", ""
@@ -340,8 +367,12 @@ def _stop(proc: subprocess.Popen) -> None:
             continue
 
 
-def apply_and_test(m: Mutant, tests: dict[str, list[str]], root: Path, timeout: float) -> tuple[str, str]:
-    """Apply mutant `m`, run its tests, restore the source (always); returns the verdict."""
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def apply_and_test(m: Mutant, tests: dict[str, list[str]], root: Path, timeout: float,
+                   env: dict | None = None) -> tuple[str, str]:
+    """Apply mutant `m`, run its tests, restore the source (always; a signal waits until it is restored)."""
     path = root / m.file
     original = path.read_bytes()
     text = original.decode()
@@ -354,12 +385,76 @@ def apply_and_test(m: Mutant, tests: dict[str, list[str]], root: Path, timeout: 
         atomic_write(path, text.replace(m.old, m.new).encode())
         if kernel:
             clear_cache(root)
-        return run_tests(tests[m.file], root, timeout)
+        return run_tests(tests[m.file], root, timeout, env)
     finally:
-        atomic_write(path, original)
-        (root / JOURNAL).unlink(missing_ok=True)
-        if kernel:
-            clear_cache(root)
+        blocked = threading.current_thread() is threading.main_thread()
+        if blocked:
+            signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        try:
+            atomic_write(path, original)
+            (root / JOURNAL).unlink(missing_ok=True)
+            if kernel:
+                clear_cache(root)
+        finally:
+            if blocked:
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+
+
+def copy_tree(root: Path, dest: Path) -> None:
+    """Copy the project's files (tracked, and untracked but not ignored) to `dest`, for a parallel worker."""
+    listed = subprocess.run(["git", "-C", str(root), "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+                            check=True, capture_output=True).stdout
+    for name in filter(None, listed.decode().split("\0")):
+        src = root / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+
+
+def run_parallel(mutants: list[Mutant], tests: dict[str, list[str]], root: Path, timeout: float, jobs: int,
+                 done) -> None:
+    """Run the mutants on `jobs` throwaway copies of the project (the project itself is never changed); each
+    result goes to done(index, verdict, seconds, detail) as it comes. Tests import each copy's own code
+    (PYTHONPATH), also in the processes they start."""
+    todo: queue.Queue = queue.Queue()
+    for i, m in enumerate(mutants):
+        todo.put((i, m))
+    stop = threading.Event()
+    base = Path(tempfile.mkdtemp(prefix="qpp-mutants-"))
+    failures: list[BaseException] = []
+
+    def worker(k: int) -> None:
+        try:
+            copy = base / f"tree{k}"
+            copy_tree(root, copy)
+            while not stop.is_set():
+                try:
+                    i, m = todo.get_nowait()
+                except queue.Empty:
+                    return
+                t0 = time.monotonic()
+                verdict, detail = apply_and_test(m, tests, copy, timeout, {"PYTHONPATH": str(copy)})
+                if not stop.is_set():
+                    done(i, verdict, time.monotonic() - t0, detail)
+        except BaseException as exc:  # reported by the main thread
+            failures.append(exc)
+
+    threads = [threading.Thread(target=worker, args=(k,), daemon=True) for k in range(jobs)]
+    for t in threads:
+        t.start()
+    try:
+        while any(t.is_alive() for t in threads):
+            for t in threads:
+                t.join(0.2)
+        if failures:
+            raise failures[0]
+    finally:
+        stop.set()
+        for proc in list(_LIVE):
+            _stop(proc)
+        for t in threads:
+            t.join()
+        shutil.rmtree(base, ignore_errors=True)
 
 
 def load_spec(path: Path) -> tuple[list[Mutant], dict[str, list[str]]]:
@@ -376,6 +471,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--root", type=Path, default=ROOT, help="project root (default: this checkout)")
     parser.add_argument("--spec", type=Path, help="JSON file with other mutants and test map (the runner's own test)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's tests (default 900)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="mutants at a time, each on a throwaway copy of the project (default 1: in place)")
     args = parser.parse_args(argv)
     root = args.root.resolve()
     mutants, tests = load_spec(args.spec) if args.spec else (MUTANTS, TESTS)
@@ -406,26 +503,47 @@ def main(argv: list[str] | None = None) -> int:
 
     width = max(len(m.id) for m in mutants)
     print(f"{'mutant':{width}}  {'file':32} {'verdict':9} {'seconds':>7}  killed by", flush=True)
-    rows = []
+    rows: dict[int, tuple] = {}
+
+    def done(i: int, verdict: str, seconds: float, detail: str) -> None:
+        m = mutants[i]
+        rows[i] = (m, verdict, seconds, detail)
+        print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
+
+    live_mutants = [m for m in mutants if not m.equivalent]
+    wall = time.monotonic()
     try:
-        for m in mutants:
-            if m.equivalent:
-                rows.append((m, "equiv", 0.0, m.equivalent))
-            else:
-                t0 = time.monotonic()
-                verdict, detail = apply_and_test(m, tests, root, args.timeout)
-                rows.append((m, verdict, time.monotonic() - t0, detail))
-            m, verdict, seconds, detail = rows[-1]
-            print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
+        if args.jobs > 1:
+            for i, m in enumerate(mutants):
+                if m.equivalent:
+                    done(i, "equiv", 0.0, m.equivalent)
+            index = {id(m): i for i, m in enumerate(mutants)}
+            run_parallel(live_mutants, tests, root, args.timeout, args.jobs,
+                         lambda j, *rest: done(index[id(live_mutants[j])], *rest))
+        else:
+            for i, m in enumerate(mutants):
+                if m.equivalent:
+                    done(i, "equiv", 0.0, m.equivalent)
+                else:
+                    t0 = time.monotonic()
+                    verdict, detail = apply_and_test(m, tests, root, args.timeout)
+                    done(i, verdict, time.monotonic() - t0, detail)
     except Interrupted as exc:
         print(f"interrupted by {exc}: source restored, {len(rows)} of {len(mutants)} mutants done", file=sys.stderr)
         return 128 + exc.signum
+    rows = [rows[i] for i in sorted(rows)]
+    wall = time.monotonic() - wall
+    if args.jobs > 1:  # the rows came as they finished: the table again, in the list's order
+        print()
+        for m, verdict, seconds, detail in rows:
+            print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
     live = [r for r in rows if r[1] != "equiv"]
     killed = sum(1 for r in live if r[1] == "killed")
     errors = sum(1 for r in live if r[1] == "error")
     rate = 100.0 * killed / len(live) if live else 100.0
     print(f"\nkill rate: {killed}/{len(live)} non-equivalent mutants killed ({rate:.1f}%); "
-          f"{len(rows) - len(live)} equivalent; {errors} errors; {sum(r[2] for r in rows):.0f} s", flush=True)
+          f"{len(rows) - len(live)} equivalent; {errors} errors; {wall:.0f} s wall "
+          f"({args.jobs} job{'s' if args.jobs > 1 else ''})", flush=True)
     survivors = [r[0].id for r in live if r[1] != "killed"]
     if survivors:
         print("not killed: " + ", ".join(survivors), flush=True)

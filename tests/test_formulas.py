@@ -1,6 +1,7 @@
 """Worked examples and a reference loop for formulas that once changed unnoticed (issue 16's survivors):
-the backtracking sweep's order, R's gamma clip, the sub-target bonus on first entry, Watkins's trace cut, and
-Dyna-Q's planning draws."""
+the backtracking sweep's order, no bootstrap past the goal, Dyna-2's rollouts, prioritized sweeping, the
+sub-target bonus on first entry, Watkins's trace cut and Dyna-Q's planning draws. (R's gamma clip:
+tests/test_sensitivities.py; the convergence streak: tests/test_convergence.py.)"""
 
 from __future__ import annotations
 
@@ -56,19 +57,6 @@ def test_backtracking_sweeps_from_the_newest_step_back():
     assert Q[1, right] == pytest.approx(1.875)
     assert Q[0, right] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))
     assert Q[2, right] == 5.0 and np.count_nonzero(Q) == 3
-
-
-def test_eq10_gamma_is_clipped_to_zero_beyond_29_4_cells():
-    """Eq. 10 (SPEC 4 R): gamma = clip(0.98 - d / 30, 0, 1); on a 1 x 40 corridor the cells more than 29.4 cells
-    from the goal get gamma 0 (unclipped, the start's would be 0.98 - 39 / 30 = -0.32)."""
-    grid = parse_layout("S" + "." * 38 + "G", name="corridor40")
-    t = build_env(grid, algorithm_config({"distance_reward": {"enabled": True}}))
-    d = 39 - np.arange(40)
-    assert t.gamma[0] == 0.0
-    assert t.gamma[39 - 30] == 0.0 and t.gamma[39 - 29] == pytest.approx(0.98 - 29 / 30)
-    expected = [max(0.0, 0.98 - k / 30) for k in d]
-    assert t.gamma.tolist() == pytest.approx(expected)
-    assert np.all(t.gamma >= 0.0) and np.all(t.gamma <= 1.0)
 
 
 def test_dyna2_rollout_ends_at_the_goal():

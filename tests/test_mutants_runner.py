@@ -89,6 +89,27 @@ def test_runner_kills_reports_and_restores(project):
     assert only.returncode == 0 and "kill rate: 1/1 non-equivalent mutants killed (100.0%)" in only.stdout
 
 
+def test_parallel_runner_works_on_copies_and_never_touches_the_project(project):
+    """--jobs 2: the same verdicts, each mutant applied in a throwaway copy; the project's file is never rewritten
+    (same bytes and modification time) and no copy is left behind."""
+    import tempfile
+
+    spec = write_spec(project, [SUB, HALF, COMMENT], {"pkg/calc.py": ["tests/test_calc.py"]})
+    calc = project / "pkg" / "calc.py"
+    before = calc.stat().st_mtime_ns
+    leftovers = set(Path(tempfile.gettempdir()).glob("qpp-mutants-*"))
+    res = run_runner(project, spec, "--jobs", "2")
+    assert res.returncode == 1, res.stderr
+    table = res.stdout.split("\n\n")[1].splitlines()  # the table in the list's order, after the rows as they came
+    assert [line.split()[:3] for line in table[:3]] == [["sub", "pkg/calc.py", "killed"],
+                                                        ["half", "pkg/calc.py", "survived"],
+                                                        ["comment", "pkg/calc.py", "equiv"]]
+    assert "kill rate: 1/2 non-equivalent mutants killed (50.0%); 1 equivalent" in res.stdout
+    assert calc.read_text() == CALC and calc.stat().st_mtime_ns == before
+    assert git(project, "status", "--porcelain") == ""
+    assert set(Path(tempfile.gettempdir()).glob("qpp-mutants-*")) == leftovers
+
+
 def test_a_mutant_whose_text_moved_fails_before_any_change(project):
     """An old text that is not in the file (or twice in it) is an error, exit 2, and nothing is run or changed."""
     moved = {**SUB, "id": "moved", "old": "return a +  b"}
