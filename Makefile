@@ -42,8 +42,11 @@ bench: install  ## every benchmark of benchmarks/, each prints its figures
 	$(BIN)/python benchmarks/kernel.py
 	$(BIN)/python benchmarks/presets.py
 
-mlflow-ui: install  ## browse the embedded store at http://127.0.0.1:5000
-	$(BIN)/mlflow ui --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$(CURDIR)/mlflow.db
+HOST ?= 127.0.0.1
+PORT ?= 5000
+
+mlflow-ui: install  ## browse the embedded store at http://$(HOST):$(PORT); prints each experiment's runs-table URL
+	$(BIN)/python -m pipelines.ui --host $(HOST) --port $(PORT) --store sqlite:///$(CURDIR)/mlflow.db
 
 mlflow-server: install  ## a tracking server on 127.0.0.1:5000 for sweeps with tracking=server
 	$(BIN)/mlflow server --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$(CURDIR)/mlflow-server.db \

@@ -33,7 +33,8 @@ What a run logs (the MLflow schema; the report stage reads exactly this):
   ``none``), ``qpp.seed``, ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
   ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
-  (``<preset>-<map>-s<seed>``), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
+  (``<preset>-<map>-s<seed>``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
+  outcome; `run_description`), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
 * params: the resolved config flattened (`qpp.tracking.flatten_params`);
 * series (step = episode): ``train/<f>`` for f in `SERIES`; transfer runs also ``source/train/<f>``;
 * summary metrics (step 0): `SUMMARY_METRICS`: ``episodes_to_convergence`` and ``converged`` of the
@@ -478,6 +479,7 @@ def run_job(
 
     warmup()
     tags = dict(plan.tags)
+    tags["mlflow.note.content"] = run_description(cfg, plan)
     if out is not None:
         tags["qpp.output_dir"] = str(out)
     from mlflow.exceptions import MlflowException
@@ -600,6 +602,7 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
         tracking.log_series(client, run_id, _series(source), source.episodes["episode"], prefix="source/train/")
         metrics.update({f"source/{k}": v for k, v in source.summary().items()})
     tracking.log_metrics(client, run_id, metrics)
+    client.set_tag(run_id, "mlflow.note.content", run_description(cfg, plan, summary))
 
     with tempfile.TemporaryDirectory(prefix="qpp-run-") as tmp:
         art = Path(tmp)
@@ -623,6 +626,37 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
             client.log_artifacts(run_id, str(art))
 
     return metrics
+
+
+def switches_on(algorithm: Any) -> list[str]:
+    """The paper's switches (README letters L, B, C, S, T, P, PT, E, R, D) that `algorithm` turns on, then the
+    classical baselines' pieces (``model=<kind>``, ``traces``)."""
+    a = algorithm
+    on = [("L", a.learning_rate.schedule == "paper"), ("B", a.backtrack.enabled), ("C", a.chains.enabled),
+          ("S", a.chains.enabled and a.chains.share), ("T", a.subtargets.enabled),
+          ("P", a.apf.enabled), ("PT", a.subtargets.enabled and a.subtargets.potential),
+          ("E", a.epsilon.schedule == "pathnum"), ("R", a.distance_reward.enabled), ("D", a.dyna2.enabled),
+          (f"model={a.model.kind}", a.model.kind != "none"), ("traces", a.traces.enabled)]
+    return [name for name, enabled in on if enabled]
+
+
+def run_description(cfg: Any, plan: Plan, summary: dict[str, Any] | None = None) -> str:
+    """The run's description (tag ``mlflow.note.content``, the run page's About text): preset, switches on, map,
+    seed and, once trained, the outcome."""
+    switches = switches_on(cfg.algorithm)
+    where = f"on {plan.grid.name}" + (f" after {plan.source.name}" if plan.source is not None else "")
+    text = f"{cfg.algorithm.name} ({' '.join(switches) or 'no switches'}) {where}, seed {cfg.seed}"
+    if summary is None:
+        return text + ": training"
+    e = summary.get("episodes_to_convergence")
+    outcome = (f"converged at episode {e:.0f}" if e is not None and summary.get("converged")
+               else f"not converged in {summary.get('n_episodes', 0):.0f} episodes")
+    path, optimal = summary.get("path_length"), summary.get("optimal_length")
+    if path is not None and math.isfinite(path):
+        outcome += f", greedy path {path:.4g} (optimal {optimal:.4g})"
+    else:
+        outcome += ", greedy path does not reach the goal"
+    return f"{text}: {outcome}, {summary.get('train_seconds', 0.0):.3g} s of training."
 
 
 def _series(result: Any) -> dict[str, Any]:

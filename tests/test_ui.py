@@ -1,0 +1,254 @@
+"""`make mlflow-ui` (pipelines/ui.py): every experiment opens on its runs table, grouped, with its description.
+
+The fast tests check what the entry writes into a store and its errors; the slow ones start the real MLflow
+UI server through the entry, call the API the printed page calls, and open the page in headless Chromium.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import free_port, stop_mlflow_server
+from pipelines import ui
+from qpp import tracking
+from qpp.report.paper import PAPER_TABLES
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _fake_runs(uri: str, experiment: str, presets=("q", "sspfq"), seeds=(0, 1, 2), variant: bool = False) -> str:
+    """Runs with the tags, params and metrics a training run logs (no training: the UI reads only these)."""
+    from mlflow.entities import Metric, Param, RunTag
+
+    eid = tracking.ensure_experiment(uri, experiment)
+    c = tracking.client(uri)
+    for preset in presets:
+        for seed in seeds:
+            tags = {"qpp.preset": preset, "qpp.map": "env1", "qpp.seed": str(seed)}
+            if variant:
+                tags["qpp.variant"] = "abc123"
+            run = c.create_run(eid, run_name=f"{preset}-env1-s{seed}", tags=tags)
+            c.log_batch(run.info.run_id, params=[Param("seed", str(seed)), Param("algorithm.alpha", "0.3")],
+                        metrics=[Metric("episodes_to_convergence", 100.0 + seed, 0, 0), Metric("converged", 1.0, 0, 0),
+                                 Metric("train_seconds", 0.1, 0, 0)])
+            c.set_terminated(run.info.run_id, "FINISHED")
+    return eid
+
+
+def _view(exp) -> dict:
+    envelope = json.loads(exp.tags[ui.VIEW_TAG])
+    assert envelope["name"] == ui.VIEW_NAME and isinstance(envelope["createdAt"], int)
+    return json.loads(envelope["state"])  # MLflow's saved-view envelope holds the state as a JSON string
+
+
+def test_prepare_store_sets_kind_view_and_description(tmp_store):
+    eid = _fake_runs(tmp_store, "table2")
+    prepared = ui.prepare_store(tmp_store, "http://127.0.0.1:5999")
+    assert [(p.name, p.runs) for p in prepared] == [("table2", 6)]  # the empty Default experiment is left out
+    assert prepared[0].url == (f"http://127.0.0.1:5999/#/experiments/{eid}/runs"
+                               "?viewStateShareKey=qpp&workflowType=machine_learning")
+    exp = tracking.client(tmp_store).get_experiment(eid)
+    assert exp.tags[ui.KIND_TAG] == "custom_model_development"
+    state = _view(exp)
+    # columns only of what the runs hold (no qpp.variant tag, no path_over_optimal metric here)
+    assert state["selectedColumns"] == ["tags.`qpp.preset`", "tags.`qpp.map`", "params.`seed`",
+                                        "metrics.`episodes_to_convergence`", "metrics.`converged`",
+                                        "metrics.`train_seconds`"]
+    assert state["groupBy"] == {"aggregateFunction": "average",
+                                "groupByKeys": [{"mode": "tag", "groupByData": "qpp.preset"}]}
+    assert state["runsHiddenMode"] == "SHOW_ALL"  # charts over every group, not the first 10
+    note = exp.tags[ui.NOTE_TAG]
+    spec = PAPER_TABLES["table2"]
+    first = note.splitlines()[0]
+    assert first.startswith("Table 2: q vs sspfq on env1, 50 seeds")
+    assert f"{spec.paper('q').mean:.2f} (q)" in first and f"{spec.paper('sspfq').mean:.2f} (sspfq)" in first
+    assert "6 runs (6 FINISHED): presets q, sspfq; maps env1; seeds 0..2." in note
+
+
+def test_prepare_store_is_idempotent_and_keeps_an_edited_description(tmp_store):
+    eid = _fake_runs(tmp_store, "ablation_ladder", presets=("ladder_00_q",), seeds=(0,))
+    ui.prepare_store(tmp_store, "http://h:1")
+    c = tracking.client(tmp_store)
+    first = c.get_experiment(eid).tags
+    ui.prepare_store(tmp_store, "http://h:1")
+    assert c.get_experiment(eid).tags == first  # nothing rewritten (the saved view's times included)
+    c.set_experiment_tag(eid, ui.NOTE_TAG, "my own notes")
+    c.set_experiment_tag(eid, ui.KIND_TAG, "genai_development")
+    _fake_runs(tmp_store, "ablation_ladder", presets=("ladder_01_L",), seeds=(0,), variant=True)
+    ui.prepare_store(tmp_store, "http://h:1")
+    tags = c.get_experiment(eid).tags
+    assert tags[ui.NOTE_TAG] == "my own notes" and tags[ui.KIND_TAG] == "genai_development"  # a user's choice
+    state = _view(c.get_experiment(eid))
+    assert [k["groupByData"] for k in state["groupBy"]["groupByKeys"]] == ["qpp.preset", "qpp.variant"]
+    assert "tags.`qpp.variant`" in state["selectedColumns"]
+    assert json.loads(tags[ui.VIEW_TAG])["createdAt"] == json.loads(first[ui.VIEW_TAG])["createdAt"]
+
+
+def test_an_unedited_description_follows_the_runs(tmp_store):
+    eid = _fake_runs(tmp_store, "mine", presets=("q",), seeds=(0,))
+    ui.prepare_store(tmp_store, "http://h:1")
+    c = tracking.client(tmp_store)
+    assert "1 runs (1 FINISHED): presets q" in c.get_experiment(eid).tags[ui.NOTE_TAG]
+    assert c.get_experiment(eid).tags[ui.NOTE_TAG].startswith("qpp experiment `mine`.")
+    _fake_runs(tmp_store, "mine", presets=("sspfq",), seeds=(4, 9))
+    ui.prepare_store(tmp_store, "http://h:1")
+    assert "3 runs (3 FINISHED): presets q, sspfq; maps env1; seeds 0, 4, 9." in c.get_experiment(eid).tags[ui.NOTE_TAG]
+
+
+def test_busy_port_is_one_line_and_exit_2(tmp_store, capsys):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        code = ui.main(["--store", tmp_store, "--port", str(port)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.splitlines() == [f"error: port {port} on 127.0.0.1 is already in use (another MLflow UI?); stop it or "
+                                f"choose another port: make mlflow-ui PORT={port + 1}"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--port", "0"], "error: --port 0: must be 1..65535"),
+    (["--store", "http://127.0.0.1:1"], "error: --store http://127.0.0.1:1: a tracking server has its own UI"),
+    (["--store", "/tmp/some/folder"], "error: tracking.uri=/tmp/some/folder: MLflow's file store is not supported"),
+])
+def test_bad_arguments_are_one_line_and_exit_2(args, message, capsys):
+    assert ui.main(args) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(message), err
+
+
+def test_default_host_is_localhost_and_the_makefile_passes_host_and_port():
+    assert ui.parse_args([]).host == "127.0.0.1" and ui.parse_args([]).port == 5000
+    make = (ROOT / "Makefile").read_text()
+    assert re.search(r"^HOST \?= 127\.0\.0\.1$", make, re.M) and re.search(r"^PORT \?= 5000$", make, re.M)
+    assert "-m pipelines.ui --host $(HOST) --port $(PORT)" in make
+    command = ui.server_command("sqlite:////x.db", "127.0.0.1", 5000)
+    assert command[1:] == ["server", "--host", "127.0.0.1", "--port", "5000", "--backend-store-uri",
+                           "sqlite:////x.db", "--workers", "1"]
+
+
+# ------------------------------------------------------------------------------------------------
+# the real server and a real browser
+
+
+@pytest.fixture(scope="module")
+def ui_server(tmp_path_factory):
+    """`python -m pipelines.ui` on a store with 2 presets x 2 seeds of real training runs; (base, urls, uri)."""
+    from conftest import compose_config
+    from pipelines.train import run_job
+
+    tmp = tmp_path_factory.mktemp("ui")
+    uri = "sqlite:///" + str(tmp / "mlflow.db")
+    for preset in ("q", "q_pathnum"):
+        for seed in (0, 1):
+            cfg = compose_config([f"algorithm={preset}", f"seed={seed}", "experiment=table1", f"tracking.uri={uri}"])
+            assert run_job(cfg, output_dir=tmp / f"{preset}-{seed}")["status"] == "FINISHED"
+    port = free_port()
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
+    server = subprocess.Popen([sys.executable, "-m", "pipelines.ui", "--store", uri, "--port", str(port)], cwd=tmp,
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                              start_new_session=True)
+    import requests
+
+    lines = []
+    try:
+        while True:  # the links come first, before the server starts
+            line = server.stdout.readline()
+            assert line, f"pipelines.ui exited early: {lines}"
+            lines.append(line)
+            if "table1" in line:
+                break
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline:
+            try:
+                if requests.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
+                    break
+            except requests.RequestException:
+                pass
+            assert server.poll() is None, "the MLflow UI server exited"
+            time.sleep(0.5)
+        else:
+            raise AssertionError("the MLflow UI server did not start")
+        urls = dict(re.findall(r"^\s+(\S+)\s+\d+ runs\s+(http://\S+)$", "".join(lines), re.M))
+        yield f"http://127.0.0.1:{port}", urls, uri
+    finally:
+        stop_mlflow_server(server)
+
+
+@pytest.mark.slow
+def test_real_ui_server_serves_the_runs_table_the_printed_url_asks_for(ui_server):
+    """The calls the runs page makes: the experiment (with the saved view the URL names), then runs/search;
+    every column of the view and the grouping tag are on every run."""
+    import requests
+
+    base, urls, uri = ui_server
+    url = urls["table1"]
+    m = re.fullmatch(re.escape(base) + r"/#/experiments/(\w+)/runs\?viewStateShareKey=(\w+)&workflowType=machine_learning",
+                     url)
+    assert m, url
+    eid, key = m.groups()
+    listed = requests.post(f"{base}/ajax-api/2.0/mlflow/experiments/search", json={"max_results": 100}, timeout=30)
+    assert "table1" in [e["name"] for e in listed.json()["experiments"]]
+    exp = requests.get(f"{base}/ajax-api/2.0/mlflow/experiments/get", params={"experiment_id": eid},
+                       timeout=30).json()["experiment"]
+    tags = {t["key"]: t["value"] for t in exp["tags"]}
+    assert tags["mlflow.experimentKind"] == "custom_model_development"
+    assert tags["mlflow.note.content"].startswith("Table 1: q vs q_pathnum on env1")
+    state = json.loads(json.loads(tags[f"mlflow.sharedViewState.{key}"])["state"])
+    group = state["groupBy"]["groupByKeys"][0]["groupByData"]
+    body = {"experiment_ids": [eid], "filter": f"tags.`{group}` = 'q_pathnum'", "max_results": 100,
+            "run_view_type": "ACTIVE_ONLY"}
+    runs = requests.post(f"{base}/ajax-api/2.0/mlflow/runs/search", json=body, timeout=30).json()["runs"]
+    assert sorted(r["info"]["run_name"] for r in runs) == ["q_pathnum-env1-s0", "q_pathnum-env1-s1"]
+    for run in runs:
+        data = {"tags": {t["key"]: t["value"] for t in run["data"]["tags"]},
+                "params": {p["key"]: p["value"] for p in run["data"]["params"]},
+                "metrics": {m["key"]: m["value"] for m in run["data"]["metrics"]}}
+        for column in state["selectedColumns"]:
+            kind, name = re.fullmatch(r"(tags|params|metrics)\.`(.+)`", column).groups()
+            assert name in data[kind], (column, run["info"]["run_name"])
+        assert data["tags"]["mlflow.note.content"].startswith("q_pathnum (E) on env1, seed ")
+    assert {"metrics.`episodes_to_convergence`", "tags.`qpp.preset`", "params.`seed`"} <= set(state["selectedColumns"])
+
+
+def _chromium() -> str | None:
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.slow
+def test_headless_chromium_opens_the_runs_table_grouped_by_preset(ui_server, tmp_path):
+    """A real browser on the printed URL: the model-training runs table, the saved view, groups and run names.
+    A screenshot is left in the test's tmp folder (and QPP_UI_SCREENSHOT=FILE copies it there)."""
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no Chromium: install the Debian packages chromium and chromium-driver (.ci/run does)")
+    base, urls, _ = ui_server
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=2400,900",
+             "--virtual-time-budget=30000"]
+    dom = subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", urls["table1"]],
+                         capture_output=True, text=True, timeout=300).stdout
+    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: q_pathnum", ui.VIEW_NAME, "Model training",
+                 "Table 1: q vs q_pathnum on env1"):
+        assert text in dom, text
+    assert "Send your first trace" not in dom  # not the GenAI view
+    shot = tmp_path / "runs.png"
+    subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile2'}", f"--screenshot={shot}", urls["table1"]],
+                   capture_output=True, timeout=300)
+    assert shot.stat().st_size > 10_000
+    if os.environ.get("QPP_UI_SCREENSHOT"):
+        shutil.copyfile(shot, os.environ["QPP_UI_SCREENSHOT"])
