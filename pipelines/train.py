@@ -63,6 +63,7 @@ import signal
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -417,6 +418,19 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+COMPILING = "compiling kernels (first run only, ~20 s)"
+"""Said on stderr before numba compiles the kernels (their cache is cold: a fresh clone, or edited kernels)."""
+
+
+def warm_kernels() -> None:
+    """`qpp.learn.warmup`, first saying `COMPILING` when it will compile rather than load the kernels' cache."""
+    from qpp.learn import kernels_cached, loop, warmup
+
+    if not getattr(loop, "_WARM", False) and not kernels_cached():
+        _say(COMPILING)
+    warmup()
+
+
 def _episode_bar(desc: str, total: int, enabled: bool, position: int) -> tuple[Callable | None, Callable]:
     if not enabled:
         return None, lambda: None
@@ -475,9 +489,7 @@ def run_job(
             write_summary_json(out, outcome)
             return outcome
 
-    from qpp.learn import warmup
-
-    warmup()
+    warm_kernels()
     tags = dict(plan.tags)
     tags["mlflow.note.content"] = run_description(cfg, plan)
     if out is not None:
@@ -771,27 +783,36 @@ class _SweepState:
         self._thread: threading.Thread | None = None
 
     def start(self, sweep_dir: Path, total: int | None, show: bool) -> None:
+        """Follow the sweep's job markers: a tqdm bar on a terminal (`show`), else a `progress_line` each
+        tenth of the sweep (serial and parallel launchers alike: the markers are what the jobs leave)."""
         self.result = None
         self._stop.clear()
-        if not show:
-            return
-        from tqdm import tqdm
+        bar = None
+        if show:
+            from tqdm import tqdm
 
-        bar = tqdm(total=total, desc="sweep", unit="job", position=0, dynamic_ncols=True)
+            bar = tqdm(total=total, desc="sweep", unit="job", position=0, dynamic_ncols=True)
+        started = time.monotonic()
+        every = max(1, (total or 10) // 10)
 
         def poll() -> None:
-            seen = 0
+            seen = said = 0
             while True:
-                stopping = self._stop.wait(0.5)
+                stopping = self._stop.wait(0.5 if bar is not None else 2.0)
                 outcomes = read_markers(sweep_dir)
                 if len(outcomes) != seen:
                     c = count_outcomes(outcomes)
-                    bar.set_postfix(run=c["FINISHED"], skipped=c["SKIPPED"], failed=c["FAILED"] + c["INVALID"],
-                                    refresh=False)
-                    bar.update(len(outcomes) - seen)
+                    if bar is not None:
+                        bar.set_postfix(run=c["FINISHED"], skipped=c["SKIPPED"],
+                                        failed=c["FAILED"] + c["INVALID"] + c["KILLED"], refresh=False)
+                        bar.update(len(outcomes) - seen)
+                    elif len(outcomes) - said >= every and not stopping:
+                        _say(progress_line(c, len(outcomes), total, time.monotonic() - started))
+                        said = len(outcomes)
                     seen = len(outcomes)
                 if stopping:
-                    bar.close()
+                    if bar is not None:
+                        bar.close()
                     return
 
         self._thread = threading.Thread(target=poll, name="qpp-sweep-progress", daemon=True)
@@ -805,6 +826,28 @@ class _SweepState:
 
 
 SWEEP = _SweepState()
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, seconds = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {seconds:02d} s"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
+
+
+def progress_line(counts: dict[str, int], done: int, total: int | None, elapsed: float) -> str:
+    """``qpp sweep: k/N jobs done (r run, s skipped, f failed), ETA ...``: the sweep's progress without a terminal.
+    The ETA assumes the remaining jobs take as long on average as the done ones."""
+    failed = counts.get("FAILED", 0) + counts.get("INVALID", 0) + counts.get("KILLED", 0)
+    text = (f"qpp sweep: {done}/{total if total is not None else '?'} jobs done ({counts.get('FINISHED', 0)} run, "
+            f"{counts.get('SKIPPED', 0)} skipped, {failed} failed), {_duration(elapsed)} so far")
+    if total and done and done < total:
+        text += f", ETA {_duration(elapsed / done * (total - done))}"
+    return text
 
 
 class SweepCallback(Callback):
@@ -845,10 +888,10 @@ class SweepCallback(Callback):
             # Hydra turns a callback's Exception into a warning; SystemExit stops the sweep before any job
             _say(f"error: {_one_line(e)}")
             raise SystemExit(2) from None
-        from qpp.learn import kernels_cached, warmup
+        from qpp.learn import kernels_cached
 
         if not kernels_cached():
-            warmup()  # compile here once, so that parallel workers only load the cache
+            warm_kernels()  # compile here once, so that parallel workers only load the cache
         SWEEP.config = config
         total = count_jobs(config)
         _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
@@ -1000,9 +1043,35 @@ def _register_sweeper() -> None:
     plugins.register(QppSweeper)
 
 
+LAUNCHER_LOGGERS = ("hydra._internal.core_plugins.basic_launcher", "hydra_plugins.hydra_joblib_launcher._core",
+                    "hydra_plugins.hydra_joblib_launcher.joblib_launcher",
+                    "hydra_plugins.hydra_submitit_launcher.submitit_launcher")
+"""Hydra's launchers: "Launching N jobs locally", one "#k : overrides" line per job, joblib's
+"Joblib.Parallel(n_jobs=...) is launching N jobs" (INFO lines, hidden unless ``-v``; qpp's sweep line and
+per-job result lines say the same)."""
+
+
+class _Quiet(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return record.levelno > logging.INFO
+
+
+_QUIET = _Quiet()
+
+
+def _quiet_launchers(quiet: bool) -> None:
+    """Hide (or show again) the INFO lines of `LAUNCHER_LOGGERS`; their warnings and errors always show."""
+    for name in LAUNCHER_LOGGERS:
+        logger = logging.getLogger(name)
+        logger.removeFilter(_QUIET)
+        if quiet:
+            logger.addFilter(_QUIET)
+
+
 def cli() -> int:
     """``python -m pipelines.train``: run Hydra's main and turn user mistakes into one line and exit 2.
 
+    ``-v`` (or ``--verbose``) anywhere on the command line shows Hydra's launcher lines (`LAUNCHER_LOGGERS`).
     Exit status: 0 on success (a multirun: every job FINISHED or SKIPPED), 1 when a multirun job failed
     (or a single run raised), 2 for a user mistake (bad config, map, override or tracking store; an output,
     sweep or artifact folder that is read-only or full), 130 on Ctrl-C, 143 on SIGTERM during a run.
@@ -1010,6 +1079,9 @@ def cli() -> int:
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
     os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
+    verbose = any(a in ("-v", "--verbose") for a in sys.argv[1:])
+    sys.argv[1:] = [a for a in sys.argv[1:] if a not in ("-v", "--verbose")]
+    _quiet_launchers(not verbose)
     logging.raiseExceptions = False  # a log file on a full disk: no "--- Logging error ---" tracebacks
     user_full_error = os.environ.get("HYDRA_FULL_ERROR")
     if user_full_error is None:

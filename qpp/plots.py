@@ -14,7 +14,7 @@ from typing import Any
 
 from qpp.maps import Grid
 
-__all__ = ["PATH_STYLES", "draw_grid", "new_figure", "save_path_png"]
+__all__ = ["PATH_STYLES", "draw_grid", "new_figure", "q_values", "save_path_png", "save_q_heatmap_png"]
 
 Cell = tuple[int, int]
 
@@ -37,21 +37,35 @@ def draw_grid(
     markers: Mapping[str, Sequence[Cell]] | None = None,
     legend: bool = True,
     gridlines: bool | None = None,
+    values: Any = None,
+    cmap: str = "viridis",
+    value_range: tuple[float, float] | None = None,
 ) -> Any:
     """Draw `grid` on `ax`: free cells white, obstacles dark, start (green S) and goal (red G).
 
     `paths` maps a legend label to a list of (row, col) cells, start first; each is drawn through the
     cell centres, slightly offset from the others so that overlapping paths stay visible. A None or empty
     path is listed in the legend as "(none)". `markers` maps a label to cells drawn as dots (for example
-    the sub-targets). Row 0 is at the top, as in SPEC 1. Returns `ax`.
+    the sub-targets). Row 0 is at the top, as in SPEC 1. `values` (an H x W array) colours the free cells with
+    `cmap` instead of white, over `value_range` (default: their range; the image is ``ax.images[0]``, for a colour
+    bar). Returns `ax`.
     """
     import numpy as np
     from matplotlib.colors import ListedColormap
     from matplotlib.lines import Line2D
 
     H, W = grid.H, grid.W
-    ax.imshow(grid.blocked.astype(float), cmap=ListedColormap(["#ffffff", "#3b3b3b"]), vmin=0, vmax=1,
-              origin="upper", interpolation="nearest", extent=(-0.5, W - 0.5, H - 0.5, -0.5))
+    extent = (-0.5, W - 0.5, H - 0.5, -0.5)
+    if values is None:
+        ax.imshow(grid.blocked.astype(float), cmap=ListedColormap(["#ffffff", "#3b3b3b"]), vmin=0, vmax=1,
+                  origin="upper", interpolation="nearest", extent=extent)
+    else:
+        from matplotlib import colormaps
+
+        shown = np.ma.masked_array(np.asarray(values, dtype=float), mask=grid.blocked)
+        lo, hi = value_range if value_range is not None else (None, None)
+        ax.imshow(shown, cmap=colormaps[cmap].with_extremes(bad="#3b3b3b"), vmin=lo, vmax=hi, origin="upper",
+                  interpolation="nearest", extent=extent)
     if gridlines is None:
         gridlines = max(H, W) <= 64
     if gridlines:  # one LineCollection: minor ticks would cost an artist per cell border
@@ -133,4 +147,47 @@ def save_path_png(
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi, pil_kwargs={"compress_level": 1})  # zlib level 1: 3x faster, ~20% larger
+    return out
+
+
+def q_values(grid: Grid, q_table: Any) -> Any:
+    """max_a Q(s, a) per cell as an H x W array (state index r * W + c; blocked cells NaN)."""
+    import numpy as np
+
+    q = np.asarray(q_table, dtype=float).reshape(grid.H * grid.W, -1)
+    v = q.max(axis=1).reshape(grid.H, grid.W)
+    return np.where(grid.blocked, np.nan, v)
+
+
+def save_q_heatmap_png(
+    path: str | Path,
+    grid: Grid,
+    q_table: Any,
+    learned: Sequence[Cell] | None,
+    *,
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Write a PNG of max_a Q per cell (colour, blocked cells dark) with the `learned` greedy path; return its path.
+
+    The per-run ``q_values.png`` artifact beside ``q_table.npy`` (which MLflow's UI cannot preview). Drawn
+    only when asked (it is not on a run's default path: ~0.1 s a run).
+    """
+    import numpy as np
+
+    values = q_values(grid, q_table)
+    finite = values[np.isfinite(values)]
+    # the 2nd..98th percentile: the few cells next to the goal would otherwise take the whole colour range
+    lo, hi = (np.percentile(finite, [2, 98]) if finite.size else (0.0, 1.0))
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    fig, ax = new_figure(width=6.8, layout=None)
+    fig.subplots_adjust(left=0.07, right=0.8, top=0.94, bottom=0.1)
+    draw_grid(ax, grid, {"greedy path": learned}, title=title or f"{grid.name}: max_a Q per cell",
+              values=values, value_range=(float(lo), float(hi)), gridlines=False)
+    cax = fig.add_axes((0.82, 0.2, 0.025, 0.65))
+    fig.colorbar(ax.images[0], cax=cax, extend="both", label="max_a Q(s, a), 2nd-98th percentile")
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi, pil_kwargs={"compress_level": 1})
     return out

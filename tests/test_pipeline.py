@@ -440,13 +440,24 @@ def test_tiny_sweep_job_folders(tiny_sweep):
         assert (path.parent / "episodes.csv").is_file()
 
 
+def test_tiny_sweep_hides_the_launcher_lines(tiny_sweep):
+    """Without -v, Hydra's "Launching 2 jobs locally" and its "#0 : ..." line per job are not shown; qpp's sweep
+    line, its per-job result lines and its summary are."""
+    _, _, proc, _ = tiny_sweep
+    out = proc.stdout + proc.stderr
+    assert "Launching 2 jobs" not in out and "#0 : " not in out, out[-3000:]
+    assert "qpp sweep: 2 jobs into MLflow experiment 'table2'" in proc.stderr
+    assert "q-env1-s0: converged at episode" in out and "qpp sweep done: 2 jobs: 2 run" in proc.stderr
+
+
 def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
-    """The same sweep again logs nothing and says it skipped both jobs."""
+    """The same sweep again logs nothing and says it skipped both jobs (with -v: and Hydra's launcher lines)."""
     uri, _, _, work = tiny_sweep
     before = {r.info.run_id for r in all_runs(uri)}
-    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={work / 'again'}"], cwd=work)
+    proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={work / 'again'}", "-v"], cwd=work)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "0 run, 2 skipped" in proc.stderr
+    assert "Launching 2 jobs locally" in proc.stdout + proc.stderr and "#1 : " in proc.stdout + proc.stderr
     assert {r.info.run_id for r in all_runs(uri)} == before
 
 
@@ -457,6 +468,7 @@ def test_joblib_sweep_equals_serial(tiny_sweep, tmp_path):
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={par}", f"hydra.sweep.dir={tmp_path / 'sw'}",
                          "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Joblib.Parallel(" not in proc.stdout + proc.stderr  # joblib's launcher line, shown with -v only
     serial, parallel = all_runs(uri, "table2"), all_runs(par, "table2")
     assert summaries(parallel) == summaries(serial)
     c_s, c_p = tracking.client(uri), tracking.client(par)

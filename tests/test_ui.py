@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import free_port, stop_mlflow_server
@@ -252,3 +253,39 @@ def test_headless_chromium_opens_the_runs_table_grouped_by_preset(ui_server, tmp
     assert shot.stat().st_size > 10_000
     if os.environ.get("QPP_UI_SCREENSHOT"):
         shutil.copyfile(shot, os.environ["QPP_UI_SCREENSHOT"])
+
+
+# ------------------------------------------------------------------------------------------------
+# artifacts that preview in the UI
+
+
+def test_q_values_are_the_max_over_actions_per_cell_with_blocked_cells_nan():
+    from qpp.maps import parse_layout
+    from qpp.plots import q_values
+
+    grid = parse_layout("S.#\n...\n#.G", name="tiny")
+    q = np.arange(36, dtype=float).reshape(9, 4)  # state r * 3 + c: max_a Q = 4 * state + 3
+    q[4] = [-1.0, -5.0, -2.0, -3.0]
+    v = q_values(grid, q)
+    expected = np.array([[3.0, 7.0, np.nan], [15.0, -1.0, 23.0], [np.nan, 31.0, 35.0]])
+    assert np.array_equal(np.isnan(v), np.isnan(expected))
+    assert np.allclose(v[~np.isnan(v)], expected[~np.isnan(expected)])
+
+
+def test_q_heatmap_png_colours_cells_by_value(tmp_path):
+    """The PNG shows the values: the cell with the highest max_a Q is drawn in the colour map's top colour."""
+    from matplotlib import colormaps
+    from matplotlib.image import imread
+
+    from qpp.maps import parse_layout
+    from qpp.plots import save_q_heatmap_png
+
+    grid = parse_layout("S....\n.....\n..#..\n.....\n....G", name="tiny")
+    q = np.zeros((25, 4))
+    q[:, 0] = np.arange(25)  # rising towards the goal
+    out = save_q_heatmap_png(tmp_path / "q_values.png", grid, q, [(0, 0), (0, 1)], dpi=60)
+    img = imread(out)[:, :, :3]
+    top = np.array(colormaps["viridis"](1.0)[:3])
+    bottom = np.array(colormaps["viridis"](0.0)[:3])
+    assert (np.abs(img - top).sum(axis=2) < 0.05).sum() > 50  # the high cells next to the goal
+    assert (np.abs(img - bottom).sum(axis=2) < 0.05).sum() > 50  # the low ones next to the start

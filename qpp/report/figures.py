@@ -64,60 +64,97 @@ def save(fig: Any, path: str | Path, dpi: int = DPI) -> Path:
     return out
 
 
+def _nudged(values: Sequence[float], span: float, gap: float = 0.045) -> list[float]:
+    """Label heights for `values` (in axis units of `span`): kept apart by at least `gap` of the span, in order."""
+    order = np.argsort(values)
+    out = [float(v) for v in values]
+    for a, b in zip(order, order[1:]):
+        if out[b] - out[a] < gap * span:
+            mid = (out[a] + out[b]) / 2
+            out[a], out[b] = mid - gap * span / 2, mid + gap * span / 2
+    return out
+
+
 def per_run(ax: Any, runs: pd.DataFrame, order: Sequence[str], title: str,
             paper_means: Mapping[str, float] | None = None, value: str = "episodes") -> Any:
-    """Episodes to convergence of every run (x: seed) per preset; censored runs as crosses at their cap.
+    """Episodes to convergence per preset: one point per run (seed) over a box of the converged runs, censored
+    runs as crosses at their cap, and our mean (filled diamond) beside the paper's (hollow diamond), labelled.
 
-    `runs` has columns preset, seed, outcome and `value`; `paper_means` draws the paper's mean per preset as
-    a dashed line.
+    `runs` has columns preset, seed, outcome and `value`; a log axis when the runs span more than 20x.
     """
-    import seaborn as sns
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
     colours = palette(order)
-    data = runs[runs["preset"].isin(order)].copy()
-    data["run"] = pd.to_numeric(data["seed"], errors="coerce")
-    if data["run"].isna().any():
-        data["run"] = data.groupby("preset").cumcount()
-    done = data[data["outcome"] == "converged"].sort_values("run")
-    for preset in order:
-        part = done[done["preset"] == preset]
-        if len(part) > 1:
-            ax.plot(part["run"], part[value], color=colours[preset], linewidth=0.8, alpha=0.6)
-    if not done.empty:
-        sns.scatterplot(data=done, x="run", y=value, hue="preset", hue_order=list(order), palette=colours,
-                        s=28, ax=ax, legend=False, edgecolor="none")
+    data = runs[runs["preset"].isin(order)]
+    done = data[data["outcome"] == "converged"]
     cens = data[data["outcome"] == "censored"]
-    caps = sorted(set(pd.to_numeric(cens["censor_at"], errors="coerce").dropna().tolist()))
-    for preset in order:
-        part = cens[cens["preset"] == preset]
-        if len(part):
-            ax.scatter(part["run"], pd.to_numeric(part["censor_at"], errors="coerce"), marker="x", s=40,
-                       color=colours[preset], linewidths=1.5, zorder=5)
-    for cap in caps:
-        ax.axhline(cap, color="0.4", linestyle=":", linewidth=1)
-    from matplotlib.lines import Line2D
-
-    handles = []
-    for preset in order:
-        k = int((done["preset"] == preset).sum())
-        c = int((cens["preset"] == preset).sum())
-        n = int((data["preset"] == preset).sum())
-        label = f"{preset} (n={n}; {k} converged" + (f", {c} censored ×" if c else "") + ")"
-        handles.append(Line2D([], [], color=colours[preset], marker="o", linewidth=0.8, label=label))
-        if paper_means and preset in paper_means:
-            ax.axhline(paper_means[preset], color=colours[preset], linestyle="--", linewidth=1, alpha=0.8)
+    gen = np.random.default_rng(0)
+    values = {p: pd.to_numeric(done.loc[done["preset"] == p, value], errors="coerce").dropna().to_numpy(float)
+              for p in order}
+    caps = {p: pd.to_numeric(cens.loc[cens["preset"] == p, "censor_at"], errors="coerce").dropna().to_numpy(float)
+            for p in order}
+    pos = np.arange(len(order))
+    filled = [i for i, p in enumerate(order) if values[p].size]
+    if filled:
+        boxes = ax.boxplot([values[order[i]] for i in filled], positions=pos[filled], widths=0.42, whis=(0, 100),
+                           patch_artist=True, showfliers=False, zorder=2,
+                           medianprops={"color": "0.25", "linewidth": 1.2}, whiskerprops={"color": "0.55"},
+                           capprops={"color": "0.55"}, boxprops={"edgecolor": "0.55"})
+        for patch, i in zip(boxes["boxes"], filled):
+            patch.set_facecolor((*colours[order[i]][:3], 0.18))
+    for i, p in enumerate(order):
+        v = values[p]
+        if v.size:
+            ax.scatter(i + gen.uniform(-0.15, 0.15, v.size), v, s=16, color=colours[p], alpha=0.8, zorder=3,
+                       linewidths=0)
+        c = caps[p]
+        if c.size:
+            ax.scatter(i + gen.uniform(-0.15, 0.15, c.size), c, marker="x", s=36, color=colours[p], linewidths=1.4,
+                       zorder=4)
+    everything = np.concatenate([*values.values(), *caps.values(),
+                                 np.asarray([m for m in (paper_means or {}).values()], dtype=float)] or [[]])
+    everything = everything[np.isfinite(everything) & (everything > 0)]
+    log = bool(everything.size and everything.max() / everything.min() > 20)
+    if log:
+        ax.set_yscale("log")
+    marks = []  # (x, y, text, colour) of the means, labelled right of their markers
+    for i, p in enumerate(order):
+        if values[p].size:
+            ours = float(values[p].mean())
+            ax.scatter([i + 0.3], [ours], marker="D", s=42, color=colours[p], edgecolor="black", linewidths=0.8,
+                       zorder=6)
+            marks.append((i + 0.3, ours, f"ours {ours:.1f}"))
+        if paper_means and p in paper_means:
+            paper = float(paper_means[p])
+            ax.scatter([i + 0.3], [paper], marker="D", s=42, facecolors="white", edgecolors=colours[p],
+                       linewidths=1.6, zorder=6)
+            marks.append((i + 0.3, paper, f"paper {paper:.1f}"))
+    if marks:
+        lo, hi = ax.get_ylim()
+        tr = np.log10 if log else (lambda x: x)
+        heights = _nudged([tr(y) for _, y, _ in marks], tr(hi) - tr(lo))
+        for (x, _, text), h in zip(marks, heights):
+            ax.annotate(text, (x, 10 ** h if log else h), xytext=(7, 0), textcoords="offset points", va="center",
+                        fontsize=7.5, zorder=7)
+    labels = []
+    for p in order:
+        n = int((data["preset"] == p).sum())
+        labels.append(f"{p}\n{values[p].size}/{n} converged" + (f", {caps[p].size} censored" if caps[p].size else ""))
+    ax.set_xticks(pos, labels)
+    ax.set_xlim(-0.6, len(order) - 0.1)
+    handles = [Line2D([], [], color="0.35", marker="o", linestyle="", markersize=4, label="one run (seed)"),
+               Patch(facecolor="0.85", edgecolor="0.55", label="converged runs: quartiles, min-max")]
+    if any(c.size for c in caps.values()):
+        handles.append(Line2D([], [], color="0.35", marker="x", linestyle="", label="censored run, at its cap"))
+    handles.append(Line2D([], [], color="0.35", marker="D", markeredgecolor="black", linestyle="",
+                          label="our mean (converged runs)"))
     if paper_means:
-        handles.append(Line2D([], [], color="0.3", linestyle="--", label="paper's mean"))
-    if caps:
-        handles.append(Line2D([], [], color="0.4", linestyle=":", marker="x",
-                              label="censored at " + ", ".join(f"{int(c)}" for c in caps) + " (episodes run)"))
-    ax.legend(handles=handles, fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2,
-              frameon=False)
-    from matplotlib.ticker import MaxNLocator
-
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("run (seed)")
-    ax.set_ylabel("episodes to convergence")
+        handles.append(Line2D([], [], color="white", marker="D", markeredgecolor="0.35", markeredgewidth=1.6,
+                              linestyle="", label="the paper's mean"))
+    ax.legend(handles=handles, fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, frameon=False)
+    ax.set_xlabel("")
+    ax.set_ylabel("episodes to convergence" + (" (log)" if log else ""))
     ax.set_title(title, fontsize=10)
     return ax
 
@@ -134,35 +171,55 @@ def _band(series: Mapping[str, pd.Series]) -> pd.DataFrame:
     return pd.DataFrame({"mean": mean, "lo": lo, "hi": mean + half, "n": n})
 
 
-def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], representative: Mapping[str, str],
-                order: Sequence[str], title: str) -> Any:
-    """Steps per episode against episode: per preset the mean over runs with a 95% band, and one run.
+MIN_RUNS = 5
+"""Steps-per-episode curves end where fewer runs than this are still training (their mean says little)."""
 
-    `curves[preset][run_id]` is a run's series; `representative[preset]` the run drawn thin and dashed (the
-    median run). Runs stop at convergence, so the mean at episode e is over the runs still training at e.
+
+def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], representative: Mapping[str, str] | None,
+                order: Sequence[str], title: str, min_runs: int = MIN_RUNS) -> Any:
+    """Steps per episode against episode: per preset the mean over the runs still training with a 95% band,
+    cut where fewer than `min_runs` remain, and on a second axis how many runs are still training.
+
+    `curves[preset][run_id]` is a run's series. Runs stop at convergence, so the mean at episode e is over the
+    runs still training at e. `representative` is not drawn (kept for callers).
     """
     colours = palette(order)
     drawn = False
+    counts = ax.twinx()
+    counts.grid(False)
     for preset in order:
         runs = curves.get(preset) or {}
         if not runs:
             continue
         band = _band(runs)
-        x = band.index.to_numpy()
-        ax.plot(x, band["mean"], color=colours[preset], linewidth=1.6,
-                label=f"{preset}: mean of {len(runs)} runs, 95% band")
-        ax.fill_between(x, band["lo"], band["hi"], color=colours[preset], alpha=0.25, linewidth=0)
-        rep = representative.get(preset)
-        if rep in runs:
-            s = runs[rep]
-            ax.plot(s.index, s.values, color=colours[preset], linewidth=0.7, linestyle="--", alpha=0.9,
-                    label=f"{preset}: median run")
+        need = min(min_runs, len(runs))
+        keep = band["n"] >= need
+        last = int(band.index[keep][-1]) if keep.any() else None
+        part = band[keep]
+        x = part.index.to_numpy()
+        cut = (f", cut after episode {last} (then fewer than {need} runs)"
+               if last is not None and last < int(band.index[-1]) else "")
+        ax.plot(x, part["mean"], color=colours[preset], linewidth=1.6,
+                label=f"{preset}: mean of the runs still training, 95% band{cut}")
+        ax.fill_between(x, part["lo"], part["hi"], color=colours[preset], alpha=0.25, linewidth=0)
+        counts.step(band.index, band["n"], where="post", color=colours[preset], linewidth=1.0, alpha=0.55,
+                    linestyle=(0, (1, 1)), label=f"{preset}: runs still training (of {len(runs)})")
         drawn = True
     if drawn:
         ax.set_yscale("log")
-        ax.legend(fontsize=7.5, loc="upper right", framealpha=0.85)
+        lines = ax.get_legend_handles_labels()
+        more = counts.get_legend_handles_labels()
+        ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper right", framealpha=0.85)
+        from matplotlib.ticker import MaxNLocator
+
+        counts.set_ylim(0, None)
+        counts.yaxis.set_major_locator(MaxNLocator(integer=True))
+        counts.set_ylabel("runs still training (dotted)")
     else:
+        counts.set_visible(False)
         ax.text(0.5, 0.5, "no steps series logged", ha="center", va="center", transform=ax.transAxes)
+    ax.set_zorder(counts.get_zorder() + 1)  # the means above the counts
+    ax.patch.set_visible(False)
     ax.set_xlabel("episode")
     ax.set_ylabel("steps in the episode (log)")
     ax.set_title(title, fontsize=10)
@@ -280,14 +337,18 @@ def ablation(ladder: pd.DataFrame | None, loo: pd.DataFrame | None) -> Any:
     return fig
 
 
-def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple[str, str]]) -> Any:
+def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple[str, str]],
+            censored: pd.DataFrame | None = None) -> Any:
     """Log-log panels of each quantity against free cells, per preset, with the fitted power laws.
 
-    `points`: columns preset, free_cells and one per quantity; `fits`: preset, quantity, slope, intercept.
+    `points`: columns preset, free_cells and one per quantity (converged runs); `fits`: preset, quantity, slope,
+    intercept. `censored` (same columns; episodes = the cap) is drawn as hollow markers: runs that stopped at
+    their cap, outside the fits, so that a failure to scale shows in the figure.
     """
     import seaborn as sns
 
-    presets = sorted(points["preset"].unique())
+    censored = censored if censored is not None else points.iloc[0:0]
+    presets = sorted(set(points["preset"]) | set(censored["preset"]))
     colours = palette(presets)
     with style():
         fig, axes = _panel_grid(len(quantities), 2, 6.2, 4.4)
@@ -296,6 +357,12 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
             if not data.empty:
                 sns.scatterplot(data=data, x="free_cells", y=col, hue="preset", hue_order=presets, palette=colours,
                                 ax=ax, s=22, legend=False, alpha=0.8)
+            out = censored[np.isfinite(censored[col]) & (censored[col] > 0)]
+            for preset in presets:
+                part = out[out["preset"] == preset]
+                if len(part):
+                    ax.scatter(part["free_cells"], part[col], s=30, facecolors="none", edgecolors=[colours[preset]],
+                               linewidths=1.3, zorder=4)
             xs = np.geomspace(max(points["free_cells"].min(), 1), max(points["free_cells"].max(), 2), 50)
             handles = []
             from matplotlib.lines import Line2D
@@ -313,9 +380,14 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
             ax.set_yscale("log")
             ax.set_xlabel("free cells (log)")
             ax.set_ylabel(f"{label} (log)")
-            ax.set_title(f"{label} against free cells (n={len(data)} runs)", fontsize=10)
+            if len(out):
+                handles.append(Line2D([], [], color="0.35", marker="o", markerfacecolor="none", linestyle="",
+                                      label=f"hollow: censored at its cap ({len(out)} runs, not fitted)"))
+            ax.set_title(f"{label} against free cells (n={len(data)} converged, {len(out)} censored runs)",
+                         fontsize=10)
             ax.legend(handles=handles, fontsize=7.5, framealpha=0.85)
-        fig.suptitle("Scaling on random maps: converged runs, least-squares fits on log-log axes", fontsize=11)
+        fig.suptitle("Scaling on random maps: converged runs (filled) with least-squares fits on log-log axes; "
+                     "censored runs (hollow) at their cap", fontsize=11)
     return fig
 
 
@@ -336,8 +408,9 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
                 band = _band(runs)
                 ax.plot(band.index, band["mean"], color=colours[size], label=f"{size} x {size} ({len(runs)} runs)")
                 ax.fill_between(band.index, band["lo"], band["hi"], color=colours[size], alpha=0.2, linewidth=0)
+            ax.set_yscale("log")
             ax.set_xlabel("episode")
-            ax.set_ylabel("share-set length (states over all chains)")
+            ax.set_ylabel("share-set length (states over all chains, log)")
             ax.set_title(f"{preset} (n={n} runs)", fontsize=10)
             ax.legend(fontsize=7.5, framealpha=0.85)
         fig.suptitle("Share-set growth per episode on random maps (mean, 95% band over runs still training)",

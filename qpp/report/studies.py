@@ -133,6 +133,12 @@ def scaling_section(ctx: Context) -> Section:
         "episodes": conv["episodes"], "env_steps": metric(conv, "env_steps"), "q_updates": metric(conv, "q_updates"),
         "train_seconds": metric(conv, "train_seconds"),
     })
+    cens = runs[runs["outcome"] == "censored"]
+    censored = pd.DataFrame({  # stopped at their cap: drawn hollow in the figure, outside the fits
+        "preset": cens["preset"], "size": cens["size"], "free_cells": cens["free_cells"],
+        "episodes": pd.to_numeric(cens["censor_at"], errors="coerce"), "env_steps": metric(cens, "env_steps"),
+        "q_updates": metric(cens, "q_updates"), "train_seconds": metric(cens, "train_seconds"),
+    })
     fits, rows = [], []
     for preset in sorted(runs["preset"].unique()):
         part = runs[runs["preset"] == preset]
@@ -154,8 +160,8 @@ def scaling_section(ctx: Context) -> Section:
           table(header, rows, ["l", "l", "l"] + ["r"] * len(QUANTITIES)), ""]
     md += _scaling_costs(runs)
     figs = {}
-    if not points.empty:
-        figs["scaling.png"] = figures.scaling(points, fits_df, QUANTITIES)
+    if not points.empty or not censored.empty:
+        figs["scaling.png"] = figures.scaling(points, fits_df, QUANTITIES, censored=censored)
         md += ["![Scaling: quantities against free cells, log-log](figures/scaling.png)", ""]
     else:
         md += ["No converged run: no scaling figure.", ""]

@@ -243,13 +243,14 @@ def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
     lines.append(f"![Figure {spec.figure_number}: {esc(spec.key)}](figures/{spec.figure})")
     lines.append("")
     if spec.figure_number > 2:
-        lines.append(f"Figure {spec.figure_number}: (a) episodes to convergence of each run (crosses: censored "
-                     "runs at their cap; dashed: the paper's means); (b) steps per episode, the mean over the "
-                     "runs still training with a 95% band (normal interval of the mean), and the median run "
-                     "dashed. Runs stop at convergence, so late episodes average fewer runs.")
+        lines.append(f"Figure {spec.figure_number}: (a) episodes to convergence, one point per run over a box of "
+                     "the converged runs (crosses: censored runs at their cap), our mean (filled diamond) beside "
+                     "the paper's (hollow); (b) steps per episode, the mean over the runs still training with a 95% "
+                     "band (normal interval of the mean), cut where fewer than 5 runs remain; dotted, on the right "
+                     "axis: how many runs are still training (runs stop at convergence).")
     else:
-        lines.append("Figure 2: episodes to convergence of each run (crosses: censored runs at their cap; "
-                     "dashed: the paper's means).")
+        lines.append("Figure 2: episodes to convergence, one point per run over a box of the converged runs "
+                     "(crosses: censored runs at their cap), our mean (filled diamond) beside the paper's (hollow).")
     lines.append("")
     if notes:
         lines += ["Notes: " + " ".join(notes), ""]
