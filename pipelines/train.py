@@ -69,6 +69,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import yaml
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
@@ -194,14 +195,14 @@ def prepare(cfg: DictConfig) -> Plan:
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
-        grid = load_map(cfg.map)
+        grid = load_map(_named_map(cfg.map, _map_choice(cfg, "map")))
         source = None
         transfer = _transfer_cfg(cfg)
         if transfer is not None:
             if not hasattr(transfer, "get") or transfer.get("source") is None:
                 raise ConfigError("config key experiment.transfer: must hold a map config as 'source' "
                                   "(e.g. defaults: - /map@experiment.transfer.source: env1)")
-            source = load_map(transfer.source)
+            source = load_map(_named_map(transfer.source, _map_choice(cfg, "map@experiment.transfer.source")))
             if source.blocked.shape != grid.blocked.shape or source.moves != grid.moves:
                 raise ConfigError(
                     f"config key experiment.transfer.source: the source map {source.name} "
@@ -214,6 +215,7 @@ def prepare(cfg: DictConfig) -> Plan:
         params = tracking.flatten_params(cfg)
     except OmegaConfBaseException as e:
         raise ConfigError(_one_line(e)) from None
+    params.update({f"map.{k}": tracking._param_value(v) for k, v in grid.meta.items()})
     preset = str(cfg.algorithm.name)
     experiment = experiment_label(cfg)
     commit = tracking.git_commit()
@@ -233,8 +235,33 @@ def prepare(cfg: DictConfig) -> Plan:
         tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
     if source is not None:
         tags["qpp.source_map"] = source.name
+    if "family" in grid.meta:
+        tags["qpp.map_family"] = str(grid.meta["family"])
+    if "perturb.blocks_route" in grid.meta:
+        tags["qpp.map.perturb.blocks_route"] = str(grid.meta["perturb.blocks_route"]).lower()
     return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
                 key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
+
+
+def _map_choice(cfg: Any, group: str) -> str | None:
+    """The conf/map/ file (stem) Hydra chose for `group` ("map", or a package such as the transfer source's)."""
+    try:
+        if "hydra" in cfg:
+            return cfg.hydra.runtime.choices.get(group)
+        return HydraConfig.get().runtime.choices.get(group) if HydraConfig.initialized() else None
+    except Exception:  # noqa: BLE001 - no Hydra context (library use, tests): the config's own name
+        return None
+
+
+def _named_map(map_cfg: Any, stem: str | None) -> Any:
+    """`map_cfg`, named after its config file's stem when it carries the name of another packaged map config
+    (a copy of conf/map/env1.yaml whose ``name: env1`` was not edited runs as its own file's name, issue 14)."""
+    name = map_cfg.get("name")
+    if not stem or not name or name == stem or not (CONF_DIR / "map" / f"{name}.yaml").is_file():
+        return map_cfg
+    renamed = map_cfg.copy()
+    renamed.name = stem
+    return renamed
 
 
 def check_name(key: str, value: Any) -> None:
@@ -688,8 +715,12 @@ def count_jobs(config: DictConfig) -> int | None:
             return None
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
+        from hydra_plugins.qpp_sweeper import expand_maps_dir
+
         params = config.hydra.sweeper.get("params") or {}
         args = [f"{k}={v}" for k, v in params.items()] + list(config.hydra.overrides.task)
+        if str(config.hydra.sweeper.get("_target_", "")).endswith("QppSweeper"):
+            args = expand_maps_dir(config, args)
         sizes: dict[str, int] = {}
         for override in OverridesParser.create().parse_overrides(args):
             key = override.get_key_element()
@@ -721,6 +752,22 @@ def check_sweep_names(config: DictConfig) -> None:
             continue
         for value in values:
             check_name(key, getattr(value, "text", value))
+
+
+def check_maps_dir(config: DictConfig, multirun: bool) -> None:
+    """ConfigError for a ``maps.dir`` that the sweep cannot expand (missing, empty, a map without its .scen;
+    `hydra_plugins.qpp_sweeper.expand_maps_dir`), or that is given to a single run or another sweeper."""
+    folder = OmegaConf.select(config, "maps.dir", default=None)
+    if not folder:
+        return
+    if not multirun:
+        raise ConfigError(f"config key maps.dir={folder}: a folder of maps is a sweep: add -m "
+                          "(e.g. -m experiment=generalisation maps.dir=...)")
+    if not str(config.hydra.sweeper.get("_target_", "")).endswith("QppSweeper"):
+        raise ConfigError(f"config key maps.dir={folder}: needs qpp's sweeper (hydra/sweeper=qpp, the default)")
+    from hydra_plugins.qpp_sweeper import expand_maps_dir
+
+    expand_maps_dir(config, [])
 
 
 class _SweepState:
@@ -784,6 +831,7 @@ class SweepCallback(Callback):
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         """Before Hydra makes the run folder: a bad config, map, name, output folder or store is one line, exit 2."""
         try:
+            check_maps_dir(config, multirun=False)
             prepare(_without_hydra(config))  # names first: hydra.run.dir is made of them
             uri, _, experiment_id = self._ensure_experiment(config)
             check_artifact_root(tracking.client(uri), experiment_id)
@@ -797,6 +845,7 @@ class SweepCallback(Callback):
         sweep_dir = SWEEP.folder = Path(str(config.hydra.sweep.dir)).absolute()
         try:
             check_sweep_names(config)  # before any folder is made of them
+            check_maps_dir(config, multirun=True)
             uri, name = self._store(config)
             known = tracking.known_experiment(uri, name)  # ~ms; MLflow's imports cost ~1.6 s before any job
             if known is not None:
@@ -953,6 +1002,18 @@ def _hydra_message(e: BaseException) -> str:
     return _one_line(first)
 
 
+def yaml_message(e: Exception) -> str:
+    """One line ``FILE:LINE:COL: invalid YAML: problem (context at LINE:COL)`` for a YAML error (1-based)."""
+    mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
+    problem = getattr(e, "problem", None) or str(e)
+    where = f"{mark.name}:{mark.line + 1}:{mark.column + 1}" if mark is not None else "config file"
+    text = f"{where}: invalid YAML: {problem}"
+    context, cmark = getattr(e, "context", None), getattr(e, "context_mark", None)
+    if context and cmark is not None and cmark is not mark:
+        text += f" ({context} at {cmark.line + 1}:{cmark.column + 1}; check the indentation)"
+    return _one_line(text)
+
+
 def _register_sweeper() -> None:
     """Register hydra/sweeper=qpp's class with Hydra (an editable install hides it from Hydra's plugin scan).
 
@@ -997,6 +1058,11 @@ def cli() -> int:
         if user_full_error is not None:
             raise
         _say(f"error: {_hydra_message(e)}")
+        return 2
+    except yaml.YAMLError as e:  # a config file Hydra loads (a user's conf/map/mine.yaml) is not valid YAML
+        if user_full_error is not None:
+            raise
+        _say(f"error: {yaml_message(e)}")
         return 2
     except OSError as e:
         # Hydra's own files (a job folder's .hydra/) when a folder fills up or turns read-only half-way

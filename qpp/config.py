@@ -179,6 +179,20 @@ class RandomMapConfig:
 
 
 @dataclass
+class PerturbConfig:
+    seed: int = 0
+    """Seed of the cell draw (qpp.mapgen.perturb; independent of the run seed)."""
+    cells: int = 2
+    """Cells flipped (blocked <-> free; never start or goal), redrawn until the optimal path changes."""
+
+
+@dataclass
+class MapsConfig:
+    dir: Optional[str] = None
+    """A folder of Moving AI .map files (each with its .map.scen): the sweeper runs the sweep's maps over them."""
+
+
+@dataclass
 class MapConfig:
     name: Optional[str] = None
     """Map name (defaults to the file stem)."""
@@ -202,6 +216,22 @@ class MapConfig:
     """8 moves: '1' (Eq. 11's reward per move; scored against the fewest moves) or 'sqrt2' (move reward times the move's length; scored against the octile optimum). No effect with 4 moves."""
     random: Optional[RandomMapConfig] = None
     """A random square map for the scaling study (instead of layout or file)."""
+    perturb: Optional[PerturbConfig] = None
+    """Flip cells of the map, seeded (map=env1_perturbed: a family of env2 for Table 4); null: none."""
+    kind: Optional[str] = None
+    """A generated map (map=generated): maze, rooms or random (instead of layout, file or random)."""
+    size: Optional[int] = None
+    """Side of a generated map (>= 4; a maze or rooms map needs 2 corridors or rooms per side)."""
+    seed: Optional[int] = None
+    """Seed of a generated map (independent of the run seed)."""
+    pair: Optional[int] = None
+    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.mapgen.PAIR_RULE)."""
+    corridor: Optional[int] = None
+    """Corridor width of a generated maze: 1 or 2."""
+    room: Optional[int] = None
+    """Side (free cells) of a generated rooms map's rooms, >= 1 (3 as in room-32-32-4)."""
+    density: Optional[float] = None
+    """Blocked fraction of a generated random map (exact to one cell), in [0, 0.5]."""
 
 
 @dataclass
@@ -226,7 +256,8 @@ class ConvergenceConfig:
 
 
 def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None) -> None:  # noqa: A002
-    """Raise ConfigError naming the first key whose value is out of range."""
+    """Raise ConfigError naming the first key whose value is out of range (`map`: its diagonal cost and the
+    generated-map and perturbation keys; the map loader checks the rest of a map)."""
 
     def bad(key: str, value: Any, rule: str) -> None:
         raise ConfigError(f"config key {key}={value!r}: must be {rule}")
@@ -286,12 +317,34 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         cost = getattr(map, "diagonal_cost", "1")
         if cost not in ("1", "sqrt2"):
             bad("map.diagonal_cost", cost, "one of 1, sqrt2")
+        _check_map_ranges(map, bad)
     if convergence is not None:
         if convergence.patience < 1:
             bad("convergence.patience", convergence.patience, ">= 1")
         criterion = getattr(convergence, "criterion", "length")
         if criterion not in ("length", "identical", "optimal"):
             bad("convergence.criterion", criterion, "one of length, identical, optimal")
+
+
+def _check_map_ranges(m: Any, bad: Any) -> None:
+    """The ranges of MapConfig's generator and perturbation keys (None: not used)."""
+    get = m.get if hasattr(m, "get") else (lambda k, d=None: getattr(m, k, d))
+    kind = get("kind")
+    if kind is not None and kind not in ("maze", "rooms", "random"):
+        bad("map.kind", kind, "one of maze, rooms, random")
+    lows = {"map.size": (get("size"), 4), "map.seed": (get("seed"), 0), "map.room": (get("room"), 1)}
+    perturb = get("perturb")
+    if perturb is not None:
+        lows.update({"map.perturb.seed": (perturb.seed, 0), "map.perturb.cells": (perturb.cells, 1)})
+    for key, (value, low) in lows.items():
+        if value is not None and value < low:
+            bad(key, value, f">= {low}")
+    if get("pair") is not None and not 0 <= get("pair") <= 4:
+        bad("map.pair", get("pair"), "in 0..4")
+    if get("corridor") is not None and get("corridor") not in (1, 2):
+        bad("map.corridor", get("corridor"), "1 or 2")
+    if get("density") is not None and not 0.0 <= get("density") <= 0.5:
+        bad("map.density", get("density"), "in [0, 0.5]")
 
 
 def algorithm_config(overrides: dict | DictConfig | None = None) -> DictConfig:
@@ -320,6 +373,7 @@ class Config:
     map: MapConfig = field(default_factory=MapConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
+    maps: MapsConfig = field(default_factory=MapsConfig)
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     experiment: Any = None
     """The experiment config (a sweep declaration); see conf/experiment/."""

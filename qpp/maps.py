@@ -15,19 +15,22 @@ that it can be printed as is.
 Coordinates are ``(row, col)`` with row 0 at the top. A `Grid` is always a solvable problem: start
 and goal are on the grid, free, distinct, and the goal is reachable from the start.
 
-Command line: ``python -m qpp.maps check FILE.map [--scen FILE.scen] [--moves 4|8]``.
+Command line: ``python -m qpp.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]`` (NAME: a packaged map).
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import logging
 import math
 import sys
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +42,7 @@ __all__ = [
     "MapError",
     "Scenario",
     "actions_of",
+    "content_keyed",
     "load_map",
     "main",
     "parse_layout",
@@ -46,6 +50,8 @@ __all__ = [
     "read_movingai_map",
     "read_scen",
 ]
+
+log = logging.getLogger("qpp.maps")
 
 PACKAGED_MAPS = Path(__file__).resolve().parent / "data" / "maps"
 """Folder of the packaged Moving AI maps and scenarios; `load_map` looks up bare names here."""
@@ -63,8 +69,12 @@ class MapError(ValueError):
         super().__init__(" ".join(str(message).splitlines()))
 
 
+CELLS = "(row, col) counted from 0"
+"""How every message names a cell; file positions are always LINE:COL counted from 1 (`_where`)."""
+
+
 def _where(source: object, line: int | None = None, col: int | None = None) -> str:
-    """'SOURCE[:LINE[:COL]]', the prefix of every MapError message."""
+    """'SOURCE[:LINE[:COL]]', the prefix of every MapError message (line and column counted from 1)."""
     text = str(source)
     if line is not None:
         text += f":{line}"
@@ -148,14 +158,14 @@ def _check_problem(
     for what, (r, c) in (("start", start), ("goal", goal)):
         if not (0 <= r < h and 0 <= c < w):
             raise MapError(
-                f"{where}: {what} ({r}, {c}) is off the {h} x {w} grid (rows 0..{h - 1}, cols 0..{w - 1})"
+                f"{where}: {what} ({r}, {c}) is off the {h} x {w} grid (rows 0..{h - 1}, cols 0..{w - 1}; {CELLS})"
             )
         if blocked[r, c]:
-            raise MapError(f"{where}: {what} ({r}, {c}) is a blocked cell")
+            raise MapError(f"{where}: {what} ({r}, {c}) is a blocked cell ({CELLS})")
     if start == goal:
-        raise MapError(f"{where}: start and goal are the same cell {start}")
+        raise MapError(f"{where}: start and goal are the same cell {start} ({CELLS})")
     if not _reachable(blocked, start, goal):
-        raise MapError(f"{where}: goal {goal} is unreachable from start {start} with {moves} moves")
+        raise MapError(f"{where}: goal {goal} is unreachable from start {start} with {moves} moves ({CELLS})")
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,7 +188,11 @@ class Grid:
     source: str = "<config>"
     """Where the map came from (file path or config name), used in error messages."""
     optimal_length: float | None = None
-    """The scenario's own octile optimal length, when start and goal came from a .scen line."""
+    """The octile optimal length of a .scen line's start and goal, as the planner computes it (a line
+    whose own value disagrees is warned about, see `load_map`)."""
+    meta: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    """What the map's maker knows beyond the cells (perturbed cells, a generated map's family and pair
+    bucket, the scenario line's own length): logged as ``map.<key>`` params by pipelines.train."""
     diagonal_cost: str = "1"
     """8 moves: "1" (a diagonal is one move: Eq. 11's reward, fewest-moves scoring) or "sqrt2" (reward and
     scoring by octile length); see ``MapConfig.diagonal_cost``."""
@@ -254,8 +268,17 @@ class Grid:
         return _successor(self.blocked, cell, self.actions[a])
 
     def with_start_goal(self, start: Sequence[int], goal: Sequence[int]) -> Grid:
-        """The same map with another start and goal (validated; optimal_length cleared)."""
-        return dataclasses.replace(self, start=start, goal=goal, optimal_length=None)
+        """The same map with another start and goal (validated; optimal_length and meta cleared)."""
+        return dataclasses.replace(self, start=start, goal=goal, optimal_length=None, meta={})
+
+    def digest(self, diagonal_cost: str | None = None) -> str:
+        """sha256 (hex) of what defines the problem: the cells, start, goal, moves, the diagonal cost (when
+        given) and a scenario line's own length; never where the map was read from. The run key holds it."""
+        h = hashlib.sha256()
+        h.update(f"{self.H}x{self.W};{self.start};{self.goal};{self.moves};{diagonal_cost};".encode())
+        h.update(f"{self.meta.get('scen.optimal_length')};{self.optimal_length};".encode())
+        h.update(np.packbits(self.blocked, axis=None).tobytes())
+        return h.hexdigest()
 
     def to_layout(self) -> str:
         """The map as an ASCII layout that `parse_layout` reads back."""
@@ -311,11 +334,13 @@ def parse_layout(text: str, *, name: str, source: str = "<config>", moves: int =
             raise MapError(f"{source}: no {what} '{ch}' in the layout")
         if len(found) > 1:
             places = ", ".join(f"{ln}:{col}" for _, _, ln, col in found)
-            raise MapError(f"{_where(source, found[1][2], found[1][3])}: several {what}s '{ch}' (at {places})")
+            raise MapError(
+                f"{_where(source, found[1][2], found[1][3])}: several {what}s '{ch}' (at line:column {places})")
     start, goal = starts[0][:2], goals[0][:2]
     if not _reachable(blocked, start, goal):
         ln, col = goals[0][2:]
-        raise MapError(f"{_where(source, ln, col)}: goal {goal} is unreachable from start {start} with {moves} moves")
+        raise MapError(f"{_where(source, ln, col)}: goal {goal} is unreachable from start {start} with {moves} moves "
+                       f"({CELLS})")
     return Grid(name=name, blocked=blocked, start=start, goal=goal, moves=moves, source=source)
 
 
@@ -478,14 +503,42 @@ def read_scen(path: str | Path) -> list[Scenario]:
 
 
 def _resolve(path: str | Path, what: str) -> Path:
-    """The file as given (relative to the current directory), else its bare name in PACKAGED_MAPS."""
-    given = Path(str(path)).expanduser()
+    """The file a map config or the CLI names (issue 13: a local file never shadows a packaged one silently).
+
+    A bare name (no folder part) of a packaged file is the packaged file: a file of that name in the working
+    folder is warned about, once, and used only when written as a path (``./NAME``). Any other path is used as
+    given (relative to the current directory); a path that does not exist falls back to its bare name among
+    the packaged files. A bare name without suffix also finds the packaged ``NAME.map``.
+    """
+    text = str(path)
+    given = Path(text).expanduser()
+    bare = given.name == text
+    packaged = PACKAGED_MAPS / given.name
+    if bare and not packaged.is_file() and not given.suffix and (PACKAGED_MAPS / f"{text}.map").is_file():
+        packaged = PACKAGED_MAPS / f"{text}.map"
+    if bare and packaged.is_file():
+        local = given if given.is_file() else Path(f"{text}.map") if not given.suffix else given
+        if local.is_file() and local.resolve() != packaged.resolve():
+            _warn_once("%s: using the packaged %s %s, not the file %s in the working folder (to use that one, "
+                        "write it as a path: ./%s)", text, what, packaged, local.resolve(), local.name)
+        return packaged
     if given.is_file():
         return given
-    packaged = PACKAGED_MAPS / given.name
     if packaged.is_file():
         return packaged
     raise MapError(f"{path}: {what} not found (neither as given nor in {PACKAGED_MAPS})")
+
+
+_WARNED: set[str] = set()
+"""Warnings already given in this process (a run or sweep loads a map several times: it warns once)."""
+
+
+def _warn_once(message: str, *args: object) -> None:
+    """log.warning(message % args), unless this process gave the same warning before."""
+    text = message % args
+    if text not in _WARNED:
+        _WARNED.add(text)
+        log.warning(text)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -518,7 +571,8 @@ def random_map(size: int, density: float, seed: int, moves: int = 4) -> Grid:
     raise MapError(f"{name}: no solvable map in 200 draws; density {density} is too high")
 
 
-_MAP_KEYS = ("name", "layout", "file", "start", "goal", "scen", "scen_index", "scen_sample", "moves", "random")
+_MAP_KEYS = ("name", "layout", "file", "start", "goal", "scen", "scen_index", "scen_sample", "moves", "random",
+             "perturb", "kind", "size", "seed", "pair", "corridor", "room", "density")
 
 
 def _config_values(cfg: Mapping) -> dict:
@@ -558,21 +612,46 @@ def load_map(cfg: Mapping) -> Grid:
 def _load_map(cfg: Mapping) -> Grid:
     """The Grid described by a `map` config (dict or DictConfig); see conf/map/*.yaml.
 
-    Exactly one of `layout` (ASCII), `file` (Moving AI .map) or `random` ({size, density, seed}).
+    Exactly one of `layout` (ASCII), `file` (Moving AI .map), `random` ({size, density, seed}) or `kind`
+    (a generated map, `qpp.mapgen.generate`: `size`, `seed`, `pair`, `corridor`, `room`, `density`).
     With `file`, start and goal are [row, col] lists, or, when both are null, come from line
-    `scen_index` (from 0, header excluded) of the `scen` file, whose optimal length is kept in
-    `Grid.optimal_length`; `scen_sample` = k instead takes the k-th line of `scenario_sample` (a fixed,
-    seeded sample). Files not found as given are looked up by bare name in qpp/data/maps/.
+    `scen_index` (from 0, header excluded) of the `scen` file; `scen_sample` = k instead takes the k-th
+    line of `scenario_sample` (a fixed, seeded sample). A scenario's map is named ``<name>-scen<index>``
+    (two scenarios of one map never share a name), and its octile optimal length is recomputed by the
+    planner: a line that disagrees is warned about and the planner's value kept (`Grid.optimal_length`).
+    Files are found by `_resolve`. `perturb` ({seed, cells}) then flips cells of the map
+    (`qpp.mapgen.perturb`).
     """
     v = _config_values(cfg)
     moves = 4 if v["moves"] is None else v["moves"]
     actions_of(moves)
     name = v["name"]
     where = f"map config '{name}'" if name else "map config"
-    given = [k for k in ("layout", "file", "random") if v[k] is not None]
+    given = [k for k in ("layout", "file", "random", "kind") if v[k] is not None]
     if len(given) != 1:
         which = "got none; e.g. map.file=PATH.map" if not given else "got " + " and ".join(given)
-        raise MapError(f"{where}: give exactly one of map.layout, map.file, map.random ({which})")
+        raise MapError(f"{where}: give exactly one of map.layout, map.file, map.random, map.kind ({which})")
+    grid = _load_base(v, name, where, moves)
+    perturb = v["perturb"]
+    if perturb is not None:
+        from qpp.mapgen import perturb as perturbed
+
+        if not isinstance(perturb, Mapping) or set(perturb) != {"seed", "cells"}:
+            raise MapError(f"{where}: map.perturb must be {{seed, cells}} or null, got {perturb!r}")
+        grid = perturbed(grid, perturb["seed"], perturb["cells"])
+    return grid
+
+
+def _load_base(v: dict, name: str | None, where: str, moves: int) -> Grid:
+    """`load_map` before any perturbation."""
+    if v["kind"] is not None:
+        from qpp.mapgen import generate
+
+        opts = {k: v[k] for k in ("corridor", "room", "density") if v[k] is not None}
+        for key in ("size", "seed", "pair"):
+            if v[key] is None:
+                raise MapError(f"{where}: a generated map (map.kind={v['kind']}) needs map.{key}")
+        return generate(v["kind"], v["size"], v["seed"], v["pair"], moves=moves, **opts)
     if v["random"] is not None:
         rnd = v["random"]
         if not isinstance(rnd, Mapping) or set(rnd) != {"size", "density", "seed"}:
@@ -614,10 +693,52 @@ def _load_map(cfg: Mapping) -> Grid:
             f"but {path.name} is {w} x {h} (width x height)"
         )
     _check_problem(blocked, sc.start, sc.goal, _where(scen_path, sc.line), moves=moves)
+    length = scenario_length(blocked, sc, scen_path)
     return Grid(
-        name=name, blocked=blocked, start=sc.start, goal=sc.goal, moves=moves, source=str(path),
-        optimal_length=sc.optimal_length,
+        name=f"{name}-scen{index}", blocked=blocked, start=sc.start, goal=sc.goal, moves=moves, source=str(path),
+        optimal_length=length, meta={"family": name, "scen.index": index, "scen.optimal_length": sc.optimal_length},
     )
+
+
+def content_keyed(config: Mapping[str, Any]) -> dict[str, Any]:
+    """A plain config with its maps (``map``, ``experiment.transfer.source``) keyed by contents: each map's
+    ``file`` and ``scen`` paths replaced by ``digest``, `Grid.digest` (cells, start, goal, moves, diagonal
+    cost, the scenario line's length), and ``maps`` (a folder to sweep) dropped. What the run key hashes
+    (issue 13): an edited map file is a new run, a moved one is not. A map that does not load is kept as
+    given (it never makes a run)."""
+
+    def keyed(node: Any) -> Any:
+        if not isinstance(node, Mapping) or not node:
+            return node
+        try:
+            grid = load_map(node)
+        except MapError:
+            return dict(node)
+        out = {k: v for k, v in node.items() if k not in ("file", "scen")}
+        out["digest"] = grid.digest(node.get("diagonal_cost"))
+        return out
+
+    out = {k: v for k, v in config.items() if k != "maps"}
+    out["map"] = keyed(out.get("map"))
+    experiment = out.get("experiment")
+    transfer = experiment.get("transfer") if isinstance(experiment, Mapping) else None
+    if isinstance(transfer, Mapping) and "source" in transfer:
+        out["experiment"] = {**experiment, "transfer": {**transfer, "source": keyed(transfer["source"])}}
+    return out
+
+
+def scenario_length(blocked: np.ndarray, sc: Scenario, scen_path: str | Path) -> float:
+    """The planner's octile optimal length of a scenario line (8 moves, no corner cutting, what a .scen
+    length means); a line whose own length differs by more than 1e-4 is warned about (issue 13)."""
+    from qpp.planning import astar_octile
+
+    plan = astar_octile(Grid("scenario", blocked, sc.start, sc.goal, moves=8, source=str(scen_path)))
+    assert plan is not None  # _check_problem: reachable, the same with 4 and 8 moves
+    if abs(plan.length - sc.optimal_length) > 1e-4:
+        _warn_once("%s: the scenario's optimal length %.8f disagrees with the planner's %.8f (start %s, goal %s, "
+                    f"{CELLS}); using the planner's", _where(scen_path, sc.line), sc.optimal_length,
+                    plan.length, sc.start, sc.goal)
+    return float(plan.length)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -664,7 +785,7 @@ def _check(args: argparse.Namespace) -> int:
         got = math.inf if plan is None else plan.length
         if not abs(got - sc.optimal_length) < 1e-4:
             mismatches.append(
-                f"  {_where(args.scen, sc.line)}: start {sc.start} goal {sc.goal} (row, col): "
+                f"  {_where(args.scen, sc.line)}: start {sc.start} goal {sc.goal} ({CELLS}): "
                 f"scenario {sc.optimal_length:.8f}, planner {got:.8f}"
             )
     planner = "octile A*" if moves == 8 else "BFS"
@@ -684,8 +805,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _Parser(prog="python -m qpp.maps", description="Check Moving AI maps and scenarios.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     check = sub.add_parser("check", help="print a map's size; with --scen, verify the scenario lengths")
-    check.add_argument("map", type=Path, help="Moving AI .map file (bare names: also qpp/data/maps/)")
-    check.add_argument("--scen", type=Path, help="Moving AI .scen file for this map (bare names: also qpp/data/maps/)")
+    check.add_argument("map", help="Moving AI .map file, or a packaged map's name (maze-32-32-2); ./NAME.map for "
+                       "a file in the working folder of a packaged map's name")
+    check.add_argument("--scen", help="Moving AI .scen file for this map (bare names: also qpp/data/maps/)")
     check.add_argument("--moves", type=int, choices=(4, 8), help="4 (BFS) or 8 (octile A*; default with --scen)")
     args = parser.parse_args(argv)
     try:

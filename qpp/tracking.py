@@ -411,10 +411,13 @@ def run_key(cfg: Any) -> str:
     """sha256 (hex) of the resolved config without the keys in RUN_KEY_EXCLUDED.
 
     Two runs with the same key compute the same thing (same variant, map, seed, schedules, experiment).
-    The config is serialised as canonical JSON (sorted keys, no spaces).
+    The config is serialised as canonical JSON (sorted keys, no spaces). Maps count by their contents, not
+    their files' paths (`qpp.maps.content_keyed`).
     """
+    from qpp.maps import content_keyed
+
     plain = _plain(cfg)
-    kept = {k: v for k, v in plain.items() if k not in RUN_KEY_EXCLUDED}
+    kept = content_keyed({k: v for k, v in plain.items() if k not in RUN_KEY_EXCLUDED})
     text = json.dumps(kept, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 

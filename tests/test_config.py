@@ -128,3 +128,29 @@ def test_ablation_members_have_readable_names_and_deltas():
     assert composed("algorithm=q", f"ablation={ladder[-1]}").algorithm.name == ladder[-1]
     no_d = composed("algorithm=dyna_sspfq", "ablation=loo_no_D").algorithm
     assert not no_d.dyna2.enabled and no_d.chains.share and no_d.name == "loo_no_D"
+
+
+@pytest.mark.parametrize("override, key", [
+    ("map.kind=cave", "map.kind"), ("map.size=3", "map.size"), ("map.pair=5", "map.pair"), ("map.pair=-1", "map.pair"),
+    ("map.corridor=3", "map.corridor"), ("map.density=0.6", "map.density"), ("map.room=0", "map.room"),
+    ("map.seed=-2", "map.seed")])
+def test_check_ranges_refuses_bad_generated_map_keys(override, key):
+    """A generated map's keys out of range are a ConfigError naming the key; the defaults pass."""
+    from conftest import compose_config
+
+    base = compose_config(["map=generated"])
+    check_ranges(base.algorithm, base.train, base.convergence, base.map)
+    cfg = compose_config(["map=generated", override])
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
+
+
+@pytest.mark.parametrize("override, key", [("map.perturb.cells=0", "map.perturb.cells"),
+                                           ("map.perturb.seed=-1", "map.perturb.seed")])
+def test_check_ranges_refuses_bad_perturbation(override, key):
+    """A perturbation's cells < 1 or seed < 0 is a ConfigError naming the key."""
+    from conftest import compose_config
+
+    cfg = compose_config(["map=env1_perturbed", override])
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -326,8 +327,8 @@ def test_scen_point_outside_its_map(tmp_path):
 def test_load_map_takes_start_goal_and_length_from_scen():
     """With file and scen, start, goal and optimal length come from line scen_index."""
     g = load_map({"file": "maze-32-32-2.map", "scen": "maze-32-32-2-even-1.scen", "scen_index": 1})
-    assert (g.name, g.start, g.goal, g.optimal_length, g.moves) == (
-        "maze-32-32-2", (23, 23), (19, 10), 33.24264069, 4)
+    assert (g.name, g.start, g.goal, g.moves) == ("maze-32-32-2-scen1", (23, 23), (19, 10), 4)
+    assert g.optimal_length == pytest.approx(33.24264069, abs=1e-8)  # the planner's, equal to the line's
 
 
 def test_load_map_explicit_start_goal_from_file_path(tmp_path):
@@ -599,3 +600,83 @@ def test_scenario_sample_is_a_fixed_permutation_and_selects_its_line():
                                                                            by_index.optimal_length)
     msg = map_error(load_map, {**base, "scen_sample": 230})
     assert "maze-32-32-2-even-1.scen" in msg and "out of range" in msg
+
+
+# --------------------------------------------------------------------------------------------------
+# content, not paths (issue 13 point 5 and 9) and one convention for positions (issue 14)
+
+
+def test_digest_follows_the_contents_not_the_path(tmp_path):
+    """Two copies of a map in different folders have one digest; one changed cell, another start, goal, move
+    set or diagonal cost give another."""
+    text = (PACKAGED_MAPS / "empty-8-8.map").read_text()
+    (tmp_path / "elsewhere").mkdir()
+    a, b = write(tmp_path, "a.map", text), write(tmp_path / "elsewhere", "b.map", text)
+    ga = load_map({"file": str(a), "start": [0, 0], "goal": [7, 7]})
+    gb = load_map({"file": str(b), "start": [0, 0], "goal": [7, 7]})
+    assert ga.digest() == gb.digest()
+    edited = write(tmp_path, "c.map", text.replace("........\n", "...@....\n", 1))
+    gc = load_map({"file": str(edited), "start": [0, 0], "goal": [7, 7]})
+    assert int(gc.blocked.sum()) == int(ga.blocked.sum()) + 1 and gc.digest() != ga.digest()
+    others = {ga.with_start_goal((0, 1), (7, 7)).digest(), ga.with_start_goal((0, 0), (7, 6)).digest(),
+              dataclasses.replace(ga, moves=8).digest(), ga.digest("sqrt2"), ga.digest()}
+    assert len(others) == 5
+
+
+def test_packaged_name_wins_over_a_local_file_and_says_so(tmp_path, monkeypatch, caplog):
+    """A bare packaged name means the packaged map, and a same-named file in the working folder is warned
+    about; ./NAME uses the local file."""
+    import logging
+
+    from qpp import maps
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(maps, "_WARNED", set())
+    write(tmp_path, "maze-32-32-2.map", (PACKAGED_MAPS / "empty-8-8.map").read_text())
+    with caplog.at_level(logging.WARNING, logger="qpp.maps"):
+        packaged = load_map({"file": "maze-32-32-2.map", "start": [1, 1], "goal": [1, 2]})
+    assert packaged.blocked.shape == (32, 32)
+    assert "using the packaged map file" in caplog.text and "./maze-32-32-2.map" in caplog.text
+    local = load_map({"file": "./maze-32-32-2.map", "start": [1, 1], "goal": [1, 2]})
+    assert local.blocked.shape == (8, 8)
+
+
+def test_scen_length_is_recomputed_and_a_wrong_line_warned(tmp_path, monkeypatch, caplog):
+    """A .scen line with a wrong optimal length: warned (file:line), and the planner's length is kept; a right
+    line is quiet. Hand-worked: on the empty 8 x 8 map (0,0) -> (7,7) is 7 diagonals = 7 sqrt 2."""
+    import logging
+    import math
+
+    from qpp import maps
+
+    monkeypatch.setattr(maps, "_WARNED", set())
+    write(tmp_path, "e.map", (PACKAGED_MAPS / "empty-8-8.map").read_text())
+    good, bad = 7 * math.sqrt(2), 3.0
+    write(tmp_path, "e.scen", f"version 1\n0\te.map\t8\t8\t0\t0\t7\t7\t{good:.8f}\n0\te.map\t8\t8\t0\t0\t7\t7\t{bad}\n")
+    with caplog.at_level(logging.WARNING, logger="qpp.maps"):
+        g0 = load_map({"file": str(tmp_path / "e.map"), "scen": str(tmp_path / "e.scen"), "scen_index": 0})
+        assert caplog.text == ""
+        g1 = load_map({"file": str(tmp_path / "e.map"), "scen": str(tmp_path / "e.scen"), "scen_index": 1})
+    assert g0.optimal_length == g1.optimal_length == pytest.approx(good, abs=1e-12)
+    assert f"{tmp_path / 'e.scen'}:3:" in caplog.text and "disagrees" in caplog.text
+    assert g0.digest() != g1.digest()  # the scenario line is part of what the run key holds
+    assert g0.name == "e-scen0" and g1.name == "e-scen1"
+
+
+def test_check_by_packaged_name():
+    """`python -m qpp.maps check maze-32-32-2` finds the packaged map by its name."""
+    proc = subprocess.run([sys.executable, "-m", "qpp.maps", "check", "maze-32-32-2"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(str(PACKAGED_MAPS / "maze-32-32-2.map")) and "32 x 32" in proc.stdout
+
+
+@pytest.mark.parametrize("layout, fragment", [
+    ("S.#\n.#G\n", "goal (1, 2) is unreachable from start (0, 0) with 4 moves ((row, col) counted from 0)"),
+    ("S.S\n..G\n", "several starts 'S' (at line:column 1:1, 1:3)"),
+])
+def test_positions_in_one_convention(layout, fragment):
+    """File positions are LINE:COL from 1 in the prefix; cells are (row, col) and say they count from 0."""
+    msg = map_error(parse_layout, layout, name="t", source="lay")
+    assert fragment in msg, msg
+    assert msg.split(": ", 1)[0] in ("lay:2:3", "lay:1:3")

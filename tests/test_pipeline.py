@@ -103,14 +103,14 @@ def test_every_preset_composes_and_validates(preset):
 def test_every_map_composes_and_loads(name):
     """Each conf/map composes and loads as a Grid; the generic movingai one demands its file (MapError)."""
     cfg = compose_config([f"map={name}"])
-    if name == "movingai":
+    if name in ("movingai", "movingai_dir"):
         with pytest.raises(MapError):
             load_map(cfg.map)
         return
     grid = load_map(cfg.map)
     assert grid.n_free > 1
-    if name not in ("random",):
-        assert grid.name == name
+    if name not in ("random", "generated"):  # a scenario or perturbation adds -scen<i> / -c<cells>-s<seed>
+        assert grid.name == name or grid.name.startswith(f"{name}-")
 
 
 def declared_sweep(cfg) -> dict:
@@ -139,7 +139,7 @@ def test_every_experiment_composes_validates_and_declares_its_sweep(name):
     first_job = compose_config([f"experiment={name}", *(f"{k}={v[0]}" for k, v in swept.items())])
     plan = prepare(first_job)
     if "map" in swept:
-        assert plan.grid.name == swept["map"][0]
+        assert plan.grid.meta.get("family", plan.grid.name) == swept["map"][0]  # a scenario adds -scen<i>
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)

@@ -13,7 +13,8 @@ it for real). `QppSweeper` keeps that guarantee and Hydra's error messages, and 
 * a job with anything else (``+key``, ``~key``, ``hydra.*`` keys, package overrides) is composed in full.
 
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
-sweeper's. Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
+sweeper's, except that a set ``maps.dir`` turns the sweep's maps into the folder's Moving AI files
+(`expand_maps_dir`). Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
 
 The package is a Hydra plugin (``hydra_plugins.qpp_sweeper``): an installed qpp is discovered by Hydra's
 plugin scan; an editable install maps the package in through setuptools' import hook, which Hydra's scan
@@ -25,16 +26,31 @@ from the `BasicSweeper` of before the scan fails in ``super().__init__``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from omegaconf import DictConfig
 
-__all__ = ["QppSweeper", "validate_batch"]
+__all__ = ["MAPS_DIR_KEPT", "QppSweeper", "expand_maps_dir", "validate_batch"]
+
+MAPS_DIR_KEPT = ("map.moves", "map.diagonal_cost", "map.scen_sample")
+"""Map keys of a sweep that `expand_maps_dir` keeps (every other ``map``/``map.*`` override is replaced)."""
 
 
 class QppSweeper(BasicSweeper):
-    """`BasicSweeper` whose batch validation composes once per combination of config-group choices."""
+    """`BasicSweeper` whose batch validation composes once per combination of config-group choices, and
+    whose sweep runs over a folder of Moving AI maps when ``maps.dir`` is set (`expand_maps_dir`)."""
+
+    _arguments: list[str] | None = None
+
+    def sweep(self, arguments: list[str]) -> Any:
+        assert self.config is not None
+        self._arguments = expand_maps_dir(self.config, super()._parse_config() + list(arguments))
+        return super().sweep([])
+
+    def _parse_config(self) -> list[str]:
+        return list(self._arguments) if self._arguments is not None else super()._parse_config()
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         assert self.hydra_context is not None and self.config is not None
@@ -77,3 +93,48 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
         else:
             apply(values, cfg)
 
+
+
+def _quote(text: str) -> str:
+    """A Hydra override value quoted (single quotes; backslashes and quotes escaped)."""
+    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
+
+
+def expand_maps_dir(config: Any, arguments: Sequence[str]) -> list[str]:
+    """The sweep's overrides (``key=value`` strings: params, then the command line) for a set ``maps.dir``.
+
+    ``maps.dir=DIR`` replaces every ``map``/``map.*`` override but `MAPS_DIR_KEPT` by ``map=movingai_dir``
+    (conf/map/movingai_dir.yaml) and a ``map.file`` sweep over DIR's ``*.map`` files (sorted by name), each
+    with its ``<file>.scen``; a ``map.pair`` sweep (the generated maps' start-goal pairs) becomes
+    ``map.scen_sample`` over the same values, and without either the sweep takes scen_sample 0..4. Without
+    ``maps.dir`` the arguments are returned unchanged. A missing or empty folder, or a map without its
+    scenario file, is a one-line ConfigError.
+    """
+    from omegaconf import OmegaConf
+
+    from qpp.config import ConfigError
+
+    folder = OmegaConf.select(config, "maps.dir", default=None) if config is not None else None
+    if not folder:
+        return list(arguments)
+    root = Path(str(folder)).expanduser()
+    if not root.is_dir():
+        raise ConfigError(f"config key maps.dir={folder}: no such folder")
+    files = sorted(p for p in root.glob("*.map") if p.is_file())
+    if not files:
+        raise ConfigError(f"config key maps.dir={folder}: no .map files in the folder")
+    for path in files:
+        if not Path(f"{path}.scen").is_file():
+            raise ConfigError(f"config key maps.dir={folder}: {path.name} has no scenario file {path.name}.scen "
+                              "beside it")
+    kept, pair = [], None
+    for arg in arguments:
+        key = arg.split("=", 1)[0].lstrip("+~")
+        if key == "map.pair":
+            pair = arg.split("=", 1)[1]
+        elif key in MAPS_DIR_KEPT or not (key == "map" or key.startswith("map.")):
+            kept.append(arg)
+    if not any(a.split("=", 1)[0] == "map.scen_sample" for a in kept):
+        kept.append(f"map.scen_sample={pair if pair is not None else 'range(0,5)'}")
+    files_arg = ",".join(_quote(str(p.resolve())) for p in files)
+    return ["map=movingai_dir", f"map.file={files_arg}", *kept]
