@@ -6,14 +6,18 @@ Three ways to get a map, all returning a validated `Grid`:
   our own maps env1 and env2 in ``conf/map/``;
 * `read_movingai_map` + `read_scen`: the Moving AI benchmark formats (Sturtevant 2012), with packaged
   copies in ``qpp/data/maps/``;
-* `random_map`: seeded random obstacles for the scaling study.
+* `random_map`: seeded random obstacles for the scaling study;
+* `qpp.mapgen.generate` (generated mazes, rooms and random maps with bucketed start-goal pairs) and
+  `qpp.mapgen.perturb` (seeded changes of cells of another map).
 
 `load_map` picks one of them from a ``map`` config. Every user mistake raises `MapError`, whose
 message is one line ``SOURCE[:LINE[:COL]]: what is wrong`` (lines and columns counted from 1), so
 that it can be printed as is.
 
-Coordinates are ``(row, col)`` with row 0 at the top. A `Grid` is always a solvable problem: start
-and goal are on the grid, free, distinct, and the goal is reachable from the start.
+Coordinates are ``(row, col)`` with row 0 at the top, counted from 0 (messages say so: `CELLS`). A
+`Grid` is always a solvable problem: start and goal are on the grid, free, distinct, and the goal is
+reachable from the start. `Grid.digest` identifies the problem by its contents (the run key holds it,
+`content_keyed`), never by the file it came from.
 
 Command line: ``python -m qpp.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]`` (NAME: a packaged map).
 """
@@ -616,8 +620,9 @@ def _load_map(cfg: Mapping) -> Grid:
     (a generated map, `qpp.mapgen.generate`: `size`, `seed`, `pair`, `corridor`, `room`, `density`).
     With `file`, start and goal are [row, col] lists, or, when both are null, come from line
     `scen_index` (from 0, header excluded) of the `scen` file; `scen_sample` = k instead takes the k-th
-    line of `scenario_sample` (a fixed, seeded sample). A scenario's map is named ``<name>-scen<index>``
-    (two scenarios of one map never share a name), and its octile optimal length is recomputed by the
+    line of `scenario_sample` (a fixed, seeded sample). A scenario's map is named ``<name>-scen<index>``, one
+    with explicit start and goal ``<name>-s<r>.<c>-g<r>.<c>`` (two problems on one map never share a name;
+    ``meta["family"]`` is the name alone), and a scenario's octile optimal length is recomputed by the
     planner: a line that disagrees is warned about and the planner's value kept (`Grid.optimal_length`).
     Files are found by `_resolve`. `perturb` ({seed, cells}) then flips cells of the map
     (`qpp.mapgen.perturb`).
@@ -672,7 +677,9 @@ def _load_base(v: dict, name: str | None, where: str, moves: int) -> Grid:
         raise MapError(f"{where}: give both map.start and map.goal, or neither (to take them from map.scen)")
     if start is not None:
         start, goal = _as_cell(start, "map.start", where), _as_cell(goal, "map.goal", where)
-        return Grid(name=name, blocked=blocked, start=start, goal=goal, moves=moves, source=str(path))
+        pair = f"s{start[0]}.{start[1]}-g{goal[0]}.{goal[1]}"  # two problems on one map never share a name
+        return Grid(name=f"{name}-{pair}", blocked=blocked, start=start, goal=goal, moves=moves, source=str(path),
+                    meta={"family": name})
     if v["scen"] is None:
         raise MapError(f"{where}: no start and goal: give map.start and map.goal, or map.scen (and map.scen_index)")
     scen_path = _resolve(v["scen"], "scenario file")

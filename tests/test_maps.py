@@ -332,10 +332,12 @@ def test_load_map_takes_start_goal_and_length_from_scen():
 
 
 def test_load_map_explicit_start_goal_from_file_path(tmp_path):
-    """A file given by path with explicit [r, c] start and goal loads, named by its stem."""
+    """A file given by path with explicit [r, c] start and goal loads, named by its stem and the pair."""
     path = write(tmp_path, "mine.map", movingai(["...", ".@.", "..."]))
     g = load_map({"file": str(path), "start": [0, 0], "goal": [2, 2], "moves": 8})
-    assert (g.name, g.start, g.goal, g.moves, g.optimal_length) == ("mine", (0, 0), (2, 2), 8, None)
+    assert (g.name, g.start, g.goal, g.moves, g.optimal_length) == ("mine-s0.0-g2.2", (0, 0), (2, 2), 8, None)
+    assert g.meta["family"] == "mine" and load_map({"file": str(path), "start": [0, 0], "goal": [2, 1]}).name == (
+        "mine-s0.0-g2.1")
 
 
 def test_load_map_file_not_found():

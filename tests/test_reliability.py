@@ -348,7 +348,8 @@ def test_odd_map_file_name_runs_and_is_escaped_in_the_report(tmp_path, tmp_store
     cfg = compose_config(["map=empty-8-8", "map.name=null", f"map.file='{odd}'", "tracking.experiment=movingai",
                           f"tracking.uri={tmp_store}"])
     assert run_job(cfg, output_dir=tmp_path / "job", show_progress=False)["status"] == "FINISHED"
-    assert [r.data.tags["qpp.map"] for r in all_runs(tmp_store)] == ["a b|c*<x>"]
+    runs = all_runs(tmp_store)
+    assert [(r.data.tags["qpp.map"], r.data.tags["qpp.map_family"]) for r in runs] == [("a b|c*<x>-scen2", "a b|c*<x>")]
     text = build_report(tmp_store, tmp_path / "r", experiments=["movingai"], bootstrap=50).path.read_text()
     rows = [line for line in text.splitlines() if line.startswith("| a b")]
     assert rows and all(r.startswith("| a b\\|c\\*&lt;x&gt; | ") for r in rows)

@@ -38,6 +38,8 @@ def movingai_section(ctx: Context) -> Section:
     if gate is not None:
         return gate
     runs = ctx.experiment(MOVINGAI).copy()
+    if "tags.qpp.map_family" in runs.columns:  # the map without its -scen<i> suffix; the scenario has its column
+        runs["map"] = runs["tags.qpp.map_family"].where(runs["tags.qpp.map_family"].notna(), runs["map"])
     sample = param(runs, "map.scen_sample").map(lambda k: None if k is None else f"sample {k}")
     runs["_scen"] = param(runs, "map.scen_index").fillna(sample).fillna("–").astype(str)
     runs["_moves"] = param(runs, "map.moves").fillna("–").astype(str)
