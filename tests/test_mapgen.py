@@ -292,7 +292,8 @@ def test_expand_maps_dir_sweeps_the_folder(tmp_path):
         values = o.sweep_iterator() if o.is_sweep_override() else [o.value()]
         parsed[o.key_or_group] = [str(getattr(v, "text", v)) for v in values]
     assert parsed == {"map": ["movingai_dir"], "map.file": [str(folder / "a.map"), str(folder / "b maze.map")],
-                      "map.moves": ["4", "8"], "seed": ["0", "1"], "map.scen_sample": ["0", "1", "2"]}
+                      "map.moves": ["4", "8"], "seed": ["0", "1"], "map.scen_sample": ["0", "1", "2"],
+                      **{f"map.{k}": ["None"] for k in ("layout", "random", "kind", "perturb")}}
     assert expand_maps_dir(OmegaConf.create({"maps": {"dir": None}}), args) == args
     grid = load_map(compose_config(["map=movingai_dir", f"map.file={folder / 'b maze.map'}",
                                     "map.scen_sample=1"]).map)

@@ -137,4 +137,6 @@ def expand_maps_dir(config: Any, arguments: Sequence[str]) -> list[str]:
     if not any(a.split("=", 1)[0] == "map.scen_sample" for a in kept):
         kept.append(f"map.scen_sample={pair if pair is not None else 'range(0,5)'}")
     files_arg = ",".join(_quote(str(p.resolve())) for p in files)
-    return ["map=movingai_dir", f"map.file={files_arg}", *kept]
+    # an experiment's own map values (a generated map's kind, ...) are merged after the map group: cleared here
+    cleared = [f"map.{k}=null" for k in ("layout", "random", "kind", "perturb")]
+    return ["map=movingai_dir", f"map.file={files_arg}", *cleared, *kept]
