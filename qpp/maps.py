@@ -275,11 +275,11 @@ class Grid:
         """The same map with another start and goal (validated; optimal_length and meta cleared)."""
         return dataclasses.replace(self, start=start, goal=goal, optimal_length=None, meta={})
 
-    def digest(self, diagonal_cost: str | None = None) -> str:
-        """sha256 (hex) of what defines the problem: the cells, start, goal, moves, the diagonal cost (when
-        given) and a scenario line's own length; never where the map was read from. The run key holds it."""
+    def digest(self) -> str:
+        """sha256 (hex) of what defines the problem: the cells, start, goal, moves, diagonal cost and a
+        scenario line's own length; never where the map was read from. The run key holds it."""
         h = hashlib.sha256()
-        h.update(f"{self.H}x{self.W};{self.start};{self.goal};{self.moves};{diagonal_cost};".encode())
+        h.update(f"{self.H}x{self.W};{self.start};{self.goal};{self.moves};{self.diagonal_cost};".encode())
         h.update(f"{self.meta.get('scen.optimal_length')};{self.optimal_length};".encode())
         h.update(np.packbits(self.blocked, axis=None).tobytes())
         return h.hexdigest()
@@ -722,7 +722,7 @@ def content_keyed(config: Mapping[str, Any]) -> dict[str, Any]:
         except MapError:
             return dict(node)
         out = {k: v for k, v in node.items() if k not in ("file", "scen")}
-        out["digest"] = grid.digest(node.get("diagonal_cost"))
+        out["digest"] = grid.digest()
         return out
 
     out = {k: v for k, v in config.items() if k != "maps"}

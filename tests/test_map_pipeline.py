@@ -35,7 +35,7 @@ def test_an_edited_map_file_is_a_new_run_and_a_moved_one_is_not(tmp_store, tmp_p
 
 def test_an_edited_scenario_line_is_a_new_run(tmp_store, tmp_path):
     """The scenario line is part of the key: the same start and goal with another stated length is a new run,
-    scored against the planner's length in both."""
+    scored (octile, diagonal cost sqrt 2) against the planner's length in both."""
     from pipelines.train import run_job
 
     shutil.copyfile(PACKAGED_MAPS / "empty-8-8.map", tmp_path / "e.map")
@@ -44,7 +44,7 @@ def test_an_edited_scenario_line_is_a_new_run(tmp_store, tmp_path):
     for stated in ("9.89949494", "3.0"):
         scen.write_text(f"version 1\n0\te.map\t8\t8\t0\t0\t7\t7\t{stated}\n")
         cfg = compose_config(["map=movingai_dir", f"map.file={tmp_path / 'e.map'}", "map.moves=8",
-                              "train.max_episodes=20", f"tracking.uri={tmp_store}"])
+                              "map.diagonal_cost=sqrt2", "train.max_episodes=20", f"tracking.uri={tmp_store}"])
         out = run_job(cfg, show_progress=False)
         assert out["status"] == "FINISHED" and abs(out["optimal_length"] - 9.899494936611665) < 1e-9
         keys.append(out["run_key"])

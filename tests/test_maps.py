@@ -621,7 +621,8 @@ def test_digest_follows_the_contents_not_the_path(tmp_path):
     gc = load_map({"file": str(edited), "start": [0, 0], "goal": [7, 7]})
     assert int(gc.blocked.sum()) == int(ga.blocked.sum()) + 1 and gc.digest() != ga.digest()
     others = {ga.with_start_goal((0, 1), (7, 7)).digest(), ga.with_start_goal((0, 0), (7, 6)).digest(),
-              dataclasses.replace(ga, moves=8).digest(), ga.digest("sqrt2"), ga.digest()}
+              dataclasses.replace(ga, moves=8).digest(), dataclasses.replace(ga, diagonal_cost="sqrt2").digest(),
+              ga.digest()}
     assert len(others) == 5
 
 
