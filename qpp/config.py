@@ -103,6 +103,8 @@ class ApfConfig:
     """P: repulsion gain of Eq. 5 (subtracted: see SPEC 4.1)."""
     d_0: float = 3.0
     """P: range of the obstacle repulsion (Eq. 5)."""
+    metric: str = "euclidean"
+    """P, PT: d in Eq. 4 (attraction) and Eq. 6-7: 'euclidean' (the paper) or 'geodesic' (shortest path, issue 15)."""
 
 
 @dataclass
@@ -117,6 +119,12 @@ class DistanceRewardConfig:
     """R: slope of Eq. 10."""
     gamma_clip: bool = True
     """R: clip Eq. 10's gamma to [0, 1] (SPEC 4 R); false keeps it as printed, negative beyond C_gamma / k_gamma (SPEC 8)."""
+    metric: str = "euclidean"
+    """R: d(s, goal) in Eq. 9-10 and in Phi: 'euclidean' (the paper) or 'geodesic' (shortest path; issue 15)."""
+    form: str = "paper"
+    """R: 'paper' (Eq. 9-10) or 'shaping' (Eq. 11 + gamma Phi(s') - Phi(s), Phi = -k_phi d, fixed gamma; issue 15)."""
+    k_phi: float = 1.0
+    """R, form=shaping: gain of the potential Phi(s) = -k_phi d(s, goal)."""
 
 
 @dataclass
@@ -243,6 +251,9 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         "algorithm.learning_rate.schedule": (a.learning_rate.schedule, ("constant", "paper")),
         "algorithm.backtrack.when": (a.backtrack.when, ("step", "episode")),
         "algorithm.apf.per": (a.apf.per, ("state", "successor")),
+        "algorithm.apf.metric": (a.apf.metric, ("euclidean", "geodesic")),
+        "algorithm.distance_reward.metric": (a.distance_reward.metric, ("euclidean", "geodesic")),
+        "algorithm.distance_reward.form": (a.distance_reward.form, ("paper", "shaping")),
         "algorithm.model.kind": (a.model.kind, ("none", "dynaq", "prioritized")),
         "algorithm.epsilon.mid": (a.epsilon.mid, ("hold", "inverse")),
         "algorithm.epsilon.count": (a.epsilon.count, ("chains", "episodes")),
@@ -264,6 +275,8 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         bad("algorithm.subtargets.start_episode", a.subtargets.start_episode, ">= 1")
     if a.apf.d_0 <= 0:
         bad("algorithm.apf.d_0", a.apf.d_0, "> 0")
+    if a.distance_reward.k_phi < 0:
+        bad("algorithm.distance_reward.k_phi", a.distance_reward.k_phi, ">= 0")
     for key, value in (("algorithm.dyna2.rollouts", a.dyna2.rollouts), ("algorithm.dyna2.depth", a.dyna2.depth),
                        ("algorithm.model.n", a.model.n)):
         if value < 0:

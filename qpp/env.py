@@ -29,7 +29,7 @@ class EnvTables:
     gamma: np.ndarray
     """float64 (S,): discount applied when bootstrapping from each successor state."""
     dist_goal: np.ndarray
-    """float64 (S,): Euclidean distance of each cell centre to the goal."""
+    """float64 (S,): Euclidean distance of each cell centre to the goal (whatever `distance_reward.metric` is)."""
     free: np.ndarray
     """bool (S,): the cell is free."""
     start: int
@@ -73,6 +73,31 @@ def move_lengths(grid: Grid) -> np.ndarray:
     return lengths
 
 
+METRICS = ("euclidean", "geodesic")
+"""The distance d(s, target) of Eq. 3-10: straight line (the paper) or shortest path on the map (issue 15)."""
+
+
+def distances_by(grid: Grid, cell: tuple[int, int], metric: str = "euclidean") -> np.ndarray:
+    """d(s, `cell`) for every state by `metric`: 'euclidean' (`distances_to`) or 'geodesic' (`distance_field`).
+
+    Geodesic: the planner's shortest-path distance with the map's moves and costs (a diagonal costs sqrt 2 with
+    ``map.diagonal_cost: sqrt2``, else 1: fewest moves; issue 15). Cells from which
+    `cell` cannot be reached (blocked cells, other components) get 1 + the largest finite distance, so that they
+    are farther than every reachable cell and every table built from d stays finite. The agent never enters
+    them: the start reaches the goal, so they lie outside its component.
+    """
+    if metric == "euclidean":
+        return distances_to(grid, cell)
+    if metric != "geodesic":
+        raise ValueError(f"unknown distance metric {metric!r}: must be one of {', '.join(METRICS)}")
+    from qpp.planning import distance_field
+
+    d = distance_field(grid, cell, diagonal_cost=float(move_lengths(grid).max()))
+    far = ~np.isfinite(d)
+    d[far] = 1.0 + float(d[~far].max())
+    return d
+
+
 def build_env(grid: Grid, algo) -> EnvTables:
     """Tables for `grid` under the algorithm config's rewards, discount and switch R.
 
@@ -82,16 +107,22 @@ def build_env(grid: Grid, algo) -> EnvTables:
     With switch R (paper 5.2, Eq. 9-10, SPEC 4 R), a move that does not reach the goal into s_new earns
     -k_d d(s_new, goal) (whatever its length), plus (collide - move) more on a collision, and bootstrapping
     from s_new is discounted by C_gamma - k_gamma d(s_new, goal), clipped to [0, 1] unless
-    ``distance_reward.gamma_clip`` is false (then negative beyond C_gamma / k_gamma, as printed).
+    ``distance_reward.gamma_clip`` is false (then negative beyond C_gamma / k_gamma, as printed). d is
+    `distance_reward.metric`: the straight line (the paper) or the geodesic distance (issue 15).
+    `distance_reward.form: shaping` (issue 15) replaces Eq. 9-10 by potential-based shaping of Eq. 11's rewards,
+    r' = r + gamma Phi(s') - Phi(s), Phi = -k_phi d(s, goal), with the constant gamma: Phi(goal) = 0, so the
+    optimal policy is that of the unshaped task (Ng, Harada and Russell 1999).
     """
     next_state, collide = transition_tables(grid)
     dist_goal = distances_to(grid, grid.goal)
     goal = grid.index(grid.goal)
     rw = algo.rewards
     dr = algo.distance_reward
-    if dr.enabled:
-        reward = -dr.k_d * dist_goal[next_state] + np.where(collide, rw.collide - rw.move, 0.0)
-        gamma = dr.C_gamma - dr.k_gamma * dist_goal
+    paper_r = dr.enabled and dr.form == "paper"
+    if paper_r:
+        d = distances_by(grid, grid.goal, dr.metric)
+        reward = -dr.k_d * d[next_state] + np.where(collide, rw.collide - rw.move, 0.0)
+        gamma = dr.C_gamma - dr.k_gamma * d
         if dr.gamma_clip:
             gamma = np.clip(gamma, 0.0, 1.0)
     else:
@@ -100,6 +131,9 @@ def build_env(grid: Grid, algo) -> EnvTables:
     reward = np.where(next_state == goal, rw.goal, reward).astype(np.float64)
     # A state cannot move into the goal by colliding, so only true arrivals earn the goal reward;
     # the goal itself is terminal and never acted from.
+    if dr.enabled and not paper_r:  # form: shaping
+        phi = -dr.k_phi * distances_by(grid, grid.goal, dr.metric)
+        reward = reward + float(algo.gamma) * phi[next_state] - phi[:, None]
     return EnvTables(
         grid=grid,
         next_state=next_state,

@@ -681,13 +681,17 @@ def _check(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """`python -m qpp.maps check FILE.map [--scen FILE.scen] [--moves 4|8]`; exit 0 ok, 1 mismatch, 2 bad input."""
+    from qpp import solve
     parser = _Parser(prog="python -m qpp.maps", description="Check Moving AI maps and scenarios.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     check = sub.add_parser("check", help="print a map's size; with --scen, verify the scenario lengths")
     check.add_argument("map", type=Path, help="Moving AI .map file (bare names: also qpp/data/maps/)")
     check.add_argument("--scen", type=Path, help="Moving AI .scen file for this map (bare names: also qpp/data/maps/)")
     check.add_argument("--moves", type=int, choices=(4, 8), help="4 (BFS) or 8 (octile A*; default with --scen)")
+    solve.add_subcommand(sub)  # python -m qpp.maps solve MAP ... (qpp/solve.py)
     args = parser.parse_args(argv)
+    if args.command == "solve":
+        return solve.run(args)
     try:
         return _check(args)
     except MapError as e:

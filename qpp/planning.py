@@ -1,8 +1,11 @@
 """Optimal reference paths (SPEC 1): BFS for 4 moves, octile A* for 8 moves, and for 8 moves scored in
-moves (``map.diagonal_cost: "1"``, SPEC 8) the fewest-moves BFS over all 8 moves.
+moves (``map.diagonal_cost: "1"``, SPEC 8) the fewest-moves BFS over all 8 moves; distance fields; value iteration.
 
-Both are deterministic: neighbours are expanded in action order (ACTIONS4 / ACTIONS8) and A*'s
+The planners are deterministic: neighbours are expanded in action order (ACTIONS4 / ACTIONS8) and A*'s
 queue ties are broken by insertion order, so the same grid always gives the same path.
+`distance_field` is the shortest-path distance of every cell to one target (the geodesic metric of the
+map-aware variants, issue 15); `value_iteration` solves the deterministic MDP of an environment's tables
+exactly (issue 11: whether the optimum of a variant's reward and discount reaches the goal at all).
 """
 
 from __future__ import annotations
@@ -12,10 +15,14 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
 
 from qpp.maps import ACTIONS4, ACTIONS8, Grid
 
-__all__ = ["SQRT2", "Plan", "astar_octile", "bfs", "fewest_moves", "path_length", "scored_plan", "shortest_path"]
+__all__ = ["SQRT2", "TIE_TOL", "Plan", "ValueIteration", "astar_octile", "bfs", "distance_field", "fewest_moves",
+           "path_length", "policy_path", "scored_plan", "shortest_path", "value_iteration"]
 
 SQRT2 = math.sqrt(2.0)
 """Cost of a diagonal step."""
@@ -149,3 +156,124 @@ def scored_plan(grid: Grid) -> Plan | None:
     if grid.moves == 4:
         return bfs(grid)
     return astar_octile(grid) if octile_scored(grid) else fewest_moves(grid)
+
+
+def distance_field(grid: Grid, target: tuple[int, int], diagonal_cost: float = 1.0) -> np.ndarray:
+    """Shortest-path distance from every cell to `target` on the map, flattened to states (float64, (H*W,)).
+
+    The map's own move set (`grid.moves`) and move rule (`Grid.step`: no corner cutting); a straight move
+    costs 1 and a diagonal `diagonal_cost` (1: fewest moves; sqrt 2: octile length). Moves are symmetric
+    (a diagonal needs the same two orthogonal cells free in both directions), so the search runs outward from
+    the target (Dijkstra; BFS order when every cost is 1). Blocked cells, and free cells from which the
+    target cannot be reached, are `inf`.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    blocked = np.asarray(grid.blocked, dtype=bool)
+    h, w = blocked.shape
+    rows, cols = np.indices((h, w))
+    src, dst, cost = [], [], []
+    for dr, dc in grid.actions:
+        nr, nc = rows + dr, cols + dc
+        ok = (0 <= nr) & (nr < h) & (0 <= nc) & (nc < w) & ~blocked
+        nr_c, nc_c = np.clip(nr, 0, h - 1), np.clip(nc, 0, w - 1)
+        ok &= ~blocked[nr_c, nc_c]
+        if dr and dc:  # both orthogonal neighbours free (Grid.step's rule)
+            ok &= ~blocked[nr_c, cols] & ~blocked[rows, nc_c]
+        src.append((rows * w + cols)[ok])
+        dst.append((nr_c * w + nc_c)[ok])
+        cost.append(np.full(int(ok.sum()), float(diagonal_cost) if dr and dc else 1.0))
+    graph = coo_matrix((np.concatenate(cost), (np.concatenate(dst), np.concatenate(src))), shape=(h * w, h * w))
+    # edges reversed (dst -> src): the distances from the target on the reversed graph are those *to* it
+    dist = dijkstra(graph.tocsr(), directed=True, indices=grid.index(target))
+    dist = np.asarray(dist, dtype=np.float64)
+    dist[blocked.ravel()] = np.inf
+    return dist
+
+
+TIE_TOL = 1e-9
+"""Action values within this of the best count as tied in `value_iteration`'s greedy policy (lowest index wins),
+so that rounding at the level of the iteration's tolerance cannot pick among equally good moves."""
+
+
+class ValueIteration(NamedTuple):
+    """The solution of an environment's deterministic MDP (`value_iteration`)."""
+
+    values: np.ndarray
+    """float64 (S,): optimal value V*(s) of every free state; 0 at the goal; NaN on blocked cells."""
+    policy: np.ndarray
+    """int64 (S,): greedy action (lowest index among the best, within TIE_TOL); -1 at the goal and blocked cells."""
+    q: np.ndarray
+    """float64 (S, A): r(s, a) + gamma(s') V*(s') (no bootstrap past the goal); NaN rows on blocked cells."""
+    iterations: int
+    """Sweeps until the largest change was <= tol."""
+
+
+def value_iteration(tables, tol: float = 1e-12, max_iter: int = 100_000) -> ValueIteration:
+    """V* and the greedy policy of the deterministic MDP given by `tables` (a qpp.env.EnvTables).
+
+    The Bellman backup of the learners (SPEC 3, Eq. 9-10): Q(s, a) = r(s, a) + gamma(s') V(s'), s' =
+    next_state[s, a], gamma per successor state, nothing past the goal (terminal, V = 0); V(s) = max_a Q(s, a),
+    swept synchronously from V = 0 over the free states until the largest change is <= `tol`. When every
+    |gamma| < 1 the backup is a contraction with factor g = max |gamma|, so the iteration stops and V is within
+    g / (1 - g) * tol of its unique fixed point. gamma = 0 is allowed (the state sees only its next reward). A
+    negative gamma (Eq. 10 unclipped) keeps the contraction but not monotonicity: the fixed point is then the
+    values of the policy that is greedy on its own values, which is what the learners' max backup converges to.
+    With some |gamma| >= 1 the iteration may diverge: after `max_iter` sweeps without reaching `tol` it raises
+    ValueError (one line saying so) instead of returning values that are not a fixed point.
+    """
+    nxt = np.asarray(tables.next_state)
+    reward = np.asarray(tables.reward, dtype=np.float64)
+    gamma = np.asarray(tables.gamma, dtype=np.float64)
+    goal = int(tables.goal)
+    live = np.asarray(tables.free, dtype=bool).copy()
+    live[goal] = False
+    rows = np.flatnonzero(live)
+    succ = nxt[rows]
+    r = reward[rows]
+    disc = np.where(succ == goal, 0.0, gamma[succ])  # no bootstrap past the goal
+    V = np.zeros(nxt.shape[0], dtype=np.float64)
+    converged, delta, it = False, math.inf, 0
+    for it in range(1, max_iter + 1):
+        new = (r + disc * V[succ]).max(axis=1, initial=-np.inf)
+        delta = float(np.max(np.abs(new - V[rows]))) if rows.size else 0.0
+        V[rows] = new
+        if not math.isfinite(delta):
+            break
+        if delta <= tol:
+            converged = True
+            break
+    if not converged:
+        g = float(np.max(np.abs(gamma[np.asarray(tables.free, dtype=bool)]))) if rows.size else 0.0
+        raise ValueError(f"value iteration did not converge in {max_iter} sweeps (last change {delta:.3g}, "
+                         f"max |gamma| = {g:.3g}: with |gamma| >= 1 the backup is not a contraction)")
+    q = np.full(nxt.shape, np.nan)
+    q[rows] = r + disc * V[succ]
+    policy = np.full(nxt.shape[0], -1, dtype=np.int64)
+    if rows.size:
+        best = q[rows].max(axis=1, keepdims=True)
+        policy[rows] = np.argmax(q[rows] >= best - TIE_TOL, axis=1)  # first True: lowest index among the best
+    V[~np.asarray(tables.free, dtype=bool)] = np.nan
+    V[goal] = 0.0
+    return ValueIteration(values=V, policy=policy, q=q, iterations=it)
+
+
+def policy_path(tables, policy: np.ndarray) -> tuple[list[int], bool]:
+    """The states visited by following `policy` from the start (start first), and whether it reaches the goal.
+
+    Stops at the goal (True) or at the first revisited state (False; a collision is a revisit), like the
+    greedy path of SPEC 2.
+    """
+    s, goal = int(tables.start), int(tables.goal)
+    path, seen = [s], {s}
+    while s != goal:
+        a = int(policy[s])
+        if a < 0:
+            return path, False
+        s = int(tables.next_state[s, a])
+        if s in seen:
+            return path, False
+        path.append(s)
+        seen.add(s)
+    return path, True

@@ -69,6 +69,10 @@ def run(algo, grid=ENV1, seed=0, **train_cfg):
         ("q", ["algorithm.apf.enabled=true", "algorithm.apf.C_sc=0", "algorithm.apf.p_f=0", "algorithm.apf.p_r=0"],
          ("q", [])),
         ("ssq", ["algorithm.chains.share=false"], ("sq", [])),
+        ("q", ["algorithm.distance_reward.enabled=true", "algorithm.distance_reward.form=shaping",
+               "algorithm.distance_reward.k_phi=0"], ("q", [])),
+        ("sspfq", ["algorithm.distance_reward.metric=euclidean", "algorithm.apf.metric=euclidean",
+                   "algorithm.distance_reward.form=paper"], ("sspfq", [])),
     ],
     ids=lambda x: x if isinstance(x, str) else None,
 )

@@ -290,7 +290,7 @@ def train(
                     has_bonus = bool(mask.any())
                     if sub_cfg.potential:
                         for sub in np.flatnonzero(mask & ~ever_sub):
-                            q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc))
+                            q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc), algo.apf.metric)
                     ever_sub |= mask
                     rec[ep.R_SUBTARGETS, e - 1] = np.count_nonzero(mask)
                 rec[ep.R_Q_UPDATES, e - 1] += q_up

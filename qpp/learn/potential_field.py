@@ -6,12 +6,16 @@ d_o = Euclidean distance from s to the nearest blocked cell (cells off the grid 
 4.1): the paper prints both terms with a plus sign; with its parameters that field would rise away from the
 goal and toward obstacles, the opposite of the attraction and repulsion its text describes, so we subtract
 them. ``per: state`` gives every action of s the value U(s) (the paper); ``per: successor`` gives Q(s, a)
-the value U of the cell that a leads to.
+the value U of the cell that a leads to. ``metric: geodesic`` (issue 15, beyond the paper) measures d(s, goal)
+in the attraction by the shortest path on the map instead of the straight line (`qpp.env.distances_by`);
+the repulsion's d_o stays Euclidean (a clearance, not a route).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from qpp.env import distances_by
 
 
 def obstacle_distance(blocked: np.ndarray) -> np.ndarray:
@@ -38,7 +42,9 @@ def potential(cfg, dist_goal: np.ndarray, dist_obstacle: np.ndarray) -> np.ndarr
 
 def initial_q(cfg, tables) -> np.ndarray:
     """The initial Q table: U(s) for every action (per state) or U(successor) (per successor)."""
-    u = potential(cfg, tables.dist_goal, obstacle_distance(np.asarray(tables.grid.blocked)))
+    grid = tables.grid
+    d_goal = distances_by(grid, grid.goal, cfg.metric)
+    u = potential(cfg, d_goal, obstacle_distance(np.asarray(grid.blocked)))
     u = np.where(tables.free, u, 0.0)  # blocked cells are never visited; keep their rows finite
     if cfg.per == "successor":
         q = u[tables.next_state]

@@ -8,14 +8,16 @@ basic_reward / d^(1/10) to that step's reward, d = distance from the sub-target 
 PT (SPEC 4 PT): when a state becomes a sub-target for the first time, for every free cell s_x in the
 rectangle with corners start and sub-target (inclusive) and every action a_x whose successor is strictly
 closer to the sub-target than s_x: Q(s_x, a_x) += C_sc + p d(s_x, sub), p = -C_sc / D, D = d(start, sub)
-(Eq. 6-7). Once per sub-target.
+(Eq. 6-7). Once per sub-target. With ``apf.metric: geodesic`` (issue 15) d(., sub) is the sub-target's own
+shortest-path field on the map (`qpp.env.distances_by`), so "closer" means closer along the map; the Eq. 3
+bonus keeps the straight-line distance to the goal.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from qpp.env import distances_to
+from qpp.env import distances_by
 
 
 def find_subtargets(cfg, holding: np.ndarray, n_chains: int, start: int, goal: int, free: np.ndarray) -> np.ndarray:
@@ -36,11 +38,11 @@ def bonus_table(cfg, mask: np.ndarray, dist_goal: np.ndarray) -> np.ndarray:
     return bonus
 
 
-def subtarget_field(Q: np.ndarray, tables, sub: int, C_sc: float) -> int:
+def subtarget_field(Q: np.ndarray, tables, sub: int, C_sc: float, metric: str = "euclidean") -> int:
     """Apply the Eq. 6-7 field of sub-target state `sub` to Q in place; returns the number of values changed."""
     grid = tables.grid
     (r0, c0), (r1, c1) = grid.start, grid.cell(sub)
-    d_sub = distances_to(grid, (r1, c1))
+    d_sub = distances_by(grid, (r1, c1), metric)
     D = d_sub[tables.start]
     if D <= 0.0:
         return 0
