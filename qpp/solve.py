@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
               f"vs the planner's optimum {out['optimal_length']:.4g} ({ratio:.3f}x)")
         return 0
     last = out["path"][-1]
-    print(f"{head}: the optimal policy does NOT reach the goal: from the start it stops after {out['steps']} moves "
-          f"at {list(last)} (a revisit); the planner's optimum is {out['optimal_length']:.4g}")
+    print(f"{head}: the optimal policy does NOT reach the goal: from the start it takes {out['steps']} moves to "
+          f"{list(last)} and then returns to a cell it visited (or stays); the planner's optimum is "
+          f"{out['optimal_length']:.4g}")
     return 1

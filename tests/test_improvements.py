@@ -24,7 +24,7 @@ from qpp.maps import load_map, parse_layout
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")
 PRESETS = ["q", "q_pathnum", "scbq", "sq", "ssq", "ssq_sub", "sspfq", "dyna_q", "dyna_sspfq",
-           "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda"]
+           "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda", "sspfq_geo", "dyna_sspfq_geo"]
 ENV1 = load_map(OmegaConf.load(Path(CONF) / "map" / "env1.yaml"))
 SHORT = {"max_episodes": 60}
 
@@ -71,8 +71,10 @@ def run(algo, grid=ENV1, seed=0, **train_cfg):
         ("ssq", ["algorithm.chains.share=false"], ("sq", [])),
         ("q", ["algorithm.distance_reward.enabled=true", "algorithm.distance_reward.form=shaping",
                "algorithm.distance_reward.k_phi=0"], ("q", [])),
-        ("sspfq", ["algorithm.distance_reward.metric=euclidean", "algorithm.apf.metric=euclidean",
-                   "algorithm.distance_reward.form=paper"], ("sspfq", [])),
+        ("sspfq_geo", ["algorithm.distance_reward.metric=euclidean", "algorithm.apf.metric=euclidean",
+                       "algorithm.epsilon.schedule=pathnum"], ("sspfq", [])),
+        ("dyna_sspfq_geo", ["algorithm.distance_reward.metric=euclidean", "algorithm.apf.metric=euclidean",
+                            "algorithm.epsilon.schedule=pathnum"], ("dyna_sspfq", [])),
     ],
     ids=lambda x: x if isinstance(x, str) else None,
 )
@@ -234,7 +236,8 @@ R_TRAPPED = pytest.mark.xfail(
            "close to the goal; once E has lowered epsilon to 0 every episode is truncated (see the report)",
 )
 MOVINGAI_CASES = [
-    pytest.param(name, map_name, marks=R_TRAPPED if (map_name == "maze-32-32-2" and "sspfq" in name) else ())
+    pytest.param(name, map_name, marks=R_TRAPPED if (map_name == "maze-32-32-2" and name in ("sspfq", "dyna_sspfq"))
+                 else ())
     for map_name in ("empty-8-8", "maze-32-32-2", "room-32-32-4") for name in PRESETS
 ]
 

@@ -28,6 +28,7 @@ from qpp.report.core import Context, Section
 from qpp.report.load import ReportError, Store, check_store, load_runs, metric, normalize
 from qpp.report.md import esc, esc_prose, slug, table
 from qpp.report.readings import READINGS, run_values
+from qpp.report.beyond import beyond_section
 from qpp.report.robust import criteria_section, design_breaks_section, readings_section, table4_family_section
 from qpp.report.studies import movingai_section, scaling_section
 from qpp.report.tables import ablation_section, baselines_section, maps_section, paper_sections
@@ -39,6 +40,7 @@ log = logging.getLogger("qpp.report")
 SECTIONS: list[Callable[[Context], Section]] = [
     maps_section, *paper_sections(), criteria_section, table4_family_section, readings_section, ablation_section,
     baselines_section, movingai_section, scaling_section, design_breaks_section,
+    beyond_section,
 ]
 """The report's sections, in order."""
 

@@ -1,0 +1,219 @@
+"""Section "Beyond the paper" (issue 15): the map-aware presets beside the paper's and the classical ones.
+
+It reads experiments ``beyond``, ``beyond_env1`` and ``beyond_random`` (conf/experiment/): presets q,
+sspfq, dyna_sspfq, sspfq_geo, dyna_sspfq_geo, dynaq_classic, prioritized_sweeping and watkins_q_lambda on env1,
+the three Moving AI maps (sampled scenarios, 4 and 8 moves) and random maps 32 x 32 and 64 x 64. A problem is a
+map with its move set (Moving AI: all sampled scenarios together; random maps: all map seeds of one size); an
+instance is one start-goal problem and run seed (map, moves, scenario or map seed, run seed). Per problem a table
+of every preset with the report's criterion and bootstrap CIs, then each target with its measured value and a
+plain verdict (met or missed), and a figure of episodes to convergence per problem and preset on a log scale.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from qpp.report import figures, stats
+from qpp.report.core import Context, Section, converged_text, optimal_text, seeds_text, variant_stats
+from qpp.report.load import metric, param
+from qpp.report.md import esc, fmt, fmt_ci, table
+
+__all__ = ["BEYOND", "beyond_section"]
+
+BEYOND = "beyond"
+EXPERIMENTS = (BEYOND, "beyond_env1", "beyond_random")
+ORDER = ("q", "sspfq", "dyna_sspfq", "sspfq_geo", "dyna_sspfq_geo", "dynaq_classic", "prioritized_sweeping",
+         "watkins_q_lambda")
+GEO = ("sspfq_geo", "dyna_sspfq_geo")
+BASELINES = ("dynaq_classic", "prioritized_sweeping", "watkins_q_lambda")
+SPEEDUP, OPTIMAL_SHARE = 10.0, 0.95
+"""Issue 15's targets: episodes of q over dyna_sspfq_geo on env1, and the share of runs on an optimal path."""
+
+
+def _label(runs: pd.DataFrame) -> pd.DataFrame:
+    """Columns _kind (env1, movingai, random, other), _problem (shown label) and _instance (problem + seed)."""
+    runs = runs.copy()
+    size = pd.to_numeric(param(runs, "map.random.size"), errors="coerce")
+    moves = param(runs, "map.moves").fillna("4").astype(str)
+    scen = param(runs, "map.scen_sample").fillna(param(runs, "map.scen_index")).fillna("-").astype(str)
+    map_seed = param(runs, "map.random.seed").fillna("-").astype(str)
+    is_random = size.notna()
+    is_scen = param(runs, "map.scen").notna() | (scen != "-")
+    runs["_kind"] = np.where(is_random, "random", np.where(runs["map"] == "env1", "env1",
+                                                          np.where(is_scen, "movingai", "other")))
+    size_text = size.map(lambda s: "" if math.isnan(s) else f"{int(s)} x {int(s)}")
+    runs["_problem"] = np.where(is_random, "random " + size_text + " (" + moves + " moves)",
+                                runs["map"].astype(str) + " (" + moves + " moves)")
+    runs["_size"] = size
+    runs["_instance"] = (runs["_problem"] + "/" + np.where(is_random, map_seed, scen) + "/s"
+                         + runs["seed"].astype(str))
+    return runs
+
+
+def _presets(runs: pd.DataFrame) -> list[str]:
+    found = set(runs["preset"])
+    return [p for p in ORDER if p in found] + sorted(found - set(ORDER))
+
+
+def _problem_table(ctx: Context, part: pd.DataFrame, problem: str) -> tuple[list[str], list[dict]]:
+    """Markdown lines of one problem's table, and its records."""
+    per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{BEYOND}/{problem}") for p in _presets(part)}
+    q = per.get("q")
+    header = ["preset", "runs", "converged", "mean episodes", "median", "95% CI of mean", "q / preset (means)",
+              "optimal path", "mean env steps"]
+    rows, records = [], []
+    for p, v in per.items():
+        ratio = q.summary.mean / v.summary.mean if q is not None and v.summary.converged else math.nan
+        rows.append([esc(p), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.median, 1),
+                     fmt_ci(v.summary.ci), fmt(ratio, 1), optimal_text(v), fmt(v.env_steps[0], 0)])
+        records.append({"problem": problem, "preset": p, "runs": v.n, "converged": v.summary.converged,
+                        "censored": v.summary.censored, "mean": v.summary.mean, "median": v.summary.median,
+                        "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "q_over_preset": ratio,
+                        "optimal_paths": v.optimal[0], "env_steps": v.env_steps[0]})
+    lines = [f"**{esc(problem)}** ({seeds_text(part)}):", "",
+             table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r"]), ""]
+    return lines, records
+
+
+def _optimal_share(runs: pd.DataFrame) -> tuple[int, int]:
+    opt = metric(runs, "path_optimal")
+    return int(((opt == 1) & (runs["outcome"] == "converged")).sum()), len(runs)
+
+
+def _verdict(ok: bool | None) -> str:
+    return "not measured" if ok is None else ("**met**" if ok else "**missed**")
+
+
+def _target_env1(ctx: Context, runs: pd.DataFrame) -> tuple[str, bool | None]:
+    env1 = runs[runs["_kind"] == "env1"]
+    q, geo = env1[env1["preset"] == "q"], env1[env1["preset"] == "dyna_sspfq_geo"]
+    if q.empty or geo.empty:
+        return "env1: q and dyna_sspfq_geo were not both run on env1: not measured.", None
+    vq = variant_stats(ctx, q, "q", f"{BEYOND}/target1")
+    vg = variant_stats(ctx, geo, "dyna_sspfq_geo", f"{BEYOND}/target1")
+    ratio = vq.summary.mean / vg.summary.mean if vg.summary.converged and vq.summary.converged else math.nan
+    k, n = _optimal_share(geo)
+    ok = bool(ratio >= SPEEDUP and k >= OPTIMAL_SHARE * n)
+    return (f"env1 ({seeds_text(geo)}): dyna_sspfq_geo needs {fmt(vg.summary.mean)} episodes on average "
+            f"({converged_text(vg)}), q {fmt(vq.summary.mean)} ({converged_text(vq)}): {fmt(ratio, 1)}x fewer "
+            f"(target >= {SPEEDUP:g}x), and {k}/{n} of its runs end on an optimal path (target >= "
+            f"{OPTIMAL_SHARE:.0%}). Target {_verdict(ok)}.", ok)
+
+
+def _target_movingai(runs: pd.DataFrame) -> tuple[str, bool | None]:
+    mai = runs[runs["_kind"] == "movingai"]
+    if mai.empty:
+        return "Moving AI: no run: not measured.", None
+    conv = mai.assign(_c=mai["outcome"] == "converged")
+    anyone = conv.groupby("_instance")["_c"].any()
+    needed = set(anyone[anyone].index)
+    parts, oks = [], []
+    for p in GEO:
+        mine = conv[conv["preset"] == p]
+        if mine.empty:
+            parts.append(f"{p} was not run")
+            oks.append(False)
+            continue
+        done = set(mine.loc[mine["_c"], "_instance"])
+        met = len(needed & done)
+        k, n = _optimal_share(mine)
+        ok = met == len(needed) and k >= OPTIMAL_SHARE * n
+        oks.append(ok)
+        parts.append(f"{p} converges on {met} of the {len(needed)} instances where any preset converges and ends on "
+                     f"an optimal path in {k}/{n} runs ({fmt(100 * k / n if n else math.nan, 0)}%)")
+    ok = all(oks)
+    return (f"Moving AI ({mai['_instance'].nunique()} instances: map, moves, sampled scenario and seed): "
+            + "; ".join(parts) + f" (targets: every such instance, >= {OPTIMAL_SHARE:.0%} optimal). Target "
+            f"{_verdict(ok)}.", ok)
+
+
+def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.DataFrame]:
+    rnd = runs[runs["_kind"] == "random"]
+    if rnd.empty:
+        return "Random maps: no run: not measured.", [], None, pd.DataFrame()
+    parts, oks = [], []
+    big = rnd[rnd["_size"] >= 32]
+    for p in GEO:
+        mine = big[big["preset"] == p]
+        c = int((mine["outcome"] == "converged").sum())
+        oks.append(len(mine) > 0 and c == len(mine))
+        parts.append(f"{p} converges on {c}/{len(mine)} runs of 32 x 32 and larger")
+    ok = all(oks)
+    slopes, rows = [], []
+    cells = metric(rnd, "free_cells")
+    for p in _presets(rnd):
+        mine = rnd[(rnd["preset"] == p) & (rnd["outcome"] == "converged")]
+        e = stats.loglog_slope(cells[mine.index], mine["episodes"])
+        s = stats.loglog_slope(cells[mine.index], metric(mine, "env_steps"))
+        slopes.append({"preset": p, "slope_episodes": e[0], "slope_env_steps": s[0], "points": e[2]})
+        rows.append([esc(p), str(e[2]), fmt(e[0]), fmt(s[0])])
+    lines = ["Log-log slopes against free cells on the random maps (least squares over converged runs):", "",
+             table(["preset", "converged runs", "slope: episodes", "slope: environment steps"], rows,
+                   ["l", "r", "r", "r"]), ""]
+    text = (f"Random maps ({', '.join(sorted(rnd['_problem'].unique()))}): " + "; ".join(parts)
+            + f" (target: every map and seed). Target {_verdict(ok)}.")
+    return text, lines, ok, pd.DataFrame(slopes)
+
+
+def episodes_figure(points: pd.DataFrame, order: list[str]):
+    """Median episodes to convergence (bars, log scale) per problem and preset, converged runs only."""
+    with figures.style():
+        problems = list(dict.fromkeys(points["problem"]))
+        fig, ax = figures._figure(max(6.0, 1.2 * len(problems) + 2), 4.2)
+        colours = figures.palette(order)
+        width = 0.8 / max(len(order), 1)
+        for i, p in enumerate(order):
+            med = [points[(points["problem"] == pr) & (points["preset"] == p)]["episodes"].median() for pr in problems]
+            ax.bar(np.arange(len(problems)) + (i - (len(order) - 1) / 2) * width, med, width, label=p,
+                   color=colours[p], hatch="//" if p in GEO else None, edgecolor="white")
+        ax.set_yscale("log")
+        ax.set_xticks(np.arange(len(problems)))
+        ax.set_xticklabels(problems, rotation=20, ha="right")
+        ax.set_ylabel("median episodes to convergence (converged runs)")
+        ax.set_title("Beyond the paper: episodes to convergence per map and preset (log scale)")
+        ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def beyond_section(ctx: Context) -> Section:
+    """The _geo presets next to the paper's and the classical ones per map, the targets' verdicts, one figure."""
+    title = "Beyond the paper"
+    gate = ctx.gate(BEYOND, title, list(EXPERIMENTS))
+    if gate is not None:
+        return gate
+    runs = _label(pd.concat([ctx.experiment(e) for e in EXPERIMENTS]))
+    md = [f"## {title}", "",
+          f"Experiments {', '.join(EXPERIMENTS)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
+          "): the map-aware presets sspfq\\_geo and "
+          "dyna\\_sspfq\\_geo (geodesic distance in R and P, SPEC 8 and issue 15; their settings were chosen on env1 "
+          "and the packaged Moving AI maps, see their YAML files) beside the paper's presets and the classical "
+          "baselines, with the report's convergence criterion. Moving AI problems pool their sampled scenarios, "
+          "random ones their map seeds.", ""]
+    records = []
+    kinds = {"env1": 0, "movingai": 1, "random": 2, "other": 3}
+    problems = runs.drop_duplicates("_problem").assign(_k=lambda d: d["_kind"].map(kinds))
+    for problem in problems.sort_values(["_k", "_size", "_problem"])["_problem"]:
+        lines, recs = _problem_table(ctx, runs[runs["_problem"] == problem], problem)
+        md += lines
+        records += recs
+    t1, ok1 = _target_env1(ctx, runs)
+    t2, ok2 = _target_movingai(runs)
+    t3, slope_lines, ok3, slopes = _target_random(runs)
+    md += slope_lines
+    md += ["### Verdicts", "", f"1. {t1}", f"2. {t2}", f"3. {t3}", ""]
+    measured = [ok for ok in (ok1, ok2, ok3) if ok is not None]
+    met = sum(measured)
+    md += [f"In short: {met} of {len(measured)} measured targets met"
+           + (f", {3 - len(measured)} not measured." if len(measured) < 3 else "."), ""]
+    conv = runs[runs["outcome"] == "converged"]
+    points = pd.DataFrame({"problem": conv["_problem"], "preset": conv["preset"], "episodes": conv["episodes"]})
+    figs = {}
+    if not points.empty:
+        figs["beyond.png"] = episodes_figure(points, _presets(conv))
+        md += ["![Beyond the paper: episodes to convergence per map and preset](figures/beyond.png)", ""]
+    status = "ok" if len(measured) == 3 else "partial"
+    return Section(BEYOND, title, "\n".join(md), figures=figs,
+                   tables={BEYOND: pd.DataFrame(records), "beyond_slopes": slopes}, status=status)
