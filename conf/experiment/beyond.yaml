@@ -1,5 +1,6 @@
 # @package _global_
-# python -m pipelines.train -m experiment=beyond          (then experiment=beyond_env1 and experiment=beyond_random)
+# python -m pipelines.train -m experiment=beyond
+# (then experiment=beyond_env1 and experiment=beyond_random)
 # Beyond the paper (issue 15), Moving AI part: the map-aware presets sspfq_geo and dyna_sspfq_geo beside the
 # paper's presets and the classical baselines on the three packaged Moving AI maps, 4 and 8 moves, over the first 5
 # lines of the fixed scenario sample (map.scen_sample, as experiment movingai), 3 seeds each.
