@@ -2,7 +2,7 @@
 
 ``build_report(uri_or_runs_frame, out_dir)`` writes ``REPORT.md``, ``figures/*.png`` and ``tables/*.csv``;
 ``python -m pipelines.report`` is its command line. Modules: `load` (MLflow -> pandas), `stats`, `paper`
-(the paper's values as data), `readings` (the deviations list), `figures`, `tables` and `studies` (the
+(the paper's values as data), `readings` (the deviations list), `figures`, `tables`, `studies` and `beyond` (the
 sections), `build` (assembly and atomic writing).
 """
 
