@@ -268,3 +268,13 @@ def test_map_aware_switches_change_the_run():
     for extra in ("algorithm.distance_reward.metric=geodesic", "algorithm.apf.metric=geodesic",
                   "algorithm.distance_reward.form=shaping"):
         assert not np.array_equal(base, q_table(extra)), extra
+
+
+def test_geodesic_distance_follows_the_maps_diagonal_cost():
+    """8 moves: the geodesic d counts a diagonal as 1 (map.diagonal_cost 1) or sqrt 2 (sqrt2), as the planner scores."""
+    import dataclasses
+
+    grid = parse_layout("S..\n...\n..G", name="t", moves=8)
+    assert distances_by(grid, grid.goal, "geodesic")[0] == 2.0
+    octile = dataclasses.replace(grid, diagonal_cost="sqrt2")
+    assert distances_by(octile, octile.goal, "geodesic")[0] == pytest.approx(2 * SQRT2)
