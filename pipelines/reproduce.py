@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = ["table1", "table2", "table3", "table4"]
 STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
-         "beyond", "generalisation"]
+         "beyond", "beyond_env1", "beyond_random", "generalisation"]
 """Every experiment of the committed report, in the order `--all` runs them (those without a config are skipped)."""
 
 
