@@ -26,7 +26,7 @@ hydra:
   job:
     chdir: false
   run:
-    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}_${algorithm.name}_${map.name}_s${seed}
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}_${algorithm.name}_${map.name}_s${seed}
   sweep:
-    dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
     subdir: ${hydra.job.num}_${algorithm.name}_${map.name}_s${seed}

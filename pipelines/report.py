@@ -47,7 +47,7 @@ def main(cfg: DictConfig) -> None:
     from qpp import tracking
     from qpp.report import ReportError, build_report
 
-    command = shlex.join(["python", "-m", "pipelines.report", *HydraConfig.get().overrides.task])
+    command = tracking.scrub(shlex.join(["python", "-m", "pipelines.report", *HydraConfig.get().overrides.task]))
     r = cfg.report
     try:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
@@ -65,6 +65,9 @@ def cli() -> int:
     """``python -m pipelines.report``: Hydra's main, with user mistakes as one line and exit status 2."""
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
+    from qpp import tracking
+
+    sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
     user_full_error = os.environ.get("HYDRA_FULL_ERROR")
     if user_full_error is None:
         os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line

@@ -49,6 +49,7 @@ The Hydra job folder gets ``summary.json`` (status, run_id, run_key, summary met
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import getpass
 import json
@@ -75,8 +76,8 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from qpp import tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
-from qpp.config import ConfigError, check_ranges, register_configs
+from qpp import lease, tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
+from qpp.config import ConfigError, check_finite, check_ranges, register_configs
 from qpp.maps import Grid, MapError, load_map
 
 register_configs()
@@ -138,13 +139,13 @@ class Terminated(KeyboardInterrupt):
 
 
 def _one_line(e: BaseException | str) -> str:
-    text = " ".join(str(e).split())
+    text = tracking.scrub(" ".join(str(e).split()))
     return text if len(text) <= 2000 else text[:1997] + "..."
 
 
 def _say(message: str) -> None:
     """A line for the user on stderr (CLI output; job logs go through `logging`)."""
-    sys.stderr.write(message.rstrip("\n") + "\n")
+    sys.stderr.write(tracking.scrub(message.rstrip("\n")) + "\n")
     sys.stderr.flush()
 
 
@@ -186,28 +187,61 @@ def _transfer_cfg(cfg: Any) -> Any:
     return experiment.get("transfer")
 
 
-def prepare(cfg: DictConfig) -> Plan:
-    """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
+def check_job(cfg: DictConfig, maps: dict[str, Grid] | None = None) -> tuple[Grid, Grid | None]:
+    """Every check of a job's config that needs no store: names, finite floats, ranges, seed, map and transfer
+    source; returns (map, source map or None). Raises ConfigError or MapError. `maps` caches loaded maps by
+    their config (a sweep's up-front check of every job, `hydra_plugins.qpp_sweeper`)."""
     try:
         check_names(cfg)
+        check_finite({k: OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v
+                      for k, v in ((k, cfg[k]) for k in cfg if k not in ("hydra", "tracking"))})
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
         seed = cfg.seed
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
-        grid = load_map(cfg.map)
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ConfigError(f"config key seed={seed!r}: must be an integer in [0, 2**63)")
+        grid = _load_map(cfg.map, maps)
         source = None
         transfer = _transfer_cfg(cfg)
         if transfer is not None:
             if not hasattr(transfer, "get") or transfer.get("source") is None:
                 raise ConfigError("config key experiment.transfer: must hold a map config as 'source' "
                                   "(e.g. defaults: - /map@experiment.transfer.source: env1)")
-            source = load_map(transfer.source)
+            source = _load_map(transfer.source, maps)
             if source.blocked.shape != grid.blocked.shape or source.moves != grid.moves:
                 raise ConfigError(
                     f"config key experiment.transfer.source: the source map {source.name} "
                     f"({source.H} x {source.W}, {source.moves} moves) must match the map {grid.name} "
                     f"({grid.H} x {grid.W}, {grid.moves} moves) so that its Q table carries over"
                 )
+    except OmegaConfBaseException as e:
+        raise ConfigError(_one_line(e)) from None
+    return grid, source
+
+
+def check_sweep_job(cfg: DictConfig, overrides: Sequence[str], cache: dict) -> None:
+    """`check_job` on one job of a sweep before any job runs (hydra/sweeper=qpp): the error names the job's
+    overrides."""
+    try:
+        check_job(cfg, maps=cache)
+    except (ConfigError, MapError) as e:
+        raise type(e)(f"sweep job ({' '.join(overrides)}): {e}") from None
+
+
+def _load_map(map_cfg: Any, cache: dict[str, Grid] | None) -> Grid:
+    if cache is None:
+        return load_map(map_cfg)
+    key = json.dumps(OmegaConf.to_container(map_cfg, resolve=True) if isinstance(map_cfg, DictConfig) else map_cfg,
+                     sort_keys=True, default=str)
+    if key not in cache:
+        cache[key] = load_map(map_cfg)
+    return cache[key]
+
+
+def prepare(cfg: DictConfig) -> Plan:
+    """Validate `cfg` (`check_job`, tracking URI); no MLflow call. Raises USER_ERRORS."""
+    grid, source = check_job(cfg)
+    seed = cfg.seed
+    try:
         uri = tracking.resolve_uri(cfg.tracking.uri)
         name = tracking.experiment_name(cfg)
         key = tracking.run_key(cfg)
@@ -348,7 +382,7 @@ def command_text(overrides: Sequence[str] | None) -> str:
     """The command.txt artifact: the launching command line, this job's overrides, and its replay command."""
     launched = os.environ.get("QPP_ARGV") or shlex.join(command_argv())
     job = shlex.join(list(overrides or ()))
-    return (
+    return tracking.scrub(
         "# command line that launched this run (the whole sweep for a multirun job)\n"
         f"{launched}\n"
         "# this job's Hydra overrides\n"
@@ -392,7 +426,8 @@ def write_summary_json(output_dir: Path | None, outcome: dict[str, Any]) -> None
         return
     output_dir.mkdir(parents=True, exist_ok=True)
     data = {k: _jsonable(v) for k, v in outcome.items()}
-    (output_dir / "summary.json").write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")
+    text = tracking.scrub(json.dumps(data, indent=2, sort_keys=False))
+    (output_dir / "summary.json").write_text(text + "\n")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -436,14 +471,18 @@ def run_job(
     overrides: Sequence[str] | None = None,
     show_progress: bool | None = None,
     progress_position: int = 0,
+    watch_parent: bool = False,
 ) -> dict[str, Any]:
     """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
+
+    One job per run key at a time (`qpp.lease`): a second job of the same key waits for the first. With
+    `watch_parent` (a job in a worker process) the run ends KILLED when the launching process dies.
 
     Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store, or an
     output or artifact folder that cannot be written (read-only, full). If a FINISHED run with the same run
     key exists in the experiment and ``rerun`` is false, nothing is logged and the outcome has status
-    SKIPPED (with that run's id and summary metrics). RUNNING runs left with the same key by a killed
-    process are marked KILLED first. An exception during the run ends it FAILED (Ctrl-C or SIGTERM: KILLED),
+    SKIPPED (with that run's id and summary metrics). RUNNING runs of the same key whose owner is gone are
+    marked KILLED first; a run another process ended meanwhile is never set FINISHED. An exception during the run ends it FAILED (Ctrl-C or SIGTERM: KILLED),
     tagged ``qpp.error``, and is re-raised; a full or read-only folder found during the run is re-raised as
     an OutputError naming it (with the FAILED run's id). summary.json is written before the run is FINISHED.
     """
@@ -460,45 +499,70 @@ def run_job(
         "output_dir": str(out) if out else None,
     }
 
-    # runs of this key left RUNNING by a killed process end KILLED; then a FINISHED one means skip
-    stale = tracking.mark_stale_running(client, experiment_id, plan.key,
-                                        "left RUNNING by an interrupted process; superseded by a new start")
-    if stale:
-        log.info("marked %d stale RUNNING run(s) KILLED: %s", len(stale), ", ".join(stale))
-    if not cfg.get("rerun", False):
-        finished = tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",))
-        if finished:
-            done = finished[0]
-            outcome.update(status="SKIPPED", run_id=done.info.run_id)
-            outcome.update({k: v for k, v in done.data.metrics.items() if "/" not in k})
-            write_summary_json(out, outcome)
-            return outcome
+    try:
+        held = lease.hold_key(tracking.sqlite_path(plan.uri), plan.key, say=log.warning)
+        held.__enter__()
+    except OSError as e:
+        raise tracking.TrackingError(f"tracking.uri={plan.uri}: cannot hold the run key's lock: "
+                                     f"{e.filename}: {e.strerror or e}") from None
+    try:
+        return _claimed_run(client, experiment_id, plan, cfg, out, outcome, overrides, show_progress,
+                            progress_position, watch_parent)
+    finally:
+        held.__exit__(None, None, None)
+
+
+def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, out: Path | None,
+                 outcome: dict[str, Any], overrides: Sequence[str] | None, show_progress: bool | None,
+                 progress_position: int, watch_parent: bool) -> dict[str, Any]:
+    """`run_job` once the run key is held (`qpp.lease`): stale runs KILLED, skip or run."""
+    from mlflow.exceptions import MlflowException
 
     from qpp.learn import warmup
 
-    warmup()
-    tags = dict(plan.tags)
+    tags = {**plan.tags, **lease.owner_tags()}
     if out is not None:
         tags["qpp.output_dir"] = str(out)
-    from mlflow.exceptions import MlflowException
 
-    try:
-        run = client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
-    except MlflowException as e:  # the store cannot take a new run (full, locked): none was created
-        raise tracking.TrackingError(f"tracking store {plan.uri}: cannot create the run: {e.message}") from None
+    def create() -> Any:
+        warmup()
+        try:
+            return client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
+        except MlflowException as e:  # the store cannot take a new run (full, locked): none was created
+            raise tracking.TrackingError(f"tracking store {plan.uri}: cannot create the run: {e.message}") from None
+
+    done, run = lease.claim(client, experiment_id, plan.key, create, rerun=bool(cfg.get("rerun", False)),
+                            exclusive=not tracking.is_server(plan.uri), say=log.warning)
+    if done is not None:
+        outcome.update(status="SKIPPED", run_id=done.info.run_id)
+        outcome.update({k: v for k, v in done.data.metrics.items() if "/" not in k})
+        write_summary_json(out, outcome)
+        return outcome
     run_id = run.info.run_id
     outcome["run_id"] = run_id
     show = _progress_enabled() if show_progress is None else show_progress
+    watch = lease.ParentWatch() if watch_parent else contextlib.nullcontext()
+    beat = lease.Heartbeat(client, run_id) if tracking.is_server(plan.uri) else contextlib.nullcontext()
     try:
-        with _sigterm_as_interrupt():
+        with _sigterm_as_interrupt(), watch, beat:
             summary = _execute(client, run_id, cfg, plan, out, overrides, show, progress_position,
                                artifact_uri=run.info.artifact_uri)
+            if getattr(watch, "gone", False):
+                raise KeyboardInterrupt("the launching process died")
             outcome.update(status="FINISHED", **summary)
+            status = client.get_run(run_id).info.status
+            if status != "RUNNING":  # another process ended it (it thought this one gone): never set back
+                error = f"marked {status} by another process during the run; not set FINISHED"
+                outcome.update(status=status, error=error)
+                _write_summary_quietly(out, outcome)
+                return outcome
             with _writing(out, "job summary"):
                 write_summary_json(out, outcome)  # before FINISHED: a FINISHED run always has its job files
             client.set_terminated(run_id, "FINISHED")
     except KeyboardInterrupt as e:
         reason = f"interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'KeyboardInterrupt'})"
+        if getattr(watch, "gone", False):
+            reason = "interrupted (the launching process died)"
         _end_run(client, run_id, "KILLED", reason)
         _write_summary_quietly(out, {**outcome, "status": "KILLED", "error": reason})
         raise
@@ -509,6 +573,9 @@ def run_job(
         if isinstance(e, OutputError):
             raise OutputError(f"{e} (MLflow run {run_id} marked FAILED)", run_id=run_id) from e
         raise
+    finally:
+        if isinstance(watch, lease.ParentWatch):
+            watch.done()  # an orphaned worker exits here, its run ended
     if cfg.get("rerun", False):
         for older in tracking.find_runs(client, experiment_id, plan.key, ("FINISHED",)):
             if older.info.run_id != run_id:
@@ -569,7 +636,7 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
     artifacts = _local_folder(artifact_uri) or artifact_uri
     tracking.log_params(client, run_id, plan.params)
     with _writing(artifacts, "run's artifacts"):
-        client.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
+        client.log_text(run_id, tracking.scrub(OmegaConf.to_yaml(cfg, resolve=True)), "config.yaml")
         client.log_text(run_id, command_text(overrides), "command.txt")
 
     seed = int(cfg.seed)
@@ -655,7 +722,7 @@ def _write_marker(sweep_dir: str | Path, num: Any, outcome: dict[str, Any]) -> N
     try:
         folder.mkdir(parents=True, exist_ok=True)
         tmp = folder / f".{num}.json.tmp"
-        tmp.write_text(json.dumps({k: _jsonable(v) for k, v in outcome.items()}, default=str))
+        tmp.write_text(tracking.scrub(json.dumps({k: _jsonable(v) for k, v in outcome.items()}, default=str)))
         tmp.replace(folder / f"{num}.json")
     except OSError as e:
         log.error("job %s: could not record its outcome in %s: %s", num, folder, _one_line(e))
@@ -798,6 +865,8 @@ class SweepCallback(Callback):
         try:
             check_sweep_names(config)  # before any folder is made of them
             uri, name = self._store(config)
+            if tracking.sqlite_path(uri) is not None and tracking.sqlite_path(uri).exists():
+                tracking.check_store(uri)  # corrupt, half-created or another MLflow's: refused once, here
             known = tracking.known_experiment(uri, name)  # ~ms; MLflow's imports cost ~1.6 s before any job
             if known is not None:
                 experiment_id, location = known
@@ -822,7 +891,16 @@ class SweepCallback(Callback):
         SWEEP.start(sweep_dir, total, _progress_enabled())
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        _scrub_files(Path(str(config.hydra.sweep.dir)), ("multirun.yaml",))
         summarize_sweep(config)
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """In the job's process, after Hydra saved the job's config: user info of URIs out of Hydra's files."""
+        if config.hydra.output_subdir is not None:
+            _scrub_files(Path(str(config.hydra.runtime.output_dir)) / str(config.hydra.output_subdir),
+                         ("config.yaml", "hydra.yaml", "overrides.yaml"))
+        if config.hydra.mode == RunMode.MULTIRUN:
+            _scrub_files(Path(str(config.hydra.sweep.dir)), ("multirun.yaml",))
 
     @staticmethod
     def _store(config: DictConfig) -> tuple[str, str]:
@@ -840,6 +918,41 @@ class SweepCallback(Callback):
         except OmegaConfBaseException as e:
             raise ConfigError(_one_line(e)) from None
         return uri, name, tracking.ensure_experiment(uri, name, artifacts)
+
+
+def _reap_sweep(config: DictConfig, patience: float = 10.0) -> None:
+    """After an interrupted sweep: its runs left RUNNING by workers that died with it (joblib kills its workers
+    on Ctrl-C) end KILLED; waits up to `patience` seconds for this process's workers to go."""
+    import time
+
+    try:
+        uri, name = SweepCallback._store(config)
+        known = tracking.known_experiment(uri, name)
+        c = tracking.client(uri)
+        experiment_id = known[0] if known else c.get_experiment_by_name(name).experiment_id
+        deadline = time.monotonic() + patience
+        while True:
+            running = c.search_runs([experiment_id], filter_string="attributes.status = 'RUNNING'", max_results=1000)
+            _, alive = lease.reap(c, running, "interrupted (the sweep was interrupted and its worker ended)", False)
+            mine = [r for r in alive if lease.child_of(r.data.tags, os.getpid())]
+            if not mine or time.monotonic() > deadline:
+                return
+            time.sleep(0.2)
+    except Exception as e:  # noqa: BLE001 - never mask the interruption; the next start marks them
+        log.warning("could not mark the interrupted sweep's runs KILLED: %s", _one_line(e))
+
+
+def _scrub_files(folder: Path, names: Sequence[str]) -> None:
+    """Rewrite the files `names` of `folder` that hold a URI's user info without it (`tracking.scrub`)."""
+    for name in names:
+        path = folder / name
+        try:
+            text = path.read_text()
+            clean = tracking.scrub(text)
+            if clean != text:
+                path.write_text(clean)
+        except OSError:
+            continue  # absent, or a full folder: Hydra itself reports that one
 
 
 def _without_hydra(config: DictConfig) -> DictConfig:
@@ -905,7 +1018,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     num, sweep_dir = hc.job.num, hc.sweep.dir
     show = _progress_enabled() and in_process  # parallel workers: the sweep line only
     try:
-        outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1)
+        outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1,
+                          watch_parent=not in_process)
     except USER_ERRORS as e:
         # refused before any run (INVALID), or a folder found full during the run (its run ended FAILED)
         outcome = {"status": "FAILED" if getattr(e, "run_id", None) else "INVALID", "error": _one_line(e)}
@@ -975,6 +1089,7 @@ def cli() -> int:
     """
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
+    sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
     os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
     logging.raiseExceptions = False  # a log file on a full disk: no "--- Logging error ---" tracebacks
     user_full_error = os.environ.get("HYDRA_FULL_ERROR")
@@ -988,6 +1103,8 @@ def cli() -> int:
         return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
     except KeyboardInterrupt as e:
         SWEEP.stop()
+        if SWEEP.config is not None:
+            _reap_sweep(SWEEP.config)
         _say(f"error: interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'Ctrl-C'})")
         return 143 if isinstance(e, Terminated) else 130
     except USER_ERRORS as e:

@@ -9,6 +9,8 @@ Paper parameters (Chen & Wang, section 7.1) are the defaults; SPEC sections 3-4 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
@@ -225,6 +227,31 @@ class ConvergenceConfig:
     """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 
 
+MAX_EPISODES = 1_000_000
+"""Upper bound of train.max_episodes: the run keeps ~15 float64 records per episode (~120 MB at the bound)."""
+
+MAX_STEPS = 10_000_000
+"""Upper bound of train.max_steps: an episode's trajectory buffers take 24 bytes a step (~240 MB at the bound)."""
+
+MAX_TOTAL_STEPS = 2**62
+"""Upper bound of train.max_total_steps: the kernels count steps in int64, with room for one more episode."""
+
+
+def check_finite(node: Any, prefix: str = "") -> None:
+    """Raise ConfigError naming the first float of `node` (a config, mapping or list, walked in full) that is NaN
+    or infinite: no formula of qpp takes one, and a NaN reward or gain gives a NaN Q table counted as data."""
+    if isinstance(node, DictConfig):
+        node = OmegaConf.to_container(node, resolve=True, throw_on_missing=False)
+    if isinstance(node, Mapping):
+        for k, v in node.items():
+            check_finite(v, f"{prefix}.{k}" if prefix else str(k))
+    elif isinstance(node, Sequence) and not isinstance(node, (str, bytes)):
+        for i, v in enumerate(node):
+            check_finite(v, f"{prefix}[{i}]")
+    elif isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(f"config key {prefix}={node!r}: must be a finite number")
+
+
 def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None) -> None:  # noqa: A002
     """Raise ConfigError naming the first key whose value is out of range."""
 
@@ -275,13 +302,13 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
     if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):
         bad("algorithm.traces.enabled", True, "used alone (not with model, dyna2 or backtrack)")
     if train is not None:
-        if train.max_episodes < 1:
-            bad("train.max_episodes", train.max_episodes, ">= 1")
-        if train.max_steps is not None and train.max_steps < 1:
-            bad("train.max_steps", train.max_steps, ">= 1 or null")
+        if not 1 <= train.max_episodes <= MAX_EPISODES:
+            bad("train.max_episodes", train.max_episodes, f"in [1, {MAX_EPISODES:_}] (memory of the records)")
+        if train.max_steps is not None and not 1 <= train.max_steps <= MAX_STEPS:
+            bad("train.max_steps", train.max_steps, f"in [1, {MAX_STEPS:_}] (memory of a trajectory) or null")
         budget = getattr(train, "max_total_steps", None)
-        if budget is not None and budget < 1:
-            bad("train.max_total_steps", budget, ">= 1 or null")
+        if budget is not None and not 1 <= budget <= MAX_TOTAL_STEPS:
+            bad("train.max_total_steps", budget, "in [1, 2**62] (an int64 step counter) or null")
     if map is not None:
         cost = getattr(map, "diagonal_cost", "1")
         if cost not in ("1", "sqrt2"):
@@ -327,9 +354,24 @@ class Config:
     """Run even when a FINISHED run with the same run key exists in the experiment."""
 
 
+def unique_suffix() -> str:
+    """``p<pid>-<4 hex>``: this process's id and a random part, for folder names that two processes starting in
+    the same microsecond must not share (``${qpp.unique:}`` in hydra.run.dir and hydra.sweep.dir)."""
+    import os
+    import secrets
+
+    return f"p{os.getpid()}-{secrets.token_hex(2)}"
+
+
 def register_configs() -> None:
-    """Register the schemas in Hydra's ConfigStore (call before composing)."""
+    """Register the schemas in Hydra's ConfigStore and the ``qpp.unique`` resolver (call before composing).
+
+    The resolver is cached (like Hydra's ``now``): every job of a sweep, and every read of a folder name,
+    sees the value of the launching process."""
     from hydra.core.config_store import ConfigStore
+
+    if not OmegaConf.has_resolver("qpp.unique"):
+        OmegaConf.register_new_resolver("qpp.unique", unique_suffix, use_cache=True)
 
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)

@@ -45,6 +45,7 @@ __all__ = [
     "TrackingError",
     "artifact_location_for",
     "check_server",
+    "check_store",
     "client",
     "configure_environment",
     "default_store_uri",
@@ -61,8 +62,11 @@ __all__ = [
     "mark_stale_running",
     "project_root",
     "resolve_uri",
+    "retry_busy",
     "run_key",
+    "scrub",
     "sqlite_path",
+    "take_credentials",
 ]
 
 RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")
@@ -84,7 +88,7 @@ class TrackingError(RuntimeError):
     """The tracking store cannot be used (unreachable server, unsupported URI): one line, a user's error."""
 
     def __init__(self, message: str):
-        super().__init__(" ".join(str(message).split()))
+        super().__init__(scrub(" ".join(str(message).split())))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -214,17 +218,56 @@ def check_server(uri: str, timeout: float = SERVER_CHECK_TIMEOUT) -> None:
     import requests
 
     try:
-        response = requests.get(f"{uri.rstrip('/')}/health", timeout=timeout)
+        response = requests.get(f"{uri.rstrip('/')}/health", timeout=timeout, auth=_server_auth())
     except requests.RequestException as e:
         reason = type(e).__name__
         if isinstance(e, requests.ConnectionError):
             reason = "connection refused or host unreachable"
         elif isinstance(e, requests.Timeout):
             reason = f"no answer within {timeout:g} s"
-        raise TrackingError(f"cannot reach the MLflow tracking server at {uri} ({reason}); "
+        raise TrackingError(f"cannot reach the MLflow tracking server at {scrub(uri)} ({reason}); "
                             "start it (mlflow server ...) or fix tracking.uri") from None
     if response.status_code != 200:
-        raise TrackingError(f"MLflow tracking server at {uri} answered /health with HTTP {response.status_code}")
+        raise TrackingError(f"MLflow tracking server at {scrub(uri)} answered /health with HTTP "
+                            f"{response.status_code}")
+
+
+# --------------------------------------------------------------------------------------------------
+# Credentials
+
+
+_USERINFO = re.compile(r"(?P<scheme>\b[A-Za-z][A-Za-z0-9+.-]*://)[^/\s@'\"`]+@")
+
+
+def scrub(text: str) -> str:
+    """`text` with the user info (``user:password@``) of every URI in it removed."""
+    return _USERINFO.sub(lambda m: m.group("scheme"), text)
+
+
+def take_credentials(args: Iterable[str]) -> list[str]:
+    """Command-line `args` with the user info of a ``tracking.uri=http(s)://user:password@host`` removed; the
+    credentials go into ``MLFLOW_TRACKING_USERNAME`` and ``MLFLOW_TRACKING_PASSWORD`` instead (what MLflow's
+    client and :func:`check_server` authenticate with), so that neither Hydra's files, the config, the params
+    nor a command line written anywhere ever holds the password."""
+    from urllib.parse import unquote
+
+    out = []
+    for arg in args:
+        key, sep, value = arg.partition("=")
+        parsed = urlparse(value) if sep and key.lstrip("+~") == "tracking.uri" else None
+        if parsed is not None and parsed.scheme in ("http", "https") and "@" in parsed.netloc:
+            if parsed.username is not None:
+                os.environ["MLFLOW_TRACKING_USERNAME"] = unquote(parsed.username)
+            if parsed.password is not None:
+                os.environ["MLFLOW_TRACKING_PASSWORD"] = unquote(parsed.password)
+            arg = f"{key}={scrub(value)}"
+        out.append(arg)
+    return out
+
+
+def _server_auth() -> tuple[str, str] | None:
+    user = os.environ.get("MLFLOW_TRACKING_USERNAME")
+    return (user, os.environ.get("MLFLOW_TRACKING_PASSWORD", "")) if user else None
 
 
 # --------------------------------------------------------------------------------------------------
@@ -302,6 +345,8 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
         with lock:
             new_db = db is not None and not db.exists()
             try:
+                if db is not None:
+                    _check_sqlite(db)
                 c = client(uri)
                 exp = c.get_experiment_by_name(name)
                 if exp is None:
@@ -329,6 +374,59 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
         with contextlib.suppress(MlflowException, SQLAlchemyError):  # only a shortcut for the next sweep is lost
             c.set_experiment_tag(exp.experiment_id, CHECKED_TAG, _mlflow_version())
     return exp.experiment_id
+
+
+_CHECKED_STORES: set[str] = set()
+"""SQLite stores this process has checked (`qpp.store.check`): once a process, under the creation lock."""
+
+BUSY_RETRIES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+"""Back-off (seconds) between the tries of an SQLite store that another process holds locked (busy)."""
+
+
+def _busy(e: BaseException) -> bool:
+    text = str(getattr(e, "orig", None) or e).lower()
+    return "database is locked" in text or "database is busy" in text or "database table is locked" in text
+
+
+def retry_busy(call: Any, *args: Any, **kwargs: Any) -> Any:
+    """`call(*args, **kwargs)`, tried again after each of BUSY_RETRIES while the store answers that it is
+    locked (a reader or writer of another process holds it longer than SQLite's own wait)."""
+    for pause in (*BUSY_RETRIES, None):
+        try:
+            return call(*args, **kwargs)
+        except Exception as e:  # noqa: BLE001 - MlflowException, SQLAlchemyError, sqlite3.Error
+            if pause is None or not (_busy(e) or (e.__cause__ is not None and _busy(e.__cause__))):
+                raise
+            log.warning("tracking store busy (%s); trying again in %g s", _store_message(e), pause)
+            time.sleep(pause)
+
+
+def _check_sqlite(db: Path) -> None:
+    """`qpp.store.check` once per process and store (the caller holds the store's lock); TrackingError."""
+    from qpp import store
+
+    if str(db) in _CHECKED_STORES:
+        return
+    try:
+        retry_busy(store.check, db)
+    except store.StoreError as e:
+        raise TrackingError(f"tracking store: {e}") from None
+    client.cache_clear()  # a client made before a rebuild must not be reused
+    _CHECKED_STORES.add(str(db))
+
+
+def check_store(uri: str) -> None:
+    """Refuse (TrackingError, one line) a corrupt or half-created SQLite store or one of another MLflow schema,
+    and create a missing one whole (`qpp.store`); once per process. A no-op for servers."""
+    db = sqlite_path(resolve_uri(uri))
+    if db is None or str(db) in _CHECKED_STORES:
+        return
+    try:
+        db.parent.mkdir(parents=True, exist_ok=True)
+        with _file_lock(Path(str(db) + "-lock")):
+            _check_sqlite(db)
+    except OSError as e:
+        raise TrackingError(f"tracking.uri={uri}: cannot write {e.filename or db}: {e.strerror or e}") from None
 
 
 CHECKED_TAG = "qpp.checked_with_mlflow"
@@ -430,14 +528,15 @@ def _param_value(value: Any) -> str:
         text = str(value)
     if "\n" in text or len(text) > PARAM_MAX_CHARS:
         return "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]
-    return text
+    return scrub(text)
 
 
 def flatten_params(cfg: Any) -> dict[str, str]:
     """The resolved config flattened to MLflow params: dotted keys, string values.
 
     None -> ``null``, booleans -> ``true``/``false`` (as typed on the command line), lists -> JSON;
-    multi-line or long values (map layouts) -> ``sha256:<16 hex>`` of the text.
+    multi-line or long values (map layouts) -> ``sha256:<16 hex>`` of the text; user info of URIs removed
+    (:func:`scrub`).
     """
     out: dict[str, str] = {}
 

@@ -579,12 +579,13 @@ def test_bad_input_exits_2_with_one_line_and_no_run(args, tmp_path):
 
 
 def test_bad_value_in_a_sweep_exits_2_and_logs_nothing(tmp_path):
-    """A range error in every job of a multirun: each job refused, no run logged, exit status 2."""
+    """A range error in every job of a multirun: the sweep is refused before its first job, no run, exit 2."""
     uri = f"sqlite:///{tmp_path}/s.db"
     proc = run_pipeline(["-m", *TINY, "algorithm.alpha=7", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"],
                         cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "2 failed" in proc.stderr and "algorithm.alpha=7.0: must be in (0, 1]" in proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("error: ")]
+    assert len(errors) == 1 and "algorithm.alpha=7.0: must be in (0, 1]" in errors[0]
     assert all_runs(uri) == []
 
 

@@ -15,7 +15,7 @@ experiment:
 
 hydra:
   sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q

@@ -12,7 +12,7 @@ experiment:
 
 hydra:
   sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,dyna_sspfq,dynaq_classic,prioritized_sweeping,watkins_q_lambda

@@ -17,7 +17,7 @@ train:
 
 hydra:
   sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,sspfq,dyna_sspfq,dynaq_classic,prioritized_sweeping

@@ -11,7 +11,7 @@ experiment:
 
 hydra:
   sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: sspfq,dyna_sspfq

@@ -24,7 +24,7 @@ from the `BasicSweeper` of before the scan fails in ``super().__init__``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -38,7 +38,9 @@ class QppSweeper(BasicSweeper):
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         assert self.hydra_context is not None and self.config is not None
-        validate_batch(self.hydra_context.config_loader, self.config, batch)
+        from pipelines.train import check_sweep_job
+
+        validate_batch(self.hydra_context.config_loader, self.config, batch, check=check_sweep_job)
 
 
 def _is_value_override(override: Any, is_group: Any) -> bool:
@@ -50,9 +52,14 @@ def _is_value_override(override: Any, is_group: Any) -> bool:
     return isinstance(override.value(), dict) or not is_group(override.key_or_group)
 
 
-def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Sequence[str]]) -> None:
+def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Sequence[str]],
+                   check: Callable[[DictConfig, Sequence[str], dict], None] | None = None) -> None:
     """Raise what composing each job of `batch` would raise (Hydra's exception and message), composing
-    in full only the first job of each combination of config-group overrides (see the module doc)."""
+    in full only the first job of each combination of config-group overrides (see the module doc).
+
+    `check(cfg, overrides, cache)`, if given, then checks each job's composed config (qpp's range, finite
+    and map checks: a bad value in the last job stops the sweep before the first); `cache` is one dict
+    for the whole batch."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -66,14 +73,17 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
         return groups[key]
 
     composed: dict[tuple[str, ...], DictConfig] = {}
+    cache: dict = {}
     for overrides in batch:
         parsed = parser.parse_overrides(list(overrides))
         values = [o for o in parsed if _is_value_override(o, is_group)]
         shape = tuple(o.input_line for o in parsed if not _is_value_override(o, is_group))
         cfg = composed.get(shape)
         if cfg is None or apply is None:
-            composed.setdefault(shape, loader.load_sweep_config(master_config=master_config,
-                                                                sweep_overrides=list(overrides)))
+            cfg = loader.load_sweep_config(master_config=master_config, sweep_overrides=list(overrides))
+            composed.setdefault(shape, cfg)
         else:
             apply(values, cfg)
+        if check is not None:
+            check(cfg, overrides, cache)
 
