@@ -527,7 +527,7 @@ def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, o
     def create() -> Any:
         warmup()
         try:
-            return client.create_run(experiment_id, run_name=plan.run_name, tags=tags)
+            return tracking.retry_busy(client.create_run, experiment_id, run_name=plan.run_name, tags=tags)
         except MlflowException as e:  # the store cannot take a new run (full, locked): none was created
             raise tracking.TrackingError(f"tracking store {plan.uri}: cannot create the run: {e.message}") from None
 
@@ -871,6 +871,9 @@ class SweepCallback(Callback):
             if known is not None:
                 experiment_id, location = known
                 check_artifact_root(None, experiment_id, location)
+                warning = tracking.foreign_artifacts(uri, name, location)
+                if warning:
+                    _say(f"warning: {warning}")
             else:
                 uri, name, experiment_id = self._ensure_experiment(config)
                 check_artifact_root(tracking.client(uri), experiment_id)

@@ -291,7 +291,13 @@ def client(uri: str):
     configure_environment()
     from mlflow import MlflowClient
 
+    if uri.startswith("sqlite:///") and "?" not in uri:
+        uri += f"?timeout={SQLITE_TIMEOUT:g}"  # SQLite's own wait for a lock, before MLflow's busy_timeout is set
     return MlflowClient(tracking_uri=uri)
+
+
+SQLITE_TIMEOUT = 60.0
+"""Seconds an SQLite connection of the client waits for a lock another process holds (SQLite's default: 5)."""
 
 
 @contextlib.contextmanager
@@ -330,14 +336,7 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
     db = sqlite_path(uri)
     lock = _file_lock(Path(str(db) + "-lock")) if db is not None else contextlib.nullcontext()
     if db is not None:
-        try:
-            db.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise TrackingError(f"tracking.uri={uri}: cannot create the folder {db.parent} ({e.strerror})") from None
-        for path in (db.parent, db):  # SQLite writes its journal beside the database
-            if path.exists() and not os.access(path, os.W_OK):
-                raise TrackingError(f"tracking.uri={uri}: {path} is read-only (SQLite needs to write the database "
-                                    "and its journal beside it)")
+        _check_store_folder(uri, db)
     from mlflow.exceptions import MlflowException
     from sqlalchemy.exc import SQLAlchemyError
 
@@ -370,6 +369,8 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
             f"MLflow experiment '{name}' is deleted; restore it (mlflow experiments restore "
             f"--experiment-id {exp.experiment_id}) or choose another name with tracking.experiment=NAME"
         )
+    if db is not None:
+        warn_foreign_artifacts(uri, name, exp.artifact_location)
     if db is not None and exp.tags.get(CHECKED_TAG) != _mlflow_version():
         with contextlib.suppress(MlflowException, SQLAlchemyError):  # only a shortcut for the next sweep is lost
             c.set_experiment_tag(exp.experiment_id, CHECKED_TAG, _mlflow_version())
@@ -415,18 +416,58 @@ def _check_sqlite(db: Path) -> None:
     _CHECKED_STORES.add(str(db))
 
 
+def _check_store_folder(uri: str, db: Path) -> None:
+    """TrackingError unless the SQLite store's folder exists (made) and it and the store can be written."""
+    try:
+        db.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise TrackingError(f"tracking.uri={uri}: cannot create the folder {db.parent} ({e.strerror})") from None
+    for path in (db.parent, db):  # SQLite writes its journal beside the database
+        if path.exists() and not os.access(path, os.W_OK):
+            raise TrackingError(f"tracking.uri={uri}: {path} is read-only (SQLite needs to write the database "
+                                "and its journal beside it)")
+
+
 def check_store(uri: str) -> None:
     """Refuse (TrackingError, one line) a corrupt or half-created SQLite store or one of another MLflow schema,
     and create a missing one whole (`qpp.store`); once per process. A no-op for servers."""
     db = sqlite_path(resolve_uri(uri))
     if db is None or str(db) in _CHECKED_STORES:
         return
+    _check_store_folder(uri, db)
     try:
-        db.parent.mkdir(parents=True, exist_ok=True)
         with _file_lock(Path(str(db) + "-lock")):
             _check_sqlite(db)
     except OSError as e:
         raise TrackingError(f"tracking.uri={uri}: cannot write {e.filename or db}: {e.strerror or e}") from None
+
+
+def foreign_artifacts(uri: str, name: str, location: str | None) -> str | None:
+    """A warning when experiment `name` of SQLite store `uri` keeps its artifacts in the default folder of
+    another store's place (``<X>/mlartifacts/<name>`` with X not the store's folder): a store copied or moved
+    from X, whose new runs would write into X. None otherwise."""
+    db = sqlite_path(uri)
+    if db is None or not location or not location.startswith("file://"):
+        return None
+    from urllib.parse import unquote
+
+    folder = Path(unquote(urlparse(location).path))
+    if folder.parent.name != "mlartifacts" or folder.parent.parent == db.parent.absolute():
+        return None
+    return (f"experiment '{name}' of the store {db} keeps its artifacts in {folder}, outside the store's folder "
+            f"(a copied or moved store?): its new runs write there; give tracking.experiment=NEW_NAME for "
+            f"artifacts beside this store")
+
+
+_WARNED: set[tuple[str, str]] = set()
+
+
+def warn_foreign_artifacts(uri: str, name: str, location: str | None) -> None:
+    """`foreign_artifacts` as a logged warning, once per process, store and experiment."""
+    message = foreign_artifacts(uri, name, location)
+    if message and (uri, name) not in _WARNED:
+        _WARNED.add((uri, name))
+        log.warning(message)
 
 
 CHECKED_TAG = "qpp.checked_with_mlflow"

@@ -510,3 +510,48 @@ def test_a_corrupt_store_is_refused_once_before_any_job(tmp_path):
         fh.write(b"\xff" * 64)
     line = _sweep_refused(uri, tmp_path)
     assert ("is corrupt (PRAGMA quick_check" in line or "is not a usable SQLite database" in line) and "mv " in line
+
+
+# --------------------------------------------------------------------------------------------------
+# break 9: a locked store is waited for; a copied store says where its artifacts go
+
+
+def test_a_store_locked_by_another_process_for_over_5_s_is_waited_for(compose, tmp_store, tmp_path):
+    """A process holding the SQLite write lock for 7 s (SQLite's default wait is 5 s): the job waits, FINISHED."""
+    tracking.ensure_experiment(tmp_store, "default")
+    db = tracking.sqlite_path(tmp_store)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sqlite3, sys, time\n"
+         f"con = sqlite3.connect({str(db)!r}, isolation_level=None)\ncon.execute('BEGIN EXCLUSIVE')\n"
+         "print('locked', flush=True)\ntime.sleep(7)\ncon.execute('COMMIT')\n"], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        from pipelines.train import run_job
+
+        t0 = time.monotonic()
+        outcome = run_job(compose(["train.max_episodes=20", f"tracking.uri={tmp_store}"]), output_dir=tmp_path / "j")
+        assert outcome["status"] == "FINISHED"
+        assert time.monotonic() - t0 > 1.0  # it did wait
+    finally:
+        holder.kill()
+        holder.wait()
+    assert [r.info.status for r in all_runs(tmp_store)] == ["FINISHED"]
+
+
+def test_a_copied_store_warns_where_its_artifacts_go(tmp_path):
+    """A store copied to another folder keeps its experiments' absolute artifact locations: a sweep into the
+    copy says, in a warning line, that its runs write into the original's mlartifacts/."""
+    import shutil
+
+    first = tmp_path / "a" / "mlflow.db"
+    tracking.ensure_experiment(f"sqlite:///{first}", "table2")
+    copy = tmp_path / "b" / "mlflow.db"
+    copy.parent.mkdir()
+    shutil.copyfile(first, copy)
+    proc = run_pipeline(["-m", *TINY, "train.max_episodes=20", f"tracking.uri=sqlite:///{copy}",
+                         f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert len(warnings) == 1 and str(tmp_path / "a" / "mlartifacts" / "table2") in warnings[0]
+    assert tracking.foreign_artifacts(f"sqlite:///{first}", "table2",
+                                      (tmp_path / "a" / "mlartifacts" / "table2").as_uri()) is None
