@@ -122,8 +122,10 @@ def create(db: Path) -> None:
 
 
 def _state(db: Path) -> dict:
-    """What sqlite3 says of `db`: quick_check's verdict, tables, alembic revision, number of runs."""
-    con = sqlite3.connect(f"{db.as_uri()}?mode=ro", uri=True, timeout=30)
+    """What sqlite3 says of `db`: quick_check's verdict, tables, alembic revision, number of runs.
+
+    Read-write: a process killed mid-transaction leaves a hot journal, which only a writer can roll back."""
+    con = sqlite3.connect(str(db), timeout=30)
     try:
         verdict = [row[0] for row in con.execute("PRAGMA quick_check(5)").fetchall()]
         tables = {row[0] for row in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}

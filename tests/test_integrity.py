@@ -555,3 +555,22 @@ def test_a_copied_store_warns_where_its_artifacts_go(tmp_path):
     assert len(warnings) == 1 and str(tmp_path / "a" / "mlartifacts" / "table2") in warnings[0]
     assert tracking.foreign_artifacts(f"sqlite:///{first}", "table2",
                                       (tmp_path / "a" / "mlartifacts" / "table2").as_uri()) is None
+
+
+def test_a_store_left_with_a_hot_journal_by_a_killed_writer_is_recovered_not_refused(tmp_path):
+    """A process SIGKILLed in the middle of a write transaction leaves a hot journal: the check rolls it back
+    (a read-only look could not) and the store works."""
+    uri, db = _store_with_runs(tmp_path, 1)
+    writer = subprocess.Popen(
+        [sys.executable, "-c", "import sqlite3, time\n"
+         f"con = sqlite3.connect({str(db)!r}, isolation_level=None)\ncon.execute('PRAGMA cache_size=5')\n"
+         "con.execute('BEGIN')\nfor i in range(20000):\n"
+         "    con.execute('INSERT INTO experiment_tags (key, value, experiment_id) VALUES (?, ?, 0)', (f'k{i}', 'v'))\n"
+         "print('dirty', flush=True)\ntime.sleep(600)\n"], stdout=subprocess.PIPE, text=True)
+    assert writer.stdout.readline().strip() == "dirty"
+    writer.kill()
+    writer.wait()
+    assert Path(f"{db}-journal").stat().st_size > 0
+    tracking.check_store(uri)
+    _usable(uri)
+    assert len(all_runs(uri)) == 2
