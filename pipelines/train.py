@@ -30,7 +30,8 @@ mistakes into one ``error: ...`` line and exit status 2.
 What a run logs (the MLflow schema; the report stage reads exactly this):
 
 * tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
-  ``none``), ``qpp.seed``, ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
+  ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed),
+  ``qpp.overrides`` (the job's overrides that its experiment does not declare, as typed), ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
   ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
   (``<preset>-<map>-s<seed>``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
@@ -80,7 +81,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from qpp import lease, tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
-from qpp.config import ConfigError, check_finite, check_ranges, register_configs
+from qpp import variant
+from qpp.config import ConfigError, check_finite, check_keys, check_ranges, register_configs, unknown_key_message
 from qpp.maps import Grid, MapError, load_map
 
 register_configs()
@@ -190,26 +192,29 @@ def _transfer_cfg(cfg: Any) -> Any:
     return experiment.get("transfer")
 
 
-def check_job(cfg: DictConfig, maps: dict[str, Grid] | None = None) -> tuple[Grid, Grid | None]:
-    """Every check of a job's config that needs no store: names, finite floats, ranges, seed, map and transfer
-    source; returns (map, source map or None). Raises ConfigError or MapError. `maps` caches loaded maps by
-    their config (a sweep's up-front check of every job, `hydra_plugins.qpp_sweeper`)."""
+def check_config(cfg: DictConfig, maps: Callable[[Any], Grid] = load_map) -> tuple[Grid, Grid | None]:
+    """Every check of a job's config that needs no store: names, unknown keys, finite floats, ranges, seed, the
+    map and a transfer source (loaded with `maps`); returns (map, source map or None). Raises ConfigError or
+    MapError.
+
+    qpp's sweeper calls it on every job of a sweep before the first job starts."""
     try:
         check_names(cfg)
+        check_keys(cfg)
         check_finite({k: OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v
                       for k, v in ((k, cfg[k]) for k in cfg if k not in ("hydra", "tracking"))})
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise ConfigError(f"config key seed={seed!r}: must be an integer in [0, 2**63)")
-        grid = _load_map(_named_map(cfg.map, _map_choice(cfg, "map")), maps)
+        grid = maps(_named_map(cfg.map, _map_choice(cfg, "map")))
         source = None
         transfer = _transfer_cfg(cfg)
         if transfer is not None:
             if not hasattr(transfer, "get") or transfer.get("source") is None:
                 raise ConfigError("config key experiment.transfer: must hold a map config as 'source' "
                                   "(e.g. defaults: - /map@experiment.transfer.source: env1)")
-            source = _load_map(_named_map(transfer.source, _map_choice(cfg, "map@experiment.transfer.source")), maps)
+            source = maps(_named_map(transfer.source, _map_choice(cfg, "map@experiment.transfer.source")))
             if source.blocked.shape != grid.blocked.shape or source.moves != grid.moves:
                 raise ConfigError(
                     f"config key experiment.transfer.source: the source map {source.name} "
@@ -221,28 +226,13 @@ def check_job(cfg: DictConfig, maps: dict[str, Grid] | None = None) -> tuple[Gri
     return grid, source
 
 
-def check_sweep_job(cfg: DictConfig, overrides: Sequence[str], cache: dict) -> None:
-    """`check_job` on one job of a sweep before any job runs (hydra/sweeper=qpp): the error names the job's
-    overrides."""
-    try:
-        check_job(cfg, maps=cache)
-    except (ConfigError, MapError) as e:
-        raise type(e)(f"sweep job ({' '.join(overrides)}): {e}") from None
-
-
-def _load_map(map_cfg: Any, cache: dict[str, Grid] | None) -> Grid:
-    if cache is None:
-        return load_map(map_cfg)
-    key = json.dumps(OmegaConf.to_container(map_cfg, resolve=True) if isinstance(map_cfg, DictConfig) else map_cfg,
-                     sort_keys=True, default=str)
-    if key not in cache:
-        cache[key] = load_map(map_cfg)
-    return cache[key]
+check_job = check_config
+"""The same checks under the name the integrity tests use."""
 
 
 def prepare(cfg: DictConfig) -> Plan:
-    """Validate `cfg` (`check_job`, tracking URI); no MLflow call. Raises USER_ERRORS."""
-    grid, source = check_job(cfg)
+    """Validate `cfg` (`check_config`, tracking URI); no MLflow call. Raises USER_ERRORS."""
+    grid, source = check_config(cfg)
     seed = cfg.seed
     try:
         uri = tracking.resolve_uri(cfg.tracking.uri)
@@ -275,6 +265,7 @@ def prepare(cfg: DictConfig) -> Plan:
         tags["qpp.map_family"] = str(grid.meta["family"])
     if "perturb.blocks_route" in grid.meta:
         tags["qpp.map.perturb.blocks_route"] = str(grid.meta["perturb.blocks_route"]).lower()
+    tags["qpp.variant"] = variant.variant_id(params)
     return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
                 key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
 
@@ -514,11 +505,14 @@ def run_job(
     show_progress: bool | None = None,
     progress_position: int = 0,
     watch_parent: bool = False,
+    declared: dict[str, set[str]] | None = None,
 ) -> dict[str, Any]:
     """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
 
     One job per run key at a time (`qpp.lease`): a second job of the same key waits for the first. With
     `watch_parent` (a job in a worker process) the run ends KILLED when the launching process dies.
+    `overrides` (the job's, as typed) and `declared` (the experiment's declared sweep values,
+    `qpp.variant.declared_values`) give tag ``qpp.overrides``: the overrides that are not declared.
 
     Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store, or an
     output or artifact folder that cannot be written (read-only, full). If a FINISHED run with the same run
@@ -549,14 +543,14 @@ def run_job(
                                      f"{e.filename}: {e.strerror or e}") from None
     try:
         return _claimed_run(client, experiment_id, plan, cfg, out, outcome, overrides, show_progress,
-                            progress_position, watch_parent)
+                            progress_position, watch_parent, declared)
     finally:
         held.__exit__(None, None, None)
 
 
 def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, out: Path | None,
                  outcome: dict[str, Any], overrides: Sequence[str] | None, show_progress: bool | None,
-                 progress_position: int, watch_parent: bool) -> dict[str, Any]:
+                 progress_position: int, watch_parent: bool, declared: dict[str, set[str]] | None) -> dict[str, Any]:
     """`run_job` once the run key is held (`qpp.lease`): stale runs KILLED, skip or run."""
     from mlflow.exceptions import MlflowException
 
@@ -564,6 +558,8 @@ def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, o
     tags["mlflow.note.content"] = run_description(cfg, plan)
     if out is not None:
         tags["qpp.output_dir"] = str(out)
+    if overrides is not None:
+        tags["qpp.overrides"] = shlex.join(variant.typed_overrides(overrides, declared or {}))
 
     def create() -> Any:
         warm_kernels()
@@ -1014,6 +1010,9 @@ class SweepCallback(Callback):
         if not kernels_cached():
             warm_kernels()  # compile here once, so that parallel workers only load the cache
         SWEEP.config = config
+        warning = variant.sweep_warning(name, list(config.hydra.overrides.task), config.hydra.sweeper.get("params"))
+        if warning:
+            _say(warning)
         total = count_jobs(config)
         _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
              f"(id {experiment_id}) at {uri}; sweep dir {sweep_dir}")
@@ -1133,11 +1132,12 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     """Hydra task function: one job = one `run_job`. In a multirun a failing job never stops the sweep."""
     hc = HydraConfig.get()
     overrides = list(hc.overrides.task)
+    declared = variant.declared_values(hc.sweeper.get("params"))
     output_dir = hc.runtime.output_dir
     in_process = "BasicLauncher" in str(hc.launcher.get("_target_", ""))
     if hc.mode != RunMode.MULTIRUN:
         try:
-            outcome = run_job(cfg, output_dir=output_dir, overrides=overrides)
+            outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, declared=declared)
         except USER_ERRORS as e:
             _say(f"error: {_one_line(e)}")
             sys.exit(2)
@@ -1148,7 +1148,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     show = _progress_enabled() and in_process  # parallel workers: the sweep line only
     try:
         outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1,
-                          watch_parent=not in_process)
+                          watch_parent=not in_process, declared=declared)
     except USER_ERRORS as e:
         # refused before any run (INVALID), or a folder found full during the run (its run ended FAILED)
         outcome = {"status": "FAILED" if getattr(e, "run_id", None) else "INVALID", "error": _one_line(e)}
@@ -1184,6 +1184,11 @@ def _hydra_message(e: BaseException) -> str:
     from hydra.errors import MissingConfigException
 
     lines = [line.strip() for line in str(e).strip().splitlines() if line.strip()]
+    typo = re.match(r"Could not override '([^']+)'", lines[0]) if lines else None
+    if typo is not None:  # Hydra suggests +key=..., which would add the typo: name the schema's key instead
+        message = unknown_key_message(typo.group(1))
+        if message is not None:
+            return message
     if isinstance(e, MissingConfigException):
         first = lines[0] if lines else type(e).__name__  # the rest lists options and the search path
         if e.options:
