@@ -1,11 +1,11 @@
 """Pipeline overhead: the cost of one run through Hydra's config, MLflow on SQLite and the artifacts,
-minus its training time, with where it goes (series logging, path PNG, the rest).
+minus its training time, with where it goes (metric logging, figures, the rest), and the store's growth.
 
-    python benchmarks/pipeline.py [--runs 10] [--algorithm q]
+    python benchmarks/pipeline.py [--runs 10] [--algorithm q] [--figures none|all] [--series charted|all]
 
 Runs `pipelines.train.run_job` in one process into a temporary SQLite store (as a sweep's job does),
-after one warm-up run; target: under 0.3 s per run beyond training, so that a 400-run reproduction is
-dominated by learning.
+after one warm-up run; targets (issue 17): under 0.15 s per run beyond training (median, q on env1), and
+under 150 KB of store per run (database growth plus artifacts, measured over the timed runs).
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--algorithm", default="q")
+    parser.add_argument("--figures", default="none", choices=("none", "all"))
+    parser.add_argument("--series", default="charted", choices=("charted", "all"))
     args = parser.parse_args()
     import pipelines.train as pt
     from qpp import plots, tracking
@@ -47,7 +49,7 @@ def main() -> None:
                 spent[name] += time.perf_counter() - t0
         return wrapper
 
-    tracking.log_series = timed("series", tracking.log_series)
+    tracking.log_rows = timed("series", tracking.log_rows)
     plots.save_path_png = timed("png", plots.save_path_png)
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -57,24 +59,49 @@ def main() -> None:
             with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
                 t0 = time.perf_counter()
                 cfg = compose("config", overrides=[f"algorithm={args.algorithm}", f"seed={i}",
-                                                   f"tracking.uri={uri}", "experiment=table2"])
+                                                   f"tracking.uri={uri}", "experiment=table2",
+                                                   f"tracking.figures={args.figures}",
+                                                   f"tracking.series={args.series}"])
                 spent.update(series=0.0, png=0.0)
                 out = pt.run_job(cfg, output_dir=Path(tmp) / f"job{i}", show_progress=False)
                 wall = time.perf_counter() - t0
             if i == 0:
+                before = store_size(Path(tmp))
                 continue  # warm-up: schema creation, imports, numba cache
             trains.append(out["train_seconds"])
             overheads.append(wall - out["train_seconds"])
             series.append(spent["series"])
             png.append(spent["png"])
             n_episodes = out["n_episodes"]
+        after = store_size(Path(tmp))
     med = statistics.median
+    grow = {k: (after[k] - before[k]) / args.runs for k in after}
     print(f"machine: {platform.machine()}, python {platform.python_version()}; {args.runs} runs of "
           f"{args.algorithm} on env1 (~{n_episodes:.0f} episodes each), SQLite store")
+    print(f"tracking.figures={args.figures}, tracking.series={args.series}")
     print(f"per run: compose + validate + MLflow + artifacts, beyond training: median {med(overheads):.3f} s "
-          f"(target < 0.3 s); training {med(trains):.3f} s")
-    print(f"  of which per-episode series (log_batch): {med(series):.3f} s, path PNG: {med(png):.3f} s, "
+          f"(target < 0.15 s); training {med(trains):.3f} s")
+    print(f"  of which metrics (series and summary, one insert): {med(series):.3f} s, figures: {med(png):.3f} s, "
           f"rest: {med(overheads) - med(series) - med(png):.3f} s")
+    total = grow["db"] + grow["artifacts"]
+    print(f"store per run: {total / 1024:.1f} KB (target < 150 KB): database {grow['db'] / 1024:.1f} KB "
+          f"({grow['metrics']:.0f} metric rows, {grow['params']:.0f} params, {grow['tags']:.0f} tags), "
+          f"artifacts {grow['artifacts'] / 1024:.1f} KB")
+
+
+def store_size(tmp: Path) -> dict[str, float]:
+    """Bytes of the SQLite file and of the artifact files, and rows of the metrics, params and tags tables."""
+    import sqlite3
+
+    out = {"db": float((tmp / "bench.db").stat().st_size),
+           "artifacts": float(sum(p.stat().st_size for p in (tmp / "mlartifacts").rglob("*") if p.is_file()))}
+    con = sqlite3.connect(tmp / "bench.db")
+    try:
+        for table in ("metrics", "params", "tags"):
+            out[table] = float(con.execute(f"SELECT COUNT(*) FROM {table}").fetchone()[0])
+    finally:
+        con.close()
+    return out
 
 
 if __name__ == "__main__":

@@ -190,7 +190,7 @@ def prepare(cfg: DictConfig) -> Plan:
     """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
     try:
         check_names(cfg)
-        check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
+        check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.tracking)
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
@@ -367,14 +367,21 @@ def _fmt(field: str, value: float) -> str:
 
 
 def write_episodes_csv(path: Path, episodes: dict[str, Any]) -> Path:
-    """episodes.csv: one row per episode, columns = qpp.learn.RECORD_FIELDS (NaN written empty)."""
+    """episodes.csv: one row per episode, columns = qpp.learn.RECORD_FIELDS (NaN written empty); a `path`
+    ending in ``.gz`` is gzip-compressed (no time stamp in the header: the same records, the same bytes)."""
+    import gzip
+
     from qpp.learn import RECORD_FIELDS
 
     cols = [episodes[f] for f in RECORD_FIELDS]
     lines = [",".join(RECORD_FIELDS)]
     for row in zip(*cols):
         lines.append(",".join(_fmt(f, float(v)) for f, v in zip(RECORD_FIELDS, row)))
-    path.write_text("\n".join(lines) + "\n")
+    text = "\n".join(lines) + "\n"
+    if path.suffix == ".gz":
+        path.write_bytes(gzip.compress(text.encode(), compresslevel=6, mtime=0))
+    else:
+        path.write_text(text)
     return path
 
 
@@ -563,14 +570,13 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
     import numpy as np
 
     from qpp.learn import train
-    from qpp.planning import shortest_path
-    from qpp.plots import save_path_png
 
     artifacts = _local_folder(artifact_uri) or artifact_uri
     tracking.log_params(client, run_id, plan.params)
-    with _writing(artifacts, "run's artifacts"):
-        client.log_text(run_id, OmegaConf.to_yaml(cfg, resolve=True), "config.yaml")
-        client.log_text(run_id, command_text(overrides), "command.txt")
+    with _writing(artifacts, "run's artifacts"), tempfile.TemporaryDirectory(prefix="qpp-run-") as tmp:
+        (Path(tmp) / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        (Path(tmp) / "command.txt").write_text(command_text(overrides))
+        client.log_artifacts(run_id, tmp)
 
     seed = int(cfg.seed)
     source = None
@@ -593,45 +599,90 @@ def _execute(client: Any, run_id: str, cfg: DictConfig, plan: Plan, out: Path | 
     finally:
         close()
 
-    summary = result.summary()
-    tracking.log_series(client, run_id, _series(result), result.episodes["episode"], prefix="train/")
-    metrics = dict(summary)
+    all_series = cfg.tracking.get("series", "charted") == "all"
+    metrics = dict(result.summary())
+    rows = tracking.series_rows(_series(result, all_series), result.episodes["episode"], prefix="train/")
     if source is not None:
-        tracking.log_series(client, run_id, _series(source), source.episodes["episode"], prefix="source/train/")
+        rows += tracking.series_rows(_series(source, all_series), source.episodes["episode"], prefix="source/train/")
         metrics.update({f"source/{k}": v for k, v in source.summary().items()})
-    tracking.log_metrics(client, run_id, metrics)
+    tracking.log_rows(client, run_id, rows + tracking.metric_rows(metrics))
 
     with tempfile.TemporaryDirectory(prefix="qpp-run-") as tmp:
         art = Path(tmp)
         with _writing(out, "episode records"):
-            csv = write_episodes_csv((out or art) / "episodes.csv", result.episodes)
-        if out is not None:
-            shutil.copyfile(csv, art / "episodes.csv")
+            if out is not None:
+                write_episodes_csv(out / "episodes.csv", result.episodes)
+        write_episodes_csv(art / EPISODES_ARTIFACT, result.episodes)
         np.save(art / "q_table.npy", np.ascontiguousarray(result.q_table, dtype=np.float64), allow_pickle=False)
-        optimal = shortest_path(plan.grid)
-        subs = {"sub-targets": result.subtargets} if result.subtargets else None
-        save_path_png(art / "path.png", plan.grid, result.path if result.reached_goal else None,
-                      list(optimal.path) if optimal else None, markers=subs,
-                      title=_png_title(plan.run_name, plan.grid, result))
         if source is not None:
-            write_episodes_csv(art / "source_episodes.csv", source.episodes)
-            src_opt = shortest_path(plan.source)
-            save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
-                          list(src_opt.path) if src_opt else None,
-                          title=_png_title(f"{plan.run_name} [source]", plan.source, source))
+            write_episodes_csv(art / f"source_{EPISODES_ARTIFACT}", source.episodes)
+        if cfg.tracking.get("figures", "none") == "all":
+            _save_figures(art, plan, result, source)
         with _writing(artifacts, "run's artifacts"):
             client.log_artifacts(run_id, str(art))
 
     return metrics
 
 
-def _series(result: Any) -> dict[str, Any]:
-    """The `SERIES` of a run to log; a series that is zero throughout (its piece is off: planning updates
-    without a model, share-set sizes without chains) is left out of MLflow. episodes.csv has every column."""
+EPISODES_ARTIFACT = "episodes.csv.gz"
+"""The run's artifact with every per-episode record (`qpp.learn.RECORD_FIELDS`), gzip-compressed CSV; the
+Hydra job folder keeps a plain ``episodes.csv``."""
+
+
+def _save_figures(art: Path, plan: Plan, result: Any, source: Any) -> None:
+    """``path.png`` (and ``source_path.png`` for a transfer run): the learned greedy path against the optimal one.
+    Drawn only with ``tracking.figures=all``; the report draws the figures it shows from ``q_table.npy``."""
+    from qpp.planning import shortest_path
+    from qpp.plots import save_path_png
+
+    def optimal(grid: Grid) -> list | None:
+        found = shortest_path(grid)  # off the default path: only runs that draw figures plan here
+        return list(found.path) if found else None
+
+    subs = {"sub-targets": result.subtargets} if result.subtargets else None
+    save_path_png(art / "path.png", plan.grid, result.path if result.reached_goal else None,
+                  optimal(plan.grid), markers=subs, title=_png_title(plan.run_name, plan.grid, result))
+    if source is not None:
+        save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
+                      optimal(plan.source), title=_png_title(f"{plan.run_name} [source]", plan.source, source))
+
+
+CHARTED = ("steps", "greedy_path_length")
+"""The series logged as MLflow metrics by default (``tracking.series=charted``): steps per episode (the
+paper's learning curve; every episode) and the greedy path's length (at the ends of each stretch of equal
+values, `run_ends`: the same chart, a fraction of the rows). Every other record is in `EPISODES_ARTIFACT`."""
+
+
+def run_ends(values: Any) -> Any:
+    """Boolean mask of the first and last entry of each stretch of equal values (NaN equals NaN).
+
+    Carrying each kept value forward to the next kept entry rebuilds `values` exactly."""
     import numpy as np
 
-    return {name: result.episodes[name] for name in SERIES
-            if name in ALWAYS_LOGGED or np.any(result.episodes[name] != 0)}
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return np.zeros(0, dtype=bool)
+    same = (v[1:] == v[:-1]) | (np.isnan(v[1:]) & np.isnan(v[:-1]))
+    keep = np.ones(v.size, dtype=bool)
+    keep[1:-1] = ~(same[:-1] & same[1:])
+    return keep
+
+
+def _series(result: Any, every: bool = False) -> dict[str, Any]:
+    """The series of a run to log as MLflow metrics.
+
+    ``every`` (``tracking.series=all``): each of `SERIES` at every episode, but a series that is zero
+    throughout (its piece is off: planning updates without a model, share-set sizes without chains) is left
+    out unless in `ALWAYS_LOGGED`. Otherwise `CHARTED`: ``steps`` whole, ``greedy_path_length`` at the ends of
+    its stretches of equal values (the entries `run_ends` drops are NaN, which `log_series` skips).
+    EPISODES_ARTIFACT has every column either way."""
+    import numpy as np
+
+    if every:
+        return {name: result.episodes[name] for name in SERIES
+                if name in ALWAYS_LOGGED or np.any(result.episodes[name] != 0)}
+    greedy = np.asarray(result.episodes["greedy_path_length"], dtype=float)
+    return {"steps": result.episodes["steps"], "greedy_path_length": np.where(run_ends(greedy), greedy, np.nan)}
 
 
 def _png_title(name: str, grid: Grid, result: Any) -> str:

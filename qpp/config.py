@@ -217,7 +217,7 @@ class ConvergenceConfig:
     """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 
 
-def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
+def check_ranges(algo: Any, train: Any = None, convergence: Any = None, tracking: Any = None) -> None:
     """Raise ConfigError naming the first key whose value is out of range."""
 
     def bad(key: str, value: Any, rule: str) -> None:
@@ -276,6 +276,11 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None) -> None:
         criterion = getattr(convergence, "criterion", "length")
         if criterion not in ("length", "identical", "optimal"):
             bad("convergence.criterion", criterion, "one of length, identical, optimal")
+    if tracking is not None:
+        for key, allowed in (("figures", FIGURES), ("series", SERIES_CHOICES)):
+            value = getattr(tracking, key, None) if not hasattr(tracking, "get") else tracking.get(key)
+            if value not in allowed:
+                bad(f"tracking.{key}", value, "one of " + ", ".join(allowed))
 
 
 def algorithm_config(overrides: dict | DictConfig | None = None) -> DictConfig:
@@ -292,6 +297,17 @@ class TrackingConfig:
     """MLflow experiment name; null means the experiment config's name (or 'default' for a single run)."""
     artifacts: Optional[str] = None
     """Artifact root for a new experiment on the embedded store; null means <project root>/mlartifacts."""
+    figures: str = "none"
+    """Per-run figure artifacts: none (default; the report draws what it shows from q_table.npy) | all (path.png)."""
+    series: str = "charted"
+    """MLflow metric series: charted (train/steps, train/greedy_path_length; default) | all (every record)."""
+
+
+FIGURES = ("none", "all")
+"""Choices of tracking.figures."""
+
+SERIES_CHOICES = ("charted", "all")
+"""Choices of tracking.series (every record is in the episodes.csv.gz artifact either way)."""
 
 
 @dataclass

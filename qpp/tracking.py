@@ -57,11 +57,14 @@ __all__ = [
     "known_experiment",
     "log_metrics",
     "log_params",
+    "log_rows",
     "log_series",
+    "metric_rows",
     "mark_stale_running",
     "project_root",
     "resolve_uri",
     "run_key",
+    "series_rows",
     "sqlite_path",
 ]
 
@@ -521,10 +524,37 @@ def _finite(value: Any) -> bool:
         return False
 
 
+def metric_rows(metrics: Mapping[str, Any], step: int = 0, ts: int | None = None) -> list[tuple[str, float, int, int]]:
+    """(key, value, timestamp, step) rows of scalar metrics; None and NaN values are left out."""
+    ts = int(time.time() * 1000) if ts is None else ts
+    return [(k, float(v), ts, step) for k, v in metrics.items() if _finite(v)]
+
+
+def series_rows(series: Mapping[str, Any], steps: Any, prefix: str = "",
+                ts: int | None = None) -> list[tuple[str, float, int, int]]:
+    """(key, value, timestamp, step) rows of per-episode series ``<prefix><name>``, step = `steps[i]`;
+    NaN entries are skipped."""
+    ts = int(time.time() * 1000) if ts is None else ts
+    steps = [int(s) for s in steps]
+    rows = []
+    for name, values in series.items():
+        key = prefix + name
+        for step, value in zip(steps, values):
+            value = float(value)
+            if math.isfinite(value):
+                rows.append((key, value, ts, step))
+    return rows
+
+
+def log_rows(c: Any, run_id: str, rows: list[tuple[str, float, int, int]]) -> int:
+    """Log `metric_rows`/`series_rows` together (one bulk insert on a SQL store); returns the row count."""
+    _log_metric_rows(c, run_id, rows)
+    return len(rows)
+
+
 def log_metrics(c: Any, run_id: str, metrics: Mapping[str, Any], step: int = 0) -> None:
     """Scalar metrics in one batch; None and NaN values are left out (never logged as 0 or NaN)."""
-    ts = int(time.time() * 1000)
-    _log_metric_rows(c, run_id, [(k, float(v), ts, step) for k, v in metrics.items() if _finite(v)])
+    _log_metric_rows(c, run_id, metric_rows(metrics, step))
 
 
 def log_series(c: Any, run_id: str, series: Mapping[str, Any], steps: Any, prefix: str = "") -> int:
@@ -534,17 +564,7 @@ def log_series(c: Any, run_id: str, series: Mapping[str, Any], steps: Any, prefi
     goal). On a SQL store the values go in as one bulk insert (:func:`_bulk_insert_metrics`), elsewhere
     through ``log_batch`` in chunks of 1000.
     """
-    ts = int(time.time() * 1000)
-    steps = [int(s) for s in steps]
-    rows = []
-    for name, values in series.items():
-        key = prefix + name
-        for step, value in zip(steps, values):
-            value = float(value)
-            if math.isfinite(value):
-                rows.append((key, value, ts, step))
-    _log_metric_rows(c, run_id, rows)
-    return len(rows)
+    return log_rows(c, run_id, series_rows(series, steps, prefix))
 
 
 METRIC_KEY = re.compile(r"^[\w\-. /:]{1,250}$")

@@ -21,7 +21,7 @@ def composed(*overrides: str):
 
 
 def check(cfg) -> None:
-    check_ranges(cfg.algorithm, cfg.train, cfg.convergence)
+    check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.tracking)
 
 
 @pytest.mark.parametrize(
@@ -44,6 +44,8 @@ def check(cfg) -> None:
         ("algorithm.dyna2.rollouts=-1", "algorithm.dyna2.rollouts"),
         ("algorithm.epsilon.initial=2", "algorithm.epsilon.initial"),
         ("algorithm.traces.lam=1.5", "algorithm.traces.lam"),
+        ("tracking.figures=some", "tracking.figures"),
+        ("tracking.series=every", "tracking.series"),
     ],
 )
 def test_out_of_range_values_name_their_key(override, key):
@@ -56,7 +58,8 @@ def test_out_of_range_values_name_their_key(override, key):
 
 @pytest.mark.parametrize("override", ["algorithm.alpha=1", "algorithm.gamma=0", "algorithm.gamma=1",
                                       "train.max_steps=1", "algorithm.learning_rate.lambda_a=1",
-                                      "convergence.criterion=identical", "convergence.criterion=optimal"])
+                                      "convergence.criterion=identical", "convergence.criterion=optimal",
+                                      "tracking.figures=all", "tracking.series=all"])
 def test_boundary_values_are_accepted(override):
     """The closed ends of each range are valid: alpha and lambda_a 1, gamma 0 and 1, max_steps 1."""
     check(composed(override))

@@ -14,10 +14,13 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given
+from hypothesis import strategies as st
 
 from conftest import (CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, free_port, run_pipeline,
                       start_mlflow_server, stop_mlflow_server)
@@ -56,7 +59,15 @@ CRITERIA_SUFFIXES = ("", "_length", "_identical", "_optimal")
 SUMMARY = (*(f"{m}{c}" for c in CRITERIA_SUFFIXES for m in ("episodes_to_convergence", "converged")), "path_length", "path_steps", "optimal_length", "path_optimal",
            "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
            "share_set_size", "share_set_length", "n_subtargets", "free_cells")
-ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv", "q_table.npy", "path.png"}
+ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv.gz", "q_table.npy"}
+"""A run's artifacts by default (tracking.figures=none); tracking.figures=all adds path.png."""
+
+
+def episodes_text(folder: Path, name: str = "episodes.csv.gz") -> str:
+    """The text of a run's gzip-compressed episode records."""
+    import gzip
+
+    return gzip.decompress((folder / name).read_bytes()).decode()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -285,7 +296,7 @@ def test_transfer_run_logs_both_phases_and_scores_the_second(compose, tmp_store,
     from pipelines.train import run_job
     from qpp.learn import train
 
-    cfg = compose(["experiment=table4", "algorithm=q", "seed=1", f"tracking.uri={tmp_store}"])
+    cfg = compose(["experiment=table4", "algorithm=q", "seed=1", f"tracking.uri={tmp_store}", "tracking.figures=all"])
     outcome = run_job(cfg, output_dir=tmp_path, show_progress=False)
     source = train(cfg.algorithm, load_map(cfg.experiment.transfer.source), 1, cfg.train,
                    {"patience": cfg.convergence.patience, "stop": True})
@@ -299,7 +310,9 @@ def test_transfer_run_logs_both_phases_and_scores_the_second(compose, tmp_store,
     assert run.data.tags["qpp.source_map"] == "env1" and run.data.tags["qpp.map"] == "env2"
     q = np.load(artifact_dir(run) / "q_table.npy", allow_pickle=False)
     assert np.array_equal(q, target.q_table)
-    assert {"source_episodes.csv", "source_path.png"} <= {p.name for p in artifact_dir(run).iterdir()}
+    assert {"source_episodes.csv.gz", "path.png", "source_path.png"} <= {p.name for p in artifact_dir(run).iterdir()}
+    rows = list(csv.DictReader(io.StringIO(episodes_text(artifact_dir(run), "source_episodes.csv.gz"))))
+    assert [int(r["steps"]) for r in rows] == source.episodes["steps"].tolist()
 
 
 def test_save_path_png_leaves_the_matplotlib_backend_alone(tmp_path):
@@ -356,26 +369,70 @@ def test_tiny_sweep_params_and_tags(tiny_sweep):
         assert t["qpp.run_key"] == tracking.run_key(expected)
 
 
-def test_tiny_sweep_series_have_one_value_per_episode(tiny_sweep):
-    """Every train/ series has one value per episode, step = episode (greedy path: the goal-reaching ones);
-    a series that is zero throughout (its piece switched off) is not logged."""
+def test_tiny_sweep_series_are_steps_and_greedy_path_ends(tiny_sweep):
+    """By default (tracking.series=charted) a run's only series are train/steps, one value per episode, step =
+    episode, and train/greedy_path_length at the ends of its stretches of equal values: carried forward it is
+    the episode records' column again (NaN episodes included, as the stretches between its logged values)."""
     uri, _, _, _ = tiny_sweep
     c = tracking.client(uri)
     for run in all_runs(uri, "table2"):
-        n = int(run.data.metrics["n_episodes"])
-        rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
-        for name in SERIES:
-            history = c.get_metric_history(run.info.run_id, f"train/{name}")
-            zero = all(r[name] in ("0", "0.0") for r in rows)
-            if zero and name not in ALWAYS_LOGGED:
-                assert history == [], name
-                continue
-            expected = [int(r["episode"]) for r in rows if r[name] != ""]
-            assert sorted(m.step for m in history) == expected, name
-            if name != "greedy_path_length":
-                assert len(history) == n, name
+        rows = list(csv.DictReader(io.StringIO(episodes_text(artifact_dir(run)))))
+        assert {k for k in run.data.metrics if "/" in k} <= {"train/steps", "train/greedy_path_length"}
         steps = sorted(c.get_metric_history(run.info.run_id, "train/steps"), key=lambda m: m.step)
-        assert [m.value for m in steps] == [float(r["steps"]) for r in rows]
+        assert [(m.step, m.value) for m in steps] == [(int(r["episode"]), float(r["steps"])) for r in rows]
+        greedy = {m.step: m.value for m in c.get_metric_history(run.info.run_id, "train/greedy_path_length")}
+        column = [float(r["greedy_path_length"]) if r["greedy_path_length"] else None for r in rows]
+        assert len(greedy) < len(rows) and all(column[e - 1] == v for e, v in greedy.items())
+        last = None
+        for e, value in enumerate(column, start=1):  # a value missing from the series repeats its neighbours
+            if e in greedy:
+                last = greedy[e]
+            elif value is not None:
+                assert value == last and e + 1 <= len(column) and column[e] == value, e
+
+
+def test_series_all_logs_every_record_and_figures_all_draws_the_path(compose, tmp_store, tmp_path):
+    """tracking.series=all logs every train/ series at every episode, as the episode records have them (a series
+    zero throughout is left out unless always logged); tracking.figures=all adds path.png."""
+    from pipelines.train import run_job
+
+    cfg = compose(["algorithm=sspfq", "seed=2", "train.max_episodes=40", f"tracking.uri={tmp_store}",
+                   "tracking.series=all", "tracking.figures=all"])
+    run_job(cfg, output_dir=tmp_path / "job", show_progress=False)
+    (run,) = all_runs(tmp_store)
+    c = tracking.client(tmp_store)
+    folder = artifact_dir(run)
+    assert {p.name for p in folder.iterdir()} == ARTIFACTS | {"path.png"}
+    assert (folder / "path.png").read_bytes()[:4] == b"\x89PNG"
+    rows = list(csv.DictReader(io.StringIO(episodes_text(folder))))
+    assert episodes_text(folder) == (tmp_path / "job" / "episodes.csv").read_text()
+    for name in SERIES:
+        history = c.get_metric_history(run.info.run_id, f"train/{name}")
+        if all(r[name] in ("0", "0.0") for r in rows) and name not in ALWAYS_LOGGED:
+            assert history == [], name
+            continue
+        expected = [(int(r["episode"]), float(r[name])) for r in rows if r[name] != ""]
+        assert sorted((m.step, m.value) for m in history) == expected, name
+
+
+@given(st.lists(st.sampled_from([1.0, 2.0, 3.5, float("nan")]), max_size=40))
+def test_run_ends_keep_what_rebuilds_the_series(values):
+    """run_ends keeps the first and last entry of each stretch of equal values (NaN equal to NaN): carrying
+    each kept value forward rebuilds the series, and no entry strictly inside a stretch is kept."""
+    from pipelines.train import run_ends
+
+    keep = run_ends(values)
+    assert len(keep) == len(values)
+    rebuilt, last = [], None
+    for v, k in zip(values, keep):
+        last = v if k else last
+        rebuilt.append(last)
+    assert np.array_equal(np.array(rebuilt, dtype=float), np.array(values, dtype=float), equal_nan=True)
+    same = [a == b or (a != a and b != b) for a, b in zip(values, values[1:])]
+    for i in range(1, len(values) - 1):
+        assert keep[i] == (not (same[i - 1] and same[i])), i
+    if values:
+        assert keep[0] and keep[-1]
 
 
 def test_tiny_sweep_summary_metrics(tiny_sweep):
@@ -386,7 +443,7 @@ def test_tiny_sweep_summary_metrics(tiny_sweep):
     assert runs["q"].data.metrics["converged"] == 0.0  # q needs a few hundred episodes on env1
     for run in runs.values():
         m, job = run.data.metrics, jobs[run.info.run_id]
-        rows = list(csv.DictReader(io.StringIO((artifact_dir(run) / "episodes.csv").read_text())))
+        rows = list(csv.DictReader(io.StringIO(episodes_text(artifact_dir(run)))))
         reached = rows[-1]["greedy_path_length"] != ""  # the final greedy path is the last episode's
         expected = set(SUMMARY)
         for c in CRITERIA_SUFFIXES:
@@ -408,16 +465,16 @@ def test_tiny_sweep_summary_metrics(tiny_sweep):
 
 
 def test_tiny_sweep_artifacts(tiny_sweep):
-    """Each run has config, command, episodes.csv (RECORD_FIELDS), a Q table loadable without pickle, a PNG."""
+    """Each run has config, command, episodes.csv.gz (RECORD_FIELDS), a Q table loadable without pickle, and no
+    figure (tracking.figures=none: the report draws from the Q table)."""
     uri, _, _, _ = tiny_sweep
     for run in all_runs(uri, "table2"):
         folder = artifact_dir(run)
         assert {p.name for p in folder.iterdir()} == ARTIFACTS
         q = np.load(folder / "q_table.npy", allow_pickle=False)
         assert q.shape == (400, 4) and q.dtype == np.float64
-        rows = list(csv.reader(io.StringIO((folder / "episodes.csv").read_text())))
+        rows = list(csv.reader(io.StringIO(episodes_text(folder))))
         assert tuple(rows[0]) == RECORD_FIELDS and len(rows) - 1 == run.data.metrics["n_episodes"]
-        assert (folder / "path.png").read_bytes()[:4] == b"\x89PNG"
         config = yaml.safe_load((folder / "config.yaml").read_text())
         assert config["seed"] == 0 and config["algorithm"]["name"] == run.data.tags["qpp.preset"]
         command = (folder / "command.txt").read_text()
@@ -459,9 +516,10 @@ def test_joblib_sweep_equals_serial(tiny_sweep, tmp_path):
     c_s, c_p = tracking.client(uri), tracking.client(par)
     for s, p in zip(sorted(serial, key=lambda r: r.data.tags["qpp.preset"]),
                     sorted(parallel, key=lambda r: r.data.tags["qpp.preset"])):
-        hs = [(m.step, m.value) for m in c_s.get_metric_history(s.info.run_id, "train/return")]
-        hp = [(m.step, m.value) for m in c_p.get_metric_history(p.info.run_id, "train/return")]
+        hs = [(m.step, m.value) for m in c_s.get_metric_history(s.info.run_id, "train/steps")]
+        hp = [(m.step, m.value) for m in c_p.get_metric_history(p.info.run_id, "train/steps")]
         assert sorted(hs) == sorted(hp)
+        assert episodes_text(artifact_dir(s)) == episodes_text(artifact_dir(p))
 
 
 # --------------------------------------------------------------------------------------------------

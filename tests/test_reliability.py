@@ -45,7 +45,11 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
 
 
 def sha(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """sha256 of a file; of its decompressed content for a ``.gz`` file (the episode records artifact)."""
+    import gzip
+
+    data = path.read_bytes()
+    return hashlib.sha256(gzip.decompress(data) if path.suffix == ".gz" else data).hexdigest()
 
 
 def fingerprints(runs) -> dict:
@@ -55,7 +59,7 @@ def fingerprints(runs) -> dict:
         folder = artifact_dir(r)
         out[r.data.tags["qpp.run_key"]] = {
             "metrics": {k: v for k, v in sorted(r.data.metrics.items()) if k != "train_seconds"},
-            "episodes.csv": sha(folder / "episodes.csv"), "q_table.npy": sha(folder / "q_table.npy")}
+            "episodes.csv": sha(folder / "episodes.csv.gz"), "q_table.npy": sha(folder / "q_table.npy")}
     return out
 
 

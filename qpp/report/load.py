@@ -231,7 +231,7 @@ class Store:
     def client(self):
         return _client(self.uri)
 
-    def series(self, run_id: str, key: str, csv_name: str = "episodes.csv") -> pd.Series | None:
+    def series(self, run_id: str, key: str, csv_name: str = "episodes.csv.gz") -> pd.Series | None:
         """The full series `key` (e.g. ``train/steps``) of a run, indexed by episode; None if not logged.
 
         From ``get_metric_history``; when the store has no history of it (an older schema), from the
@@ -282,10 +282,13 @@ class Store:
             return None
         return Path(local) if Path(local).is_file() else None
 
-    def episodes_csv(self, run_id: str, name: str = "episodes.csv") -> pd.DataFrame | None:
+    def episodes_csv(self, run_id: str, name: str = "episodes.csv.gz") -> pd.DataFrame | None:
+        """The run's per-episode records: artifact `name`, else the same without ``.gz`` (an older run's)."""
         key = f"{run_id}/{name}"
         if key not in self._csv:
             path = self.artifact(run_id, name)
+            if path is None and name.endswith(".gz"):
+                path = self.artifact(run_id, name.removesuffix(".gz"))
             try:
                 self._csv[key] = pd.read_csv(path) if path is not None else None
             except (OSError, ValueError):
