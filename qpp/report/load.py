@@ -83,32 +83,88 @@ def check_store(uri: str) -> str:
 
 
 def load_runs(uri: str) -> pd.DataFrame:
-    """Every active run of every active experiment of the store at `uri`, one row each (see module doc)."""
+    """Every active run of every active experiment of the store at `uri`, one row each (see module doc).
+
+    On a SQL store (SQLite, PostgreSQL) the runs, params, tags and latest metrics are read with one query
+    per table (`_load_runs_sql`; MLflow's search_runs builds an object per value: ~40x slower on a
+    5,000-run store); on a server through ``search_runs`` pages. Both give the same frame."""
     from mlflow.entities import ViewType
     from mlflow.exceptions import MlflowException
+    from sqlalchemy.exc import SQLAlchemyError
+
+    from qpp import tracking
 
     uri = check_store(uri)
     try:
         c = _client(uri)
         experiments = c.search_experiments(view_type=ViewType.ACTIVE_ONLY)
-        rows: list[dict[str, Any]] = []
-        for exp in experiments:
-            token = None
-            while True:
-                page = c.search_runs([exp.experiment_id], run_view_type=ViewType.ACTIVE_ONLY, max_results=5000,
-                                     page_token=token)
-                for run in page:
-                    rows.append(_row(run, exp.name))
-                token = page.token
-                if not token:
-                    break
+        store = tracking._sql_store(c)
+        if store is not None:
+            frame = _load_runs_sql(store, {str(e.experiment_id): e.name for e in experiments})
+        else:
+            frame = pd.DataFrame(_search_rows(c, experiments))
     except MlflowException as e:
         raise ReportError(f"cannot read the MLflow store at {uri}: {e.message}") from None
-    frame = pd.DataFrame(rows)
+    except SQLAlchemyError as e:
+        raise ReportError(f"cannot read the MLflow store at {uri}: {tracking._store_message(e)}") from None
     if frame.empty:
         frame = pd.DataFrame(columns=["run_id", "experiment_id", "mlflow_experiment", "status", "start_time",
                                       "end_time", "artifact_uri"])
     return frame
+
+
+def _search_rows(c: Any, experiments: list) -> list[dict[str, Any]]:
+    """`_row` of every active run of `experiments`, through MLflow's search_runs pages."""
+    from mlflow.entities import ViewType
+
+    rows: list[dict[str, Any]] = []
+    for exp in experiments:
+        token = None
+        while True:
+            page = c.search_runs([exp.experiment_id], run_view_type=ViewType.ACTIVE_ONLY, max_results=5000,
+                                 page_token=token)
+            for run in page:
+                rows.append(_row(run, exp.name))
+            token = page.token
+            if not token:
+                break
+    return rows
+
+
+def _load_runs_sql(store: Any, experiments: dict[str, str]) -> pd.DataFrame:
+    """`load_runs`'s frame read from MLflow's tables of a SQL store: one query for the active runs, one per table
+    of params, tags and latest metrics (pivoted to ``params.<key>``, ``tags.<key>``, ``metrics.<key>``)."""
+    import sqlalchemy
+
+    active = "SELECT run_uuid FROM runs WHERE lifecycle_stage = 'active'"
+    with store.engine.connect() as con:
+        runs = pd.read_sql(sqlalchemy.text(
+            "SELECT run_uuid, experiment_id, status, start_time, end_time, artifact_uri FROM runs "
+            "WHERE lifecycle_stage = 'active'"), con)
+        runs["experiment_id"] = runs["experiment_id"].astype(str)
+        runs = runs[runs["experiment_id"].isin(experiments)].reset_index(drop=True)
+        parts = []
+        for table, prefix, extra in (("latest_metrics", "metrics.", ", is_nan"), ("params", "params.", ""),
+                                     ("tags", "tags.", "")):
+            values = pd.read_sql(sqlalchemy.text(
+                f"SELECT run_uuid, key, value{extra} FROM {table} WHERE run_uuid IN ({active})"), con)
+            values = values[values["run_uuid"].isin(runs["run_uuid"])]
+            if extra:
+                values["value"] = values["value"].astype(float).where(~values["is_nan"].astype(bool), np.nan)
+            wide = values.pivot(index="run_uuid", columns="key", values="value")
+            parts.append(wide.rename(columns=lambda k, p=prefix: p + k))
+    frame = pd.DataFrame({
+        "run_id": runs["run_uuid"], "experiment_id": runs["experiment_id"],
+        "mlflow_experiment": runs["experiment_id"].map(experiments), "status": runs["status"],
+        "start_time": pd.to_datetime(runs["start_time"], unit="ms", utc=True),
+        "end_time": pd.to_datetime(runs["end_time"].where(runs["end_time"] > 0), unit="ms", utc=True),
+        "artifact_uri": runs["artifact_uri"]})
+    if frame.empty:
+        return frame
+    frame = frame.join(pd.concat(parts, axis=1), on="run_id")
+    metrics = [c for c in frame.columns if c.startswith("metrics.")]
+    frame[metrics] = frame[metrics].astype(float)
+    return frame.reset_index(drop=True)
 
 
 def _row(run: Any, experiment: str) -> dict[str, Any]:
@@ -250,16 +306,31 @@ class Store:
             values = np.fromiter((m.value for m in history), dtype=float, count=len(history))
             out = pd.Series(values, index=steps, name=key).groupby(level=0).last().sort_index()
         else:
-            table = self.episodes_csv(run_id, csv_name)
-            column = key.split("/", 1)[-1]
-            if table is not None and column in table.columns and "episode" in table.columns:
-                out = pd.Series(pd.to_numeric(table[column], errors="coerce").to_numpy(float),
-                                index=table["episode"].astype(int).to_numpy(), name=key)
+            out = self._from_records(run_id, key, csv_name)
         self._series[cache] = out
         return out
 
+    def _from_records(self, run_id: str, key: str, csv_name: str = "episodes.csv.gz") -> pd.Series | None:
+        """The column of series `key` in the run's episode records (``train/steps`` -> ``steps``), or None."""
+        table = self.episodes_csv(run_id, csv_name)
+        column = key.split("/", 1)[-1]
+        if table is not None and column in table.columns and "episode" in table.columns:
+            return pd.Series(pd.to_numeric(table[column], errors="coerce").to_numpy(float),
+                             index=table["episode"].astype(int).to_numpy(), name=key)
+        return None
+
     def many(self, run_ids: Iterable[str], key: str) -> dict[str, pd.Series]:
-        """`series` of several runs; runs without it are left out."""
+        """`series` of several runs; runs without it are left out.
+
+        On a SQL store the histories not yet cached are read in one query per 500 runs (`_histories`); runs
+        without a history of `key` then fall back to their episode records, as in `series`."""
+        run_ids = list(run_ids)
+        todo = [r for r in dict.fromkeys(run_ids) if (r, key) not in self._series]
+        histories = self._histories(todo, key) if todo else None
+        if histories is not None:
+            for run_id in todo:
+                found = histories.get(run_id)
+                self._series[(run_id, key)] = found if found is not None else self._from_records(run_id, key)
         found = {}
         for run_id in run_ids:
             s = self.series(run_id, key)
@@ -267,10 +338,74 @@ class Store:
                 found[run_id] = s
         return found
 
+    def _sql(self) -> Any:
+        """The SQL store behind this URI (SQLite, PostgreSQL), or None (a server)."""
+        if not hasattr(self, "_sql_store"):
+            from qpp import tracking
+
+            self._sql_store = tracking._sql_store(self.client)
+        return self._sql_store
+
+    def _histories(self, run_ids: list[str], key: str) -> dict[str, pd.Series] | None:
+        """The metric histories of `key` of `run_ids` that a SQL store holds, as `series` builds them (the last
+        value of each step, steps sorted); None on a server or when the store's tables cannot be read."""
+        import sqlalchemy
+        from sqlalchemy.exc import SQLAlchemyError
+
+        store = self._sql()
+        if store is None:
+            return None
+        query = sqlalchemy.text("SELECT run_uuid, step, timestamp, value, is_nan FROM metrics WHERE key = :key "
+                                "AND run_uuid IN :ids").bindparams(sqlalchemy.bindparam("ids", expanding=True))
+        frames = []
+        try:
+            with store.engine.connect() as con:
+                for i in range(0, len(run_ids), 500):
+                    frames.append(pd.read_sql(query, con, params={"key": key, "ids": run_ids[i: i + 500]}))
+        except SQLAlchemyError:
+            return None
+        rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+        if rows.empty:
+            return {}
+        rows["value"] = rows["value"].astype(float).where(~rows["is_nan"].astype(bool), np.nan)
+        rows = rows.sort_values(["run_uuid", "step", "timestamp"], kind="stable")
+        rows = rows.drop_duplicates(["run_uuid", "step"], keep="last")
+        out = {}
+        for run_id, part in rows.groupby("run_uuid", sort=False):
+            out[str(run_id)] = pd.Series(part["value"].to_numpy(float), index=part["step"].to_numpy(np.int64),
+                                         name=key)
+        return out
+
+    def _local_artifacts(self, run_id: str) -> Path | None:
+        """The run's artifact folder when it is a local one (a SQL store's ``file:`` artifact URIs), else None;
+        the URIs of every run are read in one query the first time."""
+        if not hasattr(self, "_roots"):
+            import sqlalchemy
+            from sqlalchemy.exc import SQLAlchemyError
+
+            self._roots: dict[str, str] = {}
+            store = self._sql()
+            if store is not None:
+                try:
+                    with store.engine.connect() as con:
+                        rows = con.execute(sqlalchemy.text("SELECT run_uuid, artifact_uri FROM runs")).all()
+                    self._roots = {str(r[0]): r[1] for r in rows}
+                except SQLAlchemyError:
+                    self._roots = {}
+        root = self._roots.get(run_id)
+        if not root or not str(root).startswith("file://"):
+            return None
+        from urllib.parse import unquote, urlparse
+
+        return Path(unquote(urlparse(str(root)).path))
+
     def artifact(self, run_id: str, path: str) -> Path | None:
         """A local copy of the run's artifact `path`, or None when it cannot be downloaded."""
         from qpp.report.md import slug
 
+        local = self._local_artifacts(run_id)
+        if local is not None and ".." not in Path(path).parts:
+            return local / path if (local / path).is_file() else None
         dst = Path(self._tmp.name) / slug(run_id)
         target = dst / path
         if target.exists():
