@@ -35,14 +35,17 @@ What a run logs (the MLflow schema; the report stage reads exactly this):
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
   (``<preset>-<map>-s<seed>``), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
 * params: the resolved config flattened (`qpp.tracking.flatten_params`);
-* series (step = episode): ``train/<f>`` for f in `SERIES`; transfer runs also ``source/train/<f>``;
+* series (step = episode): ``train/steps`` and ``train/greedy_path_length`` (the ends of its stretches of
+  equal values, `run_ends`), or with ``tracking.series=all`` ``train/<f>`` for f in `SERIES`; transfer runs
+  also ``source/train/<f>``;
 * summary metrics (step 0): `SUMMARY_METRICS`: ``episodes_to_convergence`` and ``converged`` of the
   configured ``convergence.criterion``, and ``episodes_to_convergence_<c>`` and ``converged_<c>`` (0/1) for
   c in length, identical, optimal (each episodes_to_convergence* only when converged; path_length and
   path_over_optimal only when the final greedy path reaches the goal); transfer runs also
   ``source/<metric>``;
-* artifacts: ``config.yaml``, ``command.txt``, ``episodes.csv``, ``q_table.npy``, ``path.png``; transfer
-  runs also ``source_episodes.csv``, ``source_path.png``.
+* artifacts: ``config.yaml``, ``command.txt``, ``episodes.csv.gz`` (every per-episode record), ``q_table.npy``;
+  transfer runs also ``source_episodes.csv.gz``; with ``tracking.figures=all`` also ``path.png`` (and
+  ``source_path.png``).
 
 The Hydra job folder gets ``summary.json`` (status, run_id, run_key, summary metrics) and ``episodes.csv``.
 """
