@@ -5,14 +5,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 export MLFLOW_DISABLE_TELEMETRY := true
 
-.PHONY: install reproduce study report test test-slow test-all bench mlflow-ui mlflow-server clean-cache clean
+.PHONY: install reproduce study report test test-slow test-all bench mlflow-ui mlflow-server mlflow-server-pg mlflow-server-pg-stop clean-cache clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,postgres]'
 	touch $@
 
 install: $(VENV)/.installed
@@ -45,6 +45,12 @@ mlflow-ui: install  ## browse the embedded store at http://127.0.0.1:5000
 mlflow-server: install  ## a tracking server on 127.0.0.1:5000 for sweeps with tracking=server
 	$(BIN)/mlflow server --host 127.0.0.1 --port 5000 --backend-store-uri sqlite:///$(CURDIR)/mlflow-server.db \
 		--artifacts-destination $(CURDIR)/mlartifacts-server
+
+mlflow-server-pg: install  ## an MLflow server on 127.0.0.1:5001 backed by PostgreSQL in pgserver/ (prints the URI)
+	$(BIN)/python -m pipelines.pg_server start --dir $(CURDIR)/pgserver
+
+mlflow-server-pg-stop:  ## stop the servers of mlflow-server-pg
+	$(BIN)/python -m pipelines.pg_server stop --dir $(CURDIR)/pgserver
 
 clean-cache:  ## drop numba's compiled-kernel cache (it does not track edits of imported kernels)
 	find qpp -name '*.nbi' -delete -o -name '*.nbc' -delete -o -name 'qpp-kernels.warm' -delete
