@@ -98,3 +98,65 @@ def test_local_artifacts_are_read_in_place_and_equal_the_downloaded_ones(small_s
     finally:
         fast.close()
         slow.close()
+
+
+def test_pg_server_binds_postgres_and_mlflow_to_localhost_and_keeps_the_password_off_the_command_line(
+        tmp_path, monkeypatch):
+    """`pg_server.start` runs initdb with TCP password auth, PostgreSQL with listen_addresses=127.0.0.1 and the
+    MLflow server with --host 127.0.0.1 (by default); the backend URI with its password goes by environment,
+    never on a command line; the password file is private (mode 600)."""
+    import subprocess
+    from types import SimpleNamespace
+
+    from pipelines import pg_server
+
+    calls, spawned = [], []
+    monkeypatch.setattr(pg_server, "pg_bin", lambda name: f"/pg/{name}")
+    monkeypatch.setattr(pg_server, "_as_owner", lambda argv: argv)
+    monkeypatch.setattr(pg_server, "_owner_ids", lambda: None)
+    monkeypatch.setattr(pg_server, "_port_free", lambda port: True)
+
+    def run(argv, what, timeout=0):
+        calls.append(argv)
+        if argv[0] == "/pg/initdb":
+            (tmp_path / "srv" / "data" / "PG_VERSION").write_text("15\n")
+        return ""
+
+    class Cursor:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def execute(self, sql):
+            calls.append([sql])
+
+        def fetchone(self):
+            return None
+
+    monkeypatch.setattr(pg_server, "_run", run)
+    monkeypatch.setattr(pg_server, "_connect", lambda port, password: SimpleNamespace(
+        autocommit=False, cursor=Cursor, close=lambda: None))
+    monkeypatch.setattr(subprocess, "run", lambda argv, **k: SimpleNamespace(returncode=3))  # pg_ctl status: down
+
+    def popen(argv, env=None, **kwargs):
+        spawned.append((argv, env))
+        return SimpleNamespace(pid=12345, poll=lambda: None, returncode=None)
+
+    monkeypatch.setattr(subprocess, "Popen", popen)
+    monkeypatch.setattr(pg_server, "_healthy", lambda port, host="127.0.0.1": bool(spawned))
+    uri = pg_server.start(tmp_path / "srv", port=5999, pg_port=5998)
+    assert uri == "http://127.0.0.1:5999"
+    initdb = next(c for c in calls if c[0] == "/pg/initdb")
+    assert "--auth-host=scram-sha-256" in initdb and "-U" in initdb
+    start = next(c for c in calls if c[0] == "/pg/pg_ctl" and "start" in c)
+    assert "-c listen_addresses=127.0.0.1 -p 5998" in start[start.index("-o") + 1]
+    assert ["CREATE DATABASE mlflow"] in calls
+    (argv, env), = spawned
+    assert argv[argv.index("--host") + 1] == "127.0.0.1" and argv[argv.index("--port") + 1] == "5999"
+    password = (tmp_path / "srv" / "password").read_text().strip()
+    assert len(password) >= 24 and (tmp_path / "srv" / "password").stat().st_mode & 0o777 == 0o600
+    assert env["MLFLOW_BACKEND_STORE_URI"] == f"postgresql+psycopg2://qpp:{password}@127.0.0.1:5998/mlflow"
+    assert not any(password in " ".join(map(str, c)) for c in [*calls, argv])
+    assert not (tmp_path / "srv" / ".initdb-password").exists()
