@@ -119,3 +119,57 @@ def test_sweeps_run_on_the_qpp_sweeper_and_on_hydras(tmp_path):
         multirun = (tmp_path / sweeper / "multirun.yaml").read_text()
         assert ("QppSweeper" in multirun) == (sweeper == "qpp")
         assert sorted(r.data.tags["qpp.preset"] for r in all_runs(uri)) == ["q", "sspfq"]
+
+
+LAUNCHED = [BATCHES[name] for name in ("good", "good value under a preset", "value overrides across maps",
+                                       "append, each job alone", "delete a key", "experiment and map groups")] + [
+    [["seed=1"], ["hydra.job.name=x"], ["seed=2"]], [["train={max_episodes: 5}"], ["train={max_episodes: 6}"]],
+    [["experiment=table2", "algorithm=q", "seed=0", "train.max_episodes=50", "rerun=true"],
+     ["experiment=table2", "algorithm=q", "seed=3", "train.max_episodes=70", "rerun=false"],
+     ["experiment=table2", "algorithm=q", "seed=4", "train.max_episodes=70", "tracking.uri=null"],
+     ["experiment=table2", "algorithm=sspfq", "seed=0", "train.max_episodes=50", "rerun=true"],
+     ["ablation=ladder_03_LC", "seed=1", "algorithm.alpha=0.5"], ["ablation=ladder_03_LC", "seed=2", "algorithm.alpha=1"]],
+]
+"""Batches a launcher composes (those that pass the check), each job in turn in one process."""
+
+
+@pytest.mark.parametrize("batch", LAUNCHED, ids=range(len(LAUNCHED)))
+def test_caching_loader_composes_each_job_as_hydra_does(hydra_loader, batch):
+    """CachingConfigLoader.load_sweep_config equals Hydra's full compose for every job (all of the config, the
+    hydra node's overrides and override_dirname included), composing in full only the first job of each
+    combination of config groups, and later jobs never see an earlier job's values or launcher edits."""
+    from omegaconf import OmegaConf, open_dict
+
+    from hydra_plugins import qpp_sweeper
+
+    loader, master = hydra_loader
+    qpp_sweeper._COMPOSED.clear()
+    calls: list = []
+    caching = qpp_sweeper.CachingConfigLoader(_counting(loader, calls))
+    for overrides in batch * 2:  # twice: the second round comes from the cache
+        ours = caching.load_sweep_config(master_config=master, sweep_overrides=list(overrides))
+        theirs = loader.load_sweep_config(master_config=master, sweep_overrides=list(overrides))
+        assert OmegaConf.to_container(ours) == OmegaConf.to_container(theirs), overrides
+        task = [k for k in theirs if k != "hydra"]  # the hydra node resolves only once the launcher sets job.num
+        assert OmegaConf.to_yaml(OmegaConf.masked_copy(ours, task), resolve=True) == OmegaConf.to_yaml(
+            OmegaConf.masked_copy(theirs, task), resolve=True), overrides
+        with open_dict(ours.hydra):
+            ours.hydra.job.num, ours.seed = 999, 12345  # what a launcher or task may change must not leak
+    dict_values = any("={" in o for job in batch for o in job)  # merged into the config: composed in full
+    assert len(calls) == 2 * len(batch) if dict_values else len(calls) < 2 * len(batch)
+
+
+def test_caching_loader_pickles_for_workers(hydra_loader):
+    """The launcher's loader goes to joblib workers by pickle and still composes there."""
+    import pickle
+
+    from omegaconf import OmegaConf
+
+    from hydra_plugins import qpp_sweeper
+
+    loader, master = hydra_loader
+    clone = pickle.loads(pickle.dumps(qpp_sweeper.CachingConfigLoader(loader)))
+    cfg = clone.load_sweep_config(master_config=master, sweep_overrides=["algorithm=sspfq", "seed=7"])
+    assert cfg.seed == 7 and cfg.algorithm.name == "sspfq"
+    assert OmegaConf.to_container(cfg) == OmegaConf.to_container(
+        loader.load_sweep_config(master_config=master, sweep_overrides=["algorithm=sspfq", "seed=7"]))

@@ -268,7 +268,10 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     df.loc[older, "excluded"] = "superseded"
     df = df.drop(columns=[c for c in df.columns if c.startswith("_id.")])
     df["used"] = df["excluded"] == ""
-    return df
+    # one order whatever the store returns (SQLite in insertion order, a server newest first): bootstrap
+    # intervals resample the runs in this order, so the same runs give the same report from any store
+    order = ["experiment", "preset", "map", "seed", *[f"params.{p}" for p in IDENTITY_PARAMS], "start_time", "run_id"]
+    return df.sort_values([c for c in order if c in df.columns], kind="stable", na_position="last")
 
 
 class Store:

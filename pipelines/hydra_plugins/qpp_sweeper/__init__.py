@@ -12,6 +12,10 @@ it for real). `QppSweeper` keeps that guarantee and Hydra's error messages, and 
   full compose does last), which type-checks them against the schema and raises the same errors;
 * a job with anything else (``+key``, ``~key``, ``hydra.*`` keys, package overrides) is composed in full.
 
+The launcher gets the same shortcut for the jobs it runs (`CachingConfigLoader`): each process composes the
+first job of a combination of config-group choices in full and every later one by copying that config and
+applying the job's own value overrides with Hydra's code (~0.1 s a job less; tested equal to a full compose).
+
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
 sweeper's. Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
 
@@ -24,21 +28,32 @@ from the `BasicSweeper` of before the scan fails in ``super().__init__``.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from omegaconf import DictConfig
 
-__all__ = ["QppSweeper", "validate_batch"]
+__all__ = ["CachingConfigLoader", "QppSweeper", "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
-    """`BasicSweeper` whose batch validation composes once per combination of config-group choices."""
+    """`BasicSweeper` whose batch validation composes once per combination of config-group choices, and whose
+    launcher composes each job that way too (`CachingConfigLoader`)."""
+
+    def setup(self, *, hydra_context: Any, task_function: Any, config: DictConfig) -> None:
+        from hydra.types import HydraContext
+
+        loader = hydra_context.config_loader
+        if not isinstance(loader, CachingConfigLoader):
+            hydra_context = HydraContext(config_loader=CachingConfigLoader(loader), callbacks=hydra_context.callbacks)
+        super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         assert self.hydra_context is not None and self.config is not None
-        validate_batch(self.hydra_context.config_loader, self.config, batch)
+        loader = self.hydra_context.config_loader
+        validate_batch(getattr(loader, "inner", loader), self.config, batch)
 
 
 def _is_value_override(override: Any, is_group: Any) -> bool:
@@ -77,3 +92,57 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
         else:
             apply(values, cfg)
 
+
+
+_COMPOSED: dict[tuple, DictConfig] = {}
+"""This process's composed job configs, one per (master overrides, config-group shape, value keys)."""
+
+
+class CachingConfigLoader:
+    """A Hydra config loader whose `load_sweep_config` composes in full only the first job of each combination of
+    config-group overrides (and of value-override keys) in this process; a later job gets a copy of that config
+    with its own value overrides applied by Hydra's `_apply_overrides_to_config` (what a full compose does last),
+    its ``hydra.overrides.task`` and ``hydra.job.override_dirname`` set as a full compose sets them. Jobs with
+    ``+``/``~``/package or ``hydra.*`` overrides are part of the combination, so they are composed in full.
+    Everything else is delegated to the wrapped loader (`inner`). Picklable: launchers send it to workers."""
+
+    def __init__(self, inner: Any):
+        self.inner = inner
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "inner":  # unpickling: before __dict__ is restored
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def load_sweep_config(self, master_config: DictConfig, sweep_overrides: list[str]) -> DictConfig:
+        from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+        from omegaconf import OmegaConf, open_dict
+
+        apply = getattr(ConfigLoaderImpl, "_apply_overrides_to_config", None)
+        parser = OverridesParser.create(config_loader=self.inner)
+        parsed = parser.parse_overrides(list(sweep_overrides))
+        repo = self.inner.repository
+
+        def is_group(key: str) -> bool:
+            return bool(repo.group_exists(key))
+
+        values = [o for o in parsed if _is_value_override(o, is_group)]
+        key = (str(master_config.hydra.job.config_name), tuple(master_config.hydra.overrides.hydra),
+               tuple(o.input_line for o in parsed if not _is_value_override(o, is_group)),
+               tuple(o.key_or_group for o in values))
+        cached = _COMPOSED.get(key)
+        if cached is None or apply is None or any(isinstance(o.value(), dict) for o in values):
+            cfg = self.inner.load_sweep_config(master_config=master_config, sweep_overrides=list(sweep_overrides))
+            _COMPOSED.setdefault(key, copy.deepcopy(cfg))  # the launcher then sets this job's hydra.job fields
+            return cfg
+        cfg = copy.deepcopy(cached)
+        apply(values, cfg)
+        task = [o for o in parsed if not o.is_hydra_override()]
+        with open_dict(cfg.hydra):
+            cfg.hydra.overrides.task = [o.input_line for o in task]
+            dirname = cfg.hydra.job.config.override_dirname
+            cfg.hydra.job.override_dirname = get_overrides_dirname(
+                overrides=task, kv_sep=dirname.kv_sep, item_sep=dirname.item_sep, exclude_keys=dirname.exclude_keys)
+        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
+        return cfg
