@@ -2,9 +2,12 @@
 minus its training time, with where it goes (metric logging, figures, the rest), and the store's growth.
 
     python benchmarks/pipeline.py [--runs 10] [--algorithm q] [--figures none|all] [--series charted|all]
+                                  [--compose sweep|full]
 
 Runs `pipelines.train.run_job` in one process into a temporary SQLite store (as a sweep's job does),
-after one warm-up run; targets (issue 17): under 0.15 s per run beyond training (median, q on env1), and
+after one warm-up run. Each job's config is composed as a sweep's launcher composes it (``--compose sweep``:
+qpp's sweeper's `CachingConfigLoader` over Hydra's loader, then the hydra node dropped as Hydra's run_job
+does), or by Hydra's compose API in full (``--compose full``, what a single run costs); targets (issue 17): under 0.15 s per run beyond training (median, q on env1), and
 under 150 KB of store per run (database growth plus artifacts, measured over the timed runs).
 """
 
@@ -33,6 +36,7 @@ def main() -> None:
     parser.add_argument("--algorithm", default="q")
     parser.add_argument("--figures", default="none", choices=("none", "all"))
     parser.add_argument("--series", default="charted", choices=("charted", "all"))
+    parser.add_argument("--compose", default="sweep", choices=("sweep", "full"))
     args = parser.parse_args()
     import pipelines.train as pt
     from qpp import plots, tracking
@@ -54,14 +58,18 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         uri = f"sqlite:///{tmp}/bench.db"
-        overheads, trains, series, png = [], [], [], []
+        overheads, trains, series, png, composing = [], [], [], [], []
+        common = [f"tracking.uri={uri}", "experiment=table2", f"tracking.figures={args.figures}",
+                  f"tracking.series={args.series}", f"algorithm={args.algorithm}"]
+        job_config = sweep_composer() if args.compose == "sweep" else None
         for i in range(args.runs + 1):
             with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
                 t0 = time.perf_counter()
-                cfg = compose("config", overrides=[f"algorithm={args.algorithm}", f"seed={i}",
-                                                   f"tracking.uri={uri}", "experiment=table2",
-                                                   f"tracking.figures={args.figures}",
-                                                   f"tracking.series={args.series}"])
+                if job_config is not None:
+                    cfg = job_config([*common, f"seed={i}"])
+                else:
+                    cfg = compose("config", overrides=[*common, f"seed={i}"])
+                composed = time.perf_counter() - t0
                 spent.update(series=0.0, png=0.0)
                 out = pt.run_job(cfg, output_dir=Path(tmp) / f"job{i}", show_progress=False)
                 wall = time.perf_counter() - t0
@@ -72,21 +80,51 @@ def main() -> None:
             overheads.append(wall - out["train_seconds"])
             series.append(spent["series"])
             png.append(spent["png"])
+            composing.append(composed)
             n_episodes = out["n_episodes"]
         after = store_size(Path(tmp))
     med = statistics.median
     grow = {k: (after[k] - before[k]) / args.runs for k in after}
     print(f"machine: {platform.machine()}, python {platform.python_version()}; {args.runs} runs of "
           f"{args.algorithm} on env1 (~{n_episodes:.0f} episodes each), SQLite store")
-    print(f"tracking.figures={args.figures}, tracking.series={args.series}")
+    print(f"tracking.figures={args.figures}, tracking.series={args.series}, configs composed: {args.compose}")
     print(f"per run: compose + validate + MLflow + artifacts, beyond training: median {med(overheads):.3f} s "
           f"(target < 0.15 s); training {med(trains):.3f} s")
-    print(f"  of which metrics (series and summary, one insert): {med(series):.3f} s, figures: {med(png):.3f} s, "
-          f"rest: {med(overheads) - med(series) - med(png):.3f} s")
+    print(f"  of which composing the config: {med(composing):.3f} s, metrics (series and summary, one insert): "
+          f"{med(series):.3f} s, figures: {med(png):.3f} s, "
+          f"rest (validation, MLflow calls, artifacts): {med(overheads) - med(composing) - med(series) - med(png):.3f} s")
     total = grow["db"] + grow["artifacts"]
     print(f"store per run: {total / 1024:.1f} KB (target < 150 KB): database {grow['db'] / 1024:.1f} KB "
           f"({grow['metrics']:.0f} metric rows, {grow['params']:.0f} params, {grow['tags']:.0f} tags), "
           f"artifacts {grow['artifacts'] / 1024:.1f} KB")
+
+
+def sweep_composer():
+    """A function overrides -> the task config a sweep's job gets: composed by qpp's sweeper's CachingConfigLoader
+    (as the launcher does), then without the hydra node (as Hydra's run_job hands it to the task)."""
+    import copy
+
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.types import RunMode
+    from omegaconf import open_dict, read_write
+
+    import pipelines.train as pt
+
+    pt._register_sweeper()
+    from hydra_plugins.qpp_sweeper import CachingConfigLoader
+
+    inner = ConfigLoaderImpl(config_search_path=create_config_search_path(str(ROOT / "conf")))
+    master = inner.load_configuration("config", overrides=["hydra/launcher=joblib"], run_mode=RunMode.MULTIRUN)
+    loader = CachingConfigLoader(inner)
+
+    def job_config(overrides: list[str]):
+        cfg = copy.deepcopy(loader.load_sweep_config(master_config=master, sweep_overrides=overrides))
+        with read_write(cfg), open_dict(cfg):
+            del cfg["hydra"]
+        return cfg
+
+    return job_config
 
 
 def store_size(tmp: Path) -> dict[str, float]:
