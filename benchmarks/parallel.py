@@ -1,12 +1,13 @@
-"""Parallel speedup: a paper table swept with 2 joblib workers against 1, side by side in one run.
+"""Parallel speedup: a paper table swept with 2 and 4 joblib workers against 1, side by side in one run.
 
-    python benchmarks/parallel.py [--experiment table2] [--seeds 50] [--workers 2] [--repeats 3] [--new-store]
+    python benchmarks/parallel.py [--experiment table2] [--seeds 50] [--workers 2,4] [--repeats 3] [--new-store]
 
 Both sweeps go into one SQLite store, each into an MLflow experiment of its own (so nothing is skipped);
 store and experiments are created first, as they exist after a user's first sweep (MLflow's schema
 creation is a one-off cost, timed and printed apart). The ratio of the sweeps' wall times is the speedup
-(target >= 1.6x on 2 cores). The pair of sweeps is repeated (these machines are noisy): each pair's ratio
-and the median are printed. With --new-store each sweep instead creates its own new store, schema and
+(target >= 1.8x for 2 workers on 2 cores). The set of sweeps (1 worker, then each of --workers) is repeated
+(these machines are noisy): each set's ratios and the medians are printed, with the machine's load average
+before and after. With --new-store each sweep instead creates its own new store, schema and
 experiment included. Both sweeps run the same jobs, and their summaries are compared.
 """
 
@@ -56,33 +57,39 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experiment", default="table2")
     parser.add_argument("--seeds", type=int, default=50)
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", default="2,4", help="worker counts compared with 1, comma-separated")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--new-store", action="store_true", help="each sweep creates its own new store")
     args = parser.parse_args()
-    pairs, same, schema = [], True, None
+    counts = [int(w) for w in str(args.workers).split(",") if w.strip()]
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
+    sets, same, schema, jobs = [], True, None, 0
     for rep in range(args.repeats):
         with tempfile.TemporaryDirectory() as tmp:
             tmp = Path(tmp)
-            stores = {"one": tmp / "one.db", "many": tmp / "many.db"} if args.new_store else dict.fromkeys(
-                ("one", "many"), tmp / "store.db")
+            names = ["w1", *[f"w{w}" for w in counts]]
+            stores = {n: tmp / f"{n}.db" for n in names} if args.new_store else dict.fromkeys(names, tmp / "store.db")
             if not args.new_store:
-                schema = create_store(stores["one"], ["bench-one", "bench-many"])
-            one, s1 = sweep(tmp, stores["one"], "one", args.experiment, args.seeds, 1)
-            many, s2 = sweep(tmp, stores["many"], "many", args.experiment, args.seeds, args.workers)
-        pairs.append((one, many))
-        same = same and s1 == s2 and len(s1) == args.seeds * 2
-        print(f"  pair {rep + 1}: 1 worker {one:.1f} s, {args.workers} workers {many:.1f} s: {one / many:.2f}x",
-              flush=True)
+                schema = create_store(stores["w1"], [f"bench-{n}" for n in names])
+            walls, summaries = {}, {}
+            for n, w in zip(names, [1, *counts]):
+                walls[w], summaries[w] = sweep(tmp, stores[n], n, args.experiment, args.seeds, w)
+        sets.append(walls)
+        jobs = len(summaries[1])
+        same = same and all(s == summaries[1] for s in summaries.values()) and jobs == args.seeds * 2
+        print(f"  set {rep + 1}: " + ", ".join(f"{w} worker{'s' if w > 1 else ''} {walls[w]:.1f} s" for w in walls)
+              + "; " + ", ".join(f"{w}: {walls[1] / walls[w]:.2f}x" for w in counts), flush=True)
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
     where = ("each sweep into a new SQLite store (schema creation included)" if args.new_store else
-             f"both into one SQLite store, store and experiments created first ({schema:.1f} s, in neither)")
-    ratios = sorted(one / many for one, many in pairs)
-    print(f"{args.experiment}, seeds 0..{args.seeds - 1} ({len(s1)} jobs), {where}:")
-    print(f"  speedup median {statistics.median(ratios):.2f}x over {len(pairs)} pairs "
-          f"(range {ratios[0]:.2f}-{ratios[-1]:.2f}; target >= 1.6x on 2 cores); median walls "
-          f"{statistics.median(p[0] for p in pairs):.1f} s vs {statistics.median(p[1] for p in pairs):.1f} s")
-    print(f"identical summaries in every pair: {same}")
+             f"all into one SQLite store, store and experiments created first ({schema:.1f} s, in none)")
+    print(f"{args.experiment}, seeds 0..{args.seeds - 1} ({jobs} jobs), {where}:")
+    for w in counts:
+        ratios = sorted(walls[1] / walls[w] for walls in sets)
+        print(f"  {w} workers vs 1: speedup median {statistics.median(ratios):.2f}x over {len(sets)} sets "
+              f"(range {ratios[0]:.2f}-{ratios[-1]:.2f}{'; target >= 1.8x' if w == 2 else ''}); median walls "
+              f"{statistics.median(s[1] for s in sets):.1f} s vs {statistics.median(s[w] for s in sets):.1f} s")
+    print(f"identical summaries in every sweep: {same}")
 
 
 if __name__ == "__main__":

@@ -58,9 +58,10 @@ def pg():
 
 def _normalised(report: Path) -> str:
     """REPORT.md without what differs between two stores of the same runs: the store's URI, the date, the run
-    ids, and wall times (the train s column, the only non-deterministic number)."""
+    ids, and wall times (the columns "train s" and "mean train s", the only non-deterministic numbers)."""
     text = report.read_text()
-    text = re.sub(r"(sqlite|http)://\S+", "URI", text)
+    text = re.sub(r"(sqlite|http)://[^\s`]+", "URI", text)
+    text = re.sub(r"report\.out=\S+", "report.out=OUT", text)
     text = re.sub(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", "DATE", text)
     text = re.sub(r"\b[0-9a-f]{32}\b", "RUN", text)
     lines, col = [], None
@@ -68,8 +69,8 @@ def _normalised(report: Path) -> str:
         cells = line.strip().strip("|").split("|") if line.startswith("|") else None
         if cells is None:
             col = None
-        elif "train s" in [c.strip() for c in cells]:
-            col = [c.strip() for c in cells].index("train s")
+        elif any(c.strip().endswith("train s") for c in cells):
+            col = next(i for i, c in enumerate(cells) if c.strip().endswith("train s"))
         elif col is not None and len(cells) > col and not set(cells[col].strip()) <= set("-: "):
             cells[col] = " T "
             line = "|".join(cells)
