@@ -290,9 +290,10 @@ def check_finite(node: Any, prefix: str = "") -> None:
         raise ConfigError(f"config key {prefix}={node!r}: must be a finite number")
 
 
-def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None) -> None:  # noqa: A002
+def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None,  # noqa: A002
+                 tracking: Any = None) -> None:
     """Raise ConfigError naming the first key whose value is out of range (`map`: its diagonal cost and the
-    generated-map and perturbation keys; the map loader checks the rest of a map)."""
+    generated-map and perturbation keys; the map loader checks the rest of a map; `tracking`: its choices)."""
 
     def bad(key: str, value: Any, rule: str) -> None:
         raise ConfigError(f"config key {key}={value!r}: must be {rule}")
@@ -364,6 +365,11 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         criterion = getattr(convergence, "criterion", "length")
         if criterion not in ("length", "identical", "optimal"):
             bad("convergence.criterion", criterion, "one of length, identical, optimal")
+    if tracking is not None:
+        for key, allowed in (("figures", FIGURES), ("series", SERIES_CHOICES)):
+            value = getattr(tracking, key, None) if not hasattr(tracking, "get") else tracking.get(key)
+            if value not in allowed:
+                bad(f"tracking.{key}", value, "one of " + ", ".join(allowed))
 
 
 def _check_map_ranges(m: Any, bad: Any) -> None:
@@ -401,6 +407,17 @@ class TrackingConfig:
     """MLflow experiment name; null means the experiment config's name (or 'default' for a single run)."""
     artifacts: Optional[str] = None
     """Artifact root for a new experiment on the embedded store; null means <project root>/mlartifacts."""
+    figures: str = "none"
+    """Per-run figure artifacts: none (default; the report draws what it shows from q_table.npy) | all (path.png)."""
+    series: str = "charted"
+    """MLflow metric series: charted (train/steps, train/greedy_path_length; default) | all (every record)."""
+
+
+FIGURES = ("none", "all")
+"""Choices of tracking.figures."""
+
+SERIES_CHOICES = ("charted", "all")
+"""Choices of tracking.series (every record is in the episodes.csv.gz artifact either way)."""
 
 
 @dataclass
