@@ -30,7 +30,8 @@ mistakes into one ``error: ...`` line and exit status 2.
 What a run logs (the MLflow schema; the report stage reads exactly this):
 
 * tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
-  ``none``), ``qpp.seed``, ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
+  ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed),
+  ``qpp.overrides`` (the job's overrides that its experiment does not declare, as typed), ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
   ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
   (``<preset>-<map>-s<seed>``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
@@ -78,7 +79,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from qpp import tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
-from qpp.config import ConfigError, check_ranges, register_configs
+from qpp import variant
+from qpp.config import ConfigError, check_keys, check_ranges, register_configs, unknown_key_message
 from qpp.maps import Grid, MapError, load_map
 
 register_configs()
@@ -188,28 +190,42 @@ def _transfer_cfg(cfg: Any) -> Any:
     return experiment.get("transfer")
 
 
-def prepare(cfg: DictConfig) -> Plan:
-    """Validate `cfg` (ranges, map, transfer source, tracking URI); no MLflow call. Raises USER_ERRORS."""
+def check_config(cfg: DictConfig, maps: Callable[[Any], Grid] = load_map) -> tuple[Grid, Grid | None]:
+    """Every check of a job's config that needs no store: names, unknown keys, ranges, seed, the map and a
+    transfer source (loaded with `maps`); returns (map, source map or None). Raises ConfigError or MapError.
+
+    qpp's sweeper calls it on every job of a sweep before the first job starts."""
     try:
         check_names(cfg)
+        check_keys(cfg)
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
         seed = cfg.seed
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"config key seed={seed!r}: must be an integer >= 0")
-        grid = load_map(cfg.map)
+        grid = maps(cfg.map)
         source = None
         transfer = _transfer_cfg(cfg)
         if transfer is not None:
             if not hasattr(transfer, "get") or transfer.get("source") is None:
                 raise ConfigError("config key experiment.transfer: must hold a map config as 'source' "
                                   "(e.g. defaults: - /map@experiment.transfer.source: env1)")
-            source = load_map(transfer.source)
+            source = maps(transfer.source)
             if source.blocked.shape != grid.blocked.shape or source.moves != grid.moves:
                 raise ConfigError(
                     f"config key experiment.transfer.source: the source map {source.name} "
                     f"({source.H} x {source.W}, {source.moves} moves) must match the map {grid.name} "
                     f"({grid.H} x {grid.W}, {grid.moves} moves) so that its Q table carries over"
                 )
+    except OmegaConfBaseException as e:
+        raise ConfigError(_one_line(e)) from None
+    return grid, source
+
+
+def prepare(cfg: DictConfig) -> Plan:
+    """Validate `cfg` (`check_config`, tracking URI); no MLflow call. Raises USER_ERRORS."""
+    grid, source = check_config(cfg)
+    seed = cfg.seed
+    try:
         uri = tracking.resolve_uri(cfg.tracking.uri)
         name = tracking.experiment_name(cfg)
         key = tracking.run_key(cfg)
@@ -235,6 +251,7 @@ def prepare(cfg: DictConfig) -> Plan:
         tags["mlflow.source.git.commit"] = commit.removesuffix("-dirty")
     if source is not None:
         tags["qpp.source_map"] = source.name
+    tags["qpp.variant"] = variant.variant_id(params)
     return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
                 key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
 
@@ -451,8 +468,12 @@ def run_job(
     overrides: Sequence[str] | None = None,
     show_progress: bool | None = None,
     progress_position: int = 0,
+    declared: dict[str, set[str]] | None = None,
 ) -> dict[str, Any]:
     """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
+
+    `overrides` (the job's, as typed) and `declared` (the experiment's declared sweep values,
+    `qpp.variant.declared_values`) give tag ``qpp.overrides``: the overrides that are not declared.
 
     Raises a USER_ERRORS exception (before any run exists) for a bad config, map or tracking store, or an
     output or artifact folder that cannot be written (read-only, full). If a FINISHED run with the same run
@@ -494,6 +515,8 @@ def run_job(
     tags["mlflow.note.content"] = run_description(cfg, plan)
     if out is not None:
         tags["qpp.output_dir"] = str(out)
+    if overrides is not None:
+        tags["qpp.overrides"] = shlex.join(variant.typed_overrides(overrides, declared or {}))
     from mlflow.exceptions import MlflowException
 
     try:
@@ -893,6 +916,9 @@ class SweepCallback(Callback):
         if not kernels_cached():
             warm_kernels()  # compile here once, so that parallel workers only load the cache
         SWEEP.config = config
+        warning = variant.sweep_warning(name, list(config.hydra.overrides.task), config.hydra.sweeper.get("params"))
+        if warning:
+            _say(warning)
         total = count_jobs(config)
         _say(f"qpp sweep: {total if total is not None else '?'} jobs into MLflow experiment '{name}' "
              f"(id {experiment_id}) at {uri}; sweep dir {sweep_dir}")
@@ -968,11 +994,12 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     """Hydra task function: one job = one `run_job`. In a multirun a failing job never stops the sweep."""
     hc = HydraConfig.get()
     overrides = list(hc.overrides.task)
+    declared = variant.declared_values(hc.sweeper.get("params"))
     output_dir = hc.runtime.output_dir
     in_process = "BasicLauncher" in str(hc.launcher.get("_target_", ""))
     if hc.mode != RunMode.MULTIRUN:
         try:
-            outcome = run_job(cfg, output_dir=output_dir, overrides=overrides)
+            outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, declared=declared)
         except USER_ERRORS as e:
             _say(f"error: {_one_line(e)}")
             sys.exit(2)
@@ -982,7 +1009,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     num, sweep_dir = hc.job.num, hc.sweep.dir
     show = _progress_enabled() and in_process  # parallel workers: the sweep line only
     try:
-        outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1)
+        outcome = run_job(cfg, output_dir=output_dir, overrides=overrides, show_progress=show, progress_position=1,
+                          declared=declared)
     except USER_ERRORS as e:
         # refused before any run (INVALID), or a folder found full during the run (its run ended FAILED)
         outcome = {"status": "FAILED" if getattr(e, "run_id", None) else "INVALID", "error": _one_line(e)}
@@ -1018,6 +1046,11 @@ def _hydra_message(e: BaseException) -> str:
     from hydra.errors import MissingConfigException
 
     lines = [line.strip() for line in str(e).strip().splitlines() if line.strip()]
+    typo = re.match(r"Could not override '([^']+)'", lines[0]) if lines else None
+    if typo is not None:  # Hydra suggests +key=..., which would add the typo: name the schema's key instead
+        message = unknown_key_message(typo.group(1))
+        if message is not None:
+            return message
     if isinstance(e, MissingConfigException):
         first = lines[0] if lines else type(e).__name__  # the rest lists options and the search path
         if e.options:

@@ -335,3 +335,71 @@ def register_configs() -> None:
     cs.store(name="base_config", node=Config)
     cs.store(group="algorithm", name="algorithm_schema", node=AlgorithmConfig)
     cs.store(group="map", name="map_schema", node=MapConfig)
+
+
+def schema_keys() -> tuple[frozenset[str], frozenset[str]]:
+    """(every dotted key of the `Config` schema, nodes and leaves; the keys of nodes typed Any, under which any
+    key is allowed): what `check_keys` accepts."""
+    import dataclasses
+    import typing
+
+    keys: set[str] = set()
+    free: set[str] = {"hydra"}
+
+    def walk(cls: Any, prefix: str) -> None:
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            key = f"{prefix}{f.name}"
+            keys.add(key)
+            kind = hints.get(f.name, Any)
+            args = [a for a in typing.get_args(kind) if a is not type(None)]
+            inner = args[0] if typing.get_origin(kind) is typing.Union and len(args) == 1 else kind
+            if dataclasses.is_dataclass(inner):
+                walk(inner, key + ".")
+            elif inner is Any:
+                free.add(key)
+
+    walk(Config, "")
+    return frozenset(keys), frozenset(free)
+
+
+def unknown_key_message(key: str) -> str | None:
+    """None when `key` (dotted, as typed without +/~) is a schema key or lies under a free node (``experiment``,
+    ``hydra``); else "config key K: not a config key" with the closest schema key as a suggestion (difflib)."""
+    import difflib
+
+    keys, free = schema_keys()
+    if key in keys or key in free or any(key.startswith(f + ".") for f in free):
+        return None
+    text = f"config key {key}: not a config key"
+    close = difflib.get_close_matches(key, sorted(keys), n=1, cutoff=0.6)
+    if not close:  # a typo in the node name only: match the node, keep the rest
+        head, _, rest = key.partition(".")
+        node = difflib.get_close_matches(head, sorted(k for k in keys if "." not in k), n=1, cutoff=0.6)
+        if node and rest and f"{node[0]}.{rest}" in keys:
+            close = [f"{node[0]}.{rest}"]
+    return text + (f"; did you mean `{close[0]}`?" if close else " (see qpp/config.py for the keys)")
+
+
+def check_keys(cfg: Any) -> None:
+    """ConfigError naming the first key of `cfg` (a composed config) that the schema does not have (added with
+    ``+key=...``, or by a YAML file), with the closest schema key as a suggestion."""
+    keys, free = schema_keys()
+
+    def walk(node: Any, prefix: str) -> None:
+        if prefix in free or (isinstance(node, DictConfig) and node._is_none()):
+            return
+        items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else node.items()
+        for k, v in items:
+            key = f"{prefix}.{k}" if prefix else str(k)
+            leaf = v
+            while key not in keys and isinstance(leaf, (DictConfig, dict)) and len(leaf):  # name the key as typed
+                first = next(iter(leaf.keys()))
+                key, leaf = f"{key}.{first}", leaf[first]
+            message = unknown_key_message(key)
+            if message is not None:
+                raise ConfigError(message)
+            if isinstance(v, (DictConfig, dict)):
+                walk(v, key)
+
+    walk(cfg, "")

@@ -577,6 +577,8 @@ def test_sigterm_ends_the_run_killed(tmp_path):
     ["map=movingai"],
     ["map=movingai", "map.file=/nonexistent/x.map"],
     ["no_such_key=1"],
+    ["+no_such_key=1"],
+    ["+algorithm.alpah=0.5"],
     ["tracking.uri=http://127.0.0.1:9"],
 ], ids=lambda a: " ".join(a))
 def test_bad_input_exits_2_with_one_line_and_no_run(args, tmp_path):
@@ -591,12 +593,14 @@ def test_bad_input_exits_2_with_one_line_and_no_run(args, tmp_path):
 
 
 def test_bad_value_in_a_sweep_exits_2_and_logs_nothing(tmp_path):
-    """A range error in every job of a multirun: each job refused, no run logged, exit status 2."""
+    """A range error in every job of a multirun: the sweep stops before its first job, no run, exit status 2."""
     uri = f"sqlite:///{tmp_path}/s.db"
     proc = run_pipeline(["-m", *TINY, "algorithm.alpha=7", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"],
                         cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "2 failed" in proc.stderr and "algorithm.alpha=7.0: must be in (0, 1]" in proc.stderr
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: job 0 ") and "algorithm.alpha=7.0: must be in (0, 1]" in last, proc.stderr[-2000:]
+    assert "qpp sweep done" not in proc.stderr
     assert all_runs(uri) == []
 
 

@@ -119,3 +119,71 @@ def test_sweeps_run_on_the_qpp_sweeper_and_on_hydras(tmp_path):
         multirun = (tmp_path / sweeper / "multirun.yaml").read_text()
         assert ("QppSweeper" in multirun) == (sweeper == "qpp")
         assert sorted(r.data.tags["qpp.preset"] for r in all_runs(uri)) == ["q", "sspfq"]
+
+
+# --------------------------------------------------------------------------------------------------
+# qpp's own checks on every job before the first (issue 14 section 2)
+
+
+@pytest.mark.parametrize("typed", ["+algoritm.alpha=0.5", "algoritm.alpha=0.5", "+algorithm.alpah=0.5",
+                                   "algorithm.alpah=0.5"])
+def test_a_typo_in_a_key_is_one_line_with_the_schemas_key_and_no_run(typed, tmp_path):
+    """With or without '+': exit 2, one line naming the typed key and suggesting `algorithm.alpha`, no run."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    proc = run_pipeline([typed, "train.max_episodes=5", f"tracking.uri={uri}", f"hydra.run.dir={tmp_path}/run"],
+                        cwd=tmp_path, timeout=120)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    key = typed.lstrip("+").split("=")[0]
+    assert lines == [f"error: config key {key}: not a config key; did you mean `algorithm.alpha`?"], proc.stderr
+    assert all_runs(uri) == []
+
+
+def test_unknown_key_message_suggests_the_closest_schema_key():
+    from qpp.config import unknown_key_message
+
+    assert unknown_key_message("algorithm.alpha") is None
+    assert unknown_key_message("experiment.transfer.source.name") is None  # the experiment node is free
+    assert unknown_key_message("map.random.size") is None  # under an Optional dataclass
+    assert unknown_key_message("train.max_episode").endswith("did you mean `train.max_episodes`?")
+    assert unknown_key_message("algoritm.epsilon.f_e").endswith("did you mean `algorithm.epsilon.f_e`?")
+    assert "did you mean" not in unknown_key_message("zzz")
+
+
+@pytest.mark.parametrize("batch, job, where", [
+    ([["algorithm.alpha=0.25"], ["algorithm.alpha=7"]], 1, "algorithm.alpha=7.0: must be in (0, 1]"),
+    ([["seed=0", "map.moves=4"], ["seed=0", "map.moves=5"]], 1, "map.moves: must be 4 or 8"),
+    ([["algorithm=sspfq", "train.max_episodes=5"], ["algorithm=q", "train.max_episodes=0"]], 1,
+     "train.max_episodes=0: must be >= 1"),
+    ([["seed=0"], ["seed=1", "+algorithm.alpah=0.5"]], 1, "did you mean `algorithm.alpha`?"),
+    ([["map=env1"], ["map=movingai", "map.file=/nonexistent/x.map"]], 1, "/nonexistent/x.map"),
+], ids=["range", "map moves", "train", "typo", "map file"])
+def test_qpp_check_refuses_a_range_or_map_error_in_any_job(hydra_loader, batch, job, where):
+    """Jobs Hydra's check lets through (types are right) but qpp's checks refuse: the error names the job."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra_plugins.qpp_sweeper import job_check, validate_batch
+
+    from qpp.config import ConfigError
+    from qpp.maps import MapError
+
+    loader, master = hydra_loader
+    hydra_sweeper = SimpleNamespace(hydra_context=SimpleNamespace(config_loader=loader), config=master)
+    if "+" not in " ".join(batch[1][-1]):
+        assert _outcome(lambda b: BasicSweeper.validate_batch_is_legal(hydra_sweeper, b), batch) is None
+    validate_batch(loader, master, batch[:job], check=job_check())  # the good jobs pass
+    with pytest.raises((ConfigError, MapError)) as e:
+        validate_batch(loader, master, batch, check=job_check())
+    assert str(e.value).startswith(f"job {job} (") and where in str(e.value)
+
+
+def test_a_range_error_in_one_job_stops_the_sweep_before_the_first_job(tmp_path):
+    """-m experiment=table1 seed=0 algorithm.alpha=0.25,7: exit 2, one error line naming job 1, no run at all."""
+    uri = f"sqlite:///{tmp_path}/s.db"
+    proc = run_pipeline(["-m", "experiment=table1", "seed=0", "algorithm.alpha=0.25,7", "train.max_episodes=20",
+                         f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path, timeout=180)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert lines[-1].startswith("error: job 1 (") and "algorithm.alpha=7.0: must be in (0, 1]" in lines[-1]
+    assert sum(line.startswith("error:") for line in lines) == 1
+    assert all_runs(uri) == []
+    assert not [p for p in (tmp_path / "sw").glob("*") if p.is_dir() and not p.name.startswith(".")]

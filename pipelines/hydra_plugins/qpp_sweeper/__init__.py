@@ -12,6 +12,10 @@ it for real). `QppSweeper` keeps that guarantee and Hydra's error messages, and 
   full compose does last), which type-checks them against the schema and raises the same errors;
 * a job with anything else (``+key``, ``~key``, ``hydra.*`` keys, package overrides) is composed in full.
 
+Then every job's composed config goes through qpp's own checks (`job_check`: unknown keys, ranges, names and
+the map, as `pipelines.train.check_config` does in the job), so that a bad value in any job stops the sweep
+before its first job.
+
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
 sweeper's. Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
 
@@ -24,13 +28,13 @@ from the `BasicSweeper` of before the scan fails in ``super().__init__``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from omegaconf import DictConfig
 
-__all__ = ["QppSweeper", "validate_batch"]
+__all__ = ["QppSweeper", "job_check", "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
@@ -38,7 +42,7 @@ class QppSweeper(BasicSweeper):
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         assert self.hydra_context is not None and self.config is not None
-        validate_batch(self.hydra_context.config_loader, self.config, batch)
+        validate_batch(self.hydra_context.config_loader, self.config, batch, check=job_check())
 
 
 def _is_value_override(override: Any, is_group: Any) -> bool:
@@ -50,9 +54,11 @@ def _is_value_override(override: Any, is_group: Any) -> bool:
     return isinstance(override.value(), dict) or not is_group(override.key_or_group)
 
 
-def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Sequence[str]]) -> None:
+def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Sequence[str]],
+                   check: Callable[[int, Sequence[str], DictConfig], None] | None = None) -> None:
     """Raise what composing each job of `batch` would raise (Hydra's exception and message), composing
-    in full only the first job of each combination of config-group overrides (see the module doc)."""
+    in full only the first job of each combination of config-group overrides (see the module doc); then
+    ``check(job number, overrides, composed config)`` on each job (`job_check`: qpp's own checks)."""
     from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -66,14 +72,44 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
         return groups[key]
 
     composed: dict[tuple[str, ...], DictConfig] = {}
-    for overrides in batch:
+    for num, overrides in enumerate(batch):
         parsed = parser.parse_overrides(list(overrides))
         values = [o for o in parsed if _is_value_override(o, is_group)]
         shape = tuple(o.input_line for o in parsed if not _is_value_override(o, is_group))
         cfg = composed.get(shape)
         if cfg is None or apply is None:
-            composed.setdefault(shape, loader.load_sweep_config(master_config=master_config,
-                                                                sweep_overrides=list(overrides)))
+            cfg = loader.load_sweep_config(master_config=master_config, sweep_overrides=list(overrides))
+            composed.setdefault(shape, cfg)
         else:
             apply(values, cfg)
+        if check is not None:
+            check(num, overrides, cfg)
+
+
+def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
+    """``check(num, overrides, cfg)``: `pipelines.train.check_config` on a job's composed config (ranges, keys,
+    names, the map), raising its error with the job's number and overrides; maps are loaded once per config."""
+    from omegaconf import OmegaConf, open_dict, read_write
+
+    from pipelines.train import USER_ERRORS, check_config
+    from qpp.maps import load_map
+
+    grids: dict[str, Any] = {}
+
+    def cached_map(map_cfg: Any) -> Any:
+        text = OmegaConf.to_yaml(map_cfg, resolve=True) if OmegaConf.is_config(map_cfg) else repr(map_cfg)
+        if text not in grids:
+            grids[text] = load_map(map_cfg)
+        return grids[text]
+
+    def check(num: int, overrides: Sequence[str], cfg: DictConfig) -> None:
+        job = cfg.copy()
+        with read_write(job), open_dict(job):
+            job.pop("hydra", None)
+        try:
+            check_config(job, maps=cached_map)
+        except USER_ERRORS as e:
+            raise type(e)(f"job {num} ({' '.join(overrides)}): {e} (the sweep stopped before its first job)") from None
+
+    return check
 
