@@ -24,8 +24,8 @@ reproduce: install  ## Tables 1-4 (50 seeds each, parallel workers) into the emb
 study: install  ## every experiment of the committed report (resumable: finished runs are skipped), then the report
 	$(BIN)/python -m pipelines.reproduce --all
 
-report: install  ## regenerate reports/ from the runs in the store
-	$(BIN)/python -m pipelines.report
+report: install  ## regenerate reports/ from the runs in the store (refuses to lose sections: FORCE=1 replaces anyway)
+	$(BIN)/python -m pipelines.report report.out=reports $(if $(FORCE),report.force=true)
 
 test: install  ## the fast suite (slow tests are marked and skipped)
 	$(BIN)/python -m pytest -q

@@ -1,7 +1,11 @@
 """Report stage: the runs in the MLflow store -> ``reports/REPORT.md``, ``reports/figures/``, ``reports/tables/``.
 
-    python -m pipelines.report
+    python -m pipelines.report                      # writes outputs/report/<time>/ and prints the path
+    python -m pipelines.report report.out=reports   # replaces the committed reports/ (make reproduce, make report)
     python -m pipelines.report report.experiments=[table1,table2] report.out=/tmp/rep tracking.uri=sqlite:////abs/mlflow.db
+
+``report.out`` must be a folder the report owns (new, empty, or a previous report's); a report that would lose
+sections of the one it replaces is refused unless ``report.force=true``.
 
 `qpp.report.build_report` is the pure function (tests call it directly); `main` is the thin ``@hydra.main``
 task function over it; `cli` turns user mistakes (an empty store, an experiment without runs, an
@@ -15,6 +19,7 @@ import os
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 import shlex  # noqa: E402
+import shutil  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -47,16 +52,22 @@ def main(cfg: DictConfig) -> None:
     from qpp import tracking
     from qpp.report import ReportError, build_report
 
-    command = shlex.join(["python", "-m", "pipelines.report", *HydraConfig.get().overrides.task])
+    hc = HydraConfig.get()
+    command = shlex.join(["python", "-m", "pipelines.report", *hc.overrides.task])
     r = cfg.report
+    fresh = r.get("out") is None  # this run's own folder, outputs/report/<time>/ (Hydra made it)
+    out = Path(hc.runtime.output_dir if fresh else str(r.out)).expanduser().absolute()
     try:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
-        report = build_report(uri, Path(str(r.out)).expanduser().absolute(),
-                              experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
-                              seed=int(r.seed), command=command)
+        report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
+                              seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh)
     except (ReportError, tracking.TrackingError) as e:
         _say(f"error: {e}")
+        if fresh:
+            shutil.rmtree(out, ignore_errors=True)  # no half-made report folder
         sys.exit(2)
+    for line in report.refusals:
+        _say(f"refused: {line}")
     missing = f"; partial, missing or incomplete: {', '.join(report.missing)}" if report.missing else ""
     _say(f"report: {report.path} ({len(report.figures)} figures, {len(report.tables)} tables{missing})")
 

@@ -6,7 +6,9 @@
 
 Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
 launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
-so an interrupted reproduction resumes where it stopped. The report stage then rewrites ``reports/``.
+so an interrupted reproduction resumes where it stopped. The report stage then rewrites ``reports/``
+(``report.out=reports``; it refuses to replace a committed report with one that would lose sections, e.g.
+after ``--experiments table1``: ``--force`` replaces it anyway, ``--report-out DIR`` writes elsewhere).
 Prints the wall time of every stage and where the report is.
 """
 
@@ -31,6 +33,25 @@ def run(cmd: list[str]) -> int:
     return subprocess.call(cmd, cwd=ROOT)
 
 
+def report(out: str, force: bool) -> tuple[int, Path | None]:
+    """The report stage into `out`; when it refuses to replace a fuller report there (a fresh clone's store
+    lacks the committed report's other sweeps), the report goes to its own outputs/report/<time>/ instead.
+    Returns (exit status, REPORT.md written or None)."""
+    cmd = [sys.executable, "-m", "pipelines.report", f"report.out={out}", *(["report.force=true"] if force else [])]
+    print("+ " + " ".join(cmd), flush=True)
+    proc = subprocess.run(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    sys.stderr.write(proc.stderr)
+    if proc.returncode == 2 and "error: not replacing the report" in proc.stderr:
+        print(f"{out}/ kept (see the line above; --force replaces it); writing this report to its own folder",
+              flush=True)
+        cmd = cmd[:3]
+        print("+ " + " ".join(cmd), flush=True)
+        proc = subprocess.run(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
+        sys.stderr.write(proc.stderr)
+    written = [line.split()[1] for line in proc.stderr.splitlines() if line.startswith("report: ")]
+    return proc.returncode, Path(written[-1]) if written and proc.returncode == 0 else None
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
     parser.add_argument("--experiments", nargs="+", default=None, help="experiments to run (default: Tables 1-4)")
@@ -38,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers per sweep")
     parser.add_argument("--serial", action="store_true", help="run the sweeps in one process (basic launcher)")
     parser.add_argument("--no-report", action="store_true")
+    parser.add_argument("--report-out", default="reports", help="report folder (default: reports/)")
+    parser.add_argument("--force", action="store_true", help="replace the report even if it would lose sections")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
     args = parser.parse_args(argv)
     os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
@@ -45,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     timings: list[tuple[str, float, int]] = []
     failed = 0
+    written = None
     if args.all and args.experiments:
         parser.error("--all and --experiments exclude each other")
     names = STUDY if args.all else (args.experiments or TABLES)
@@ -56,15 +80,15 @@ def main(argv: list[str] | None = None) -> int:
         failed += code != 0
     if not args.no_report:
         t0 = time.perf_counter()
-        code = run([sys.executable, "-m", "pipelines.report"])
+        code, written = report(args.report_out, args.force)
         timings.append(("report", time.perf_counter() - t0, code))
         failed += code != 0
     print("\nwall time per stage:")
     for name, seconds, code in timings:
         print(f"  {name:10s} {seconds:8.1f} s{'' if code == 0 else f'  (exit {code})'}")
     print(f"  {'total':10s} {sum(t for _, t, _ in timings):8.1f} s")
-    if not args.no_report:
-        print(f"report: {ROOT / 'reports' / 'REPORT.md'}")
+    if not args.no_report and written is not None:
+        print(f"report: {written}")
     return 1 if failed else 0
 
 

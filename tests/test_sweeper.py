@@ -185,5 +185,9 @@ def test_a_range_error_in_one_job_stops_the_sweep_before_the_first_job(tmp_path)
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert lines[-1].startswith("error: job 1 (") and "algorithm.alpha=7.0: must be in (0, 1]" in lines[-1]
     assert sum(line.startswith("error:") for line in lines) == 1
+    # table1 declares neither alpha: warned once, before any job, with the keys and where else to write
+    warnings = [i for i, line in enumerate(lines) if line.startswith("warning: this sweep writes variants")]
+    assert len(warnings) == 1 and "algorithm.alpha=0.25,7" in lines[warnings[0]], proc.stderr[-2000:]
+    assert "tracking.experiment=table1_alpha" in lines[warnings[0]] and warnings[0] < len(lines) - 1
     assert all_runs(uri) == []
     assert not [p for p in (tmp_path / "sw").glob("*") if p.is_dir() and not p.name.startswith(".")]

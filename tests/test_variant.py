@@ -83,3 +83,144 @@ def test_every_run_is_tagged_with_its_variant(tmp_store):
     assert tags["qpp.variant"] == variant.variant_id(_params("experiment=table1", "algorithm=q",
                                                               "train.max_episodes=20"))
     assert tags["qpp.overrides"] == "train.max_episodes=20"
+
+
+# --------------------------------------------------------------------------------------------------
+# The report: one variant per table and preset, the others apart (the contamination cases of issues 13-14)
+
+import re  # noqa: E402
+
+import pandas as pd  # noqa: E402
+
+from test_report import md_tables, section  # noqa: E402
+
+TABLE1 = {"algorithm": "q,q_pathnum", "map": "env1", "seed": "range(0,50)"}
+"""conf/experiment/table1.yaml's declared sweep (hydra.sweeper.params)."""
+
+
+def _job(uri: str, *overrides: str) -> dict:
+    """One job as a sweep of experiment=table1 runs it: the overrides as typed, the experiment's declaration."""
+    from pipelines.train import run_job
+
+    typed = ["experiment=table1", *overrides]
+    out = run_job(compose_config([*typed, f"tracking.uri={uri}"]), show_progress=False, overrides=typed,
+                  declared=variant.declared_values(TABLE1))
+    assert out["status"] == "FINISHED"
+    return out
+
+
+def _table1(report) -> tuple[str, list]:
+    text = section(report.markdown, "## Table 1")
+    return text, md_tables(text)
+
+
+@pytest.fixture(scope="module")
+def contaminated(tmp_path_factory):
+    """Table 1 (q, q_pathnum, seeds 0-1) and its report; then alpha=0.25 runs into table1, a max_episodes=50 smoke
+    run of seed 0, and alpha=0.9 runs written elsewhere (tracking.experiment=mine); and the report again."""
+    from qpp.report import build_report
+
+    root = tmp_path_factory.mktemp("variants")
+    uri = f"sqlite:///{root}/mlflow.db"
+    for preset in ("q", "q_pathnum"):
+        for seed in (0, 1):
+            _job(uri, f"algorithm={preset}", "map=env1", f"seed={seed}")
+    before = build_report(uri, root / "before", experiments=["table1"], bootstrap=200)
+    for preset in ("q", "q_pathnum"):
+        for seed in (0, 1):
+            _job(uri, f"algorithm={preset}", "map=env1", f"seed={seed}", "algorithm.alpha=0.25")
+    _job(uri, "algorithm=q", "map=env1", "seed=0", "train.max_episodes=50")
+    for seed in (0, 1):
+        _job(uri, "algorithm=q", "map=env1", f"seed={seed}", "algorithm.alpha=0.9", "tracking.experiment=mine")
+    after = build_report(uri, root / "after", experiments=["table1"], bootstrap=200)
+    return before, after
+
+
+def test_other_variants_leave_table1_unchanged(contaminated):
+    """alpha=0.25 runs into table1, a 50-episode smoke run of seed 0 and alpha=0.9 runs elsewhere: Table 1's
+    numbers (both tables: the paper's columns and the details) are exactly those of the declared runs alone."""
+    before, after = contaminated
+    text_before, tables_before = _table1(before)
+    text_after, tables_after = _table1(after)
+    assert tables_after[:2] == tables_before[:2]
+    rows = {r["preset"]: r for r in tables_after[1]}
+    assert rows["q"]["runs"] == "2" and rows["q_pathnum"]["runs"] == "2"
+    assert "Refused" not in text_after
+    counts = {r["experiment"]: r for r in md_tables(after.markdown)[0]}
+    assert counts["table1"]["superseded"] == "0" and counts["table1"]["other variants"] == "5"
+
+
+def test_the_new_variants_are_shown_apart_by_name(contaminated):
+    _, after = contaminated
+    text, tables = _table1(after)
+    assert "Other variants in experiment table1" in text
+    others = {r["variant"]: r for r in tables[-1]}
+    assert set(others) == {"q (alpha=0.25)", "q_pathnum (alpha=0.25)", "q (train.max_episodes=50)"}
+    assert others["q (alpha=0.25)"]["runs"] == "2" and others["q (train.max_episodes=50)"]["runs"] == "1"
+    assert "alpha=0.9" not in text  # written to another experiment: not part of table1
+
+
+def test_the_table_lists_the_keys_that_differ_among_its_runs(contaminated):
+    _, after = contaminated
+    text, _ = _table1(after)
+    line = next(x for x in text.splitlines() if x.startswith("Config keys whose values differ"))
+    keys = re.findall(r"(?:^|; |: )([a-z_.]+) \(", line)
+    assert "algorithm.name" in keys and "algorithm.epsilon.schedule" in keys and "seed" in keys
+    assert "algorithm.alpha" not in keys and "train.max_episodes" not in keys
+
+
+def _synthetic(rows: list[tuple[str, int, dict]]) -> pd.DataFrame:
+    """FINISHED table1 runs (preset, episodes, params) with the columns of load_runs and no qpp.overrides tag."""
+    out = []
+    for i, (preset, episodes, params) in enumerate(rows):
+        out.append({"run_id": f"r{i}", "experiment_id": "1", "mlflow_experiment": "table1", "status": "FINISHED",
+                    "start_time": pd.Timestamp("2026-01-01", tz="UTC") + pd.Timedelta(seconds=i),
+                    "tags.qpp.experiment": "table1", "tags.qpp.preset": preset, "tags.qpp.map": "env1",
+                    "tags.qpp.seed": str(i), "metrics.converged": 1.0, "metrics.episodes_to_convergence": float(episodes),
+                    "metrics.n_episodes": float(episodes + 9), "params.seed": str(i), "params.map.name": "env1",
+                    **{f"params.{k}": v for k, v in params.items()}})
+    return pd.DataFrame(out)
+
+
+Q = {"algorithm.name": "q"}
+QP = {"algorithm.name": "q_pathnum", "algorithm.epsilon.schedule": "pathnum"}
+
+
+def test_a_table_whose_runs_of_one_preset_differ_in_a_deciding_key_is_refused(tmp_path):
+    """Older runs without the overrides tag, two caps, neither the declared one: one line naming key and counts."""
+    from qpp.report import build_report
+
+    frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q", 310, {**Q, "train.max_episodes": "280"}),
+                        ("q", 320, {**Q, "train.max_episodes": "300"}), ("q_pathnum", 200, QP)])
+    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100)
+    text = section(report.markdown, "## Table 1")
+    refused = [x for x in text.splitlines() if x.startswith("**Refused:**")]
+    assert len(refused) == 1 and "train.max\\_episodes (280: 2 runs, 300: 1 run)" in refused[0]
+    assert md_tables(text) == []  # no numbers
+    assert len(report.refusals) == 1 and report.refusals[0].startswith("Table 1")
+
+
+def test_a_table_whose_presets_ran_with_different_settings_is_refused(tmp_path):
+    from qpp.report import build_report
+
+    frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q", 310, {**Q, "train.max_episodes": "280"}),
+                        ("q_pathnum", 200, {**QP, "train.max_episodes": "500"})])
+    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100)
+    text = section(report.markdown, "## Table 1")
+    assert "**Refused:**" in text and "train.max\\_episodes (280: 2 runs, 500: 1 run)" in text
+
+
+def test_one_variant_of_older_runs_is_used_and_the_declared_one_wins_over_the_others(tmp_path):
+    """Runs without tags: a cell of one variant is used as it is; of two, the declared one (composed) is used."""
+    from qpp.report import build_report
+
+    frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q_pathnum", 200, {**QP, "train.max_episodes": "280"})])
+    text = section(build_report(frame, tmp_path / "a", experiments=["table1"], bootstrap=100).markdown, "## Table 1")
+    assert "**Refused:**" not in text
+    q, qp = (_params("experiment=table1", f"algorithm={p}") for p in ("q", "q_pathnum"))  # every param, as logged
+    frame = _synthetic([("q", 300, q), ("q", 301, q), ("q", 900, {**q, "algorithm.alpha": "0.9"}), ("q_pathnum", 200, qp)])
+    report = build_report(frame, tmp_path / "b", experiments=["table1"], bootstrap=100)
+    text = section(report.markdown, "## Table 1")
+    rows = {r["preset"]: r for r in md_tables(text)[1]}
+    assert rows["q"]["runs"] == "2" and rows["q"]["median"] == "300.5"
+    assert {r["variant"] for r in md_tables(text)[-1]} == {"q (alpha=0.9)"}

@@ -24,13 +24,15 @@ from urllib.parse import urlparse, urlunparse
 import pandas as pd
 
 from qpp.report import figures
-from qpp.report.core import Context, Section
+from qpp.report.core import CONF_DIR, Context, Section
 from qpp.report.load import ReportError, Store, check_store, load_runs, metric, normalize
 from qpp.report.md import esc, esc_prose, slug, table
+from qpp.report.owner import MARKER, check_owner, going, marker_text
 from qpp.report.readings import READINGS, run_values
 from qpp.report.robust import criteria_section, design_breaks_section, readings_section, table4_family_section
 from qpp.report.studies import movingai_section, scaling_section
 from qpp.report.tables import ablation_section, baselines_section, maps_section, paper_sections
+from qpp.report.variants import OTHER, REFUSED, select as select_variants
 
 __all__ = ["OWNED", "Report", "SECTIONS", "build_report", "safe_uri"]
 
@@ -42,7 +44,7 @@ SECTIONS: list[Callable[[Context], Section]] = [
 ]
 """The report's sections, in order."""
 
-OWNED = ("REPORT.md", "figures", "tables")
+OWNED = ("REPORT.md", "figures", "tables", MARKER)
 """What the report writes in ``<out>``; anything else there is kept."""
 
 EXPECTED_METRICS = ("converged", "optimal_length", "path_optimal", "train_seconds", "env_steps",
@@ -66,6 +68,11 @@ class Report:
     @property
     def path(self) -> Path:
         return self.out / "REPORT.md"
+
+    @property
+    def refusals(self) -> list[str]:
+        """One line per section that refused its runs because they mix configs."""
+        return [s.refusal for s in self.sections if s.status == "refused" and s.refusal]
 
     @property
     def missing(self) -> list[str]:
@@ -105,7 +112,8 @@ def _counts(runs: pd.DataFrame) -> pd.DataFrame:
             "used": int(part["used"].sum()), "FAILED": int((ex == "FAILED").sum()),
             "KILLED": int((ex == "KILLED").sum()), "RUNNING": int((ex == "RUNNING").sum()),
             "superseded": int((ex == "superseded").sum()),
-            "other": int((~ex.isin(["", "FAILED", "KILLED", "RUNNING", "superseded"])).sum()),
+            "variants": int(ex.isin([OTHER, REFUSED]).sum()),
+            "other": int((~ex.isin(["", "FAILED", "KILLED", "RUNNING", "superseded", OTHER, REFUSED])).sum()),
             "presets": ", ".join(f"{p} ({n})" for p, n in used["preset"].value_counts().sort_index().items()),
         })
     return pd.DataFrame(rows)
@@ -135,7 +143,7 @@ def _header(ctx: Context, counts: pd.DataFrame, command: str, uri: str | None, c
             sections: list[Section]) -> list[str]:
     shown = counts if ctx.selected is None else counts[counts["experiment"].isin(ctx.selected)]
     rows = [[esc(r.experiment), esc(r.mlflow), str(r.used), str(r.FAILED), str(r.KILLED), str(r.RUNNING),
-             str(r.superseded), esc(r.presets) or "–"] for r in shown.itertuples()]
+             str(r.superseded), str(r.variants), esc(r.presets) or "–"] for r in shown.itertuples()]
     lines = [
         "# Reproduction report: Chen & Wang, path planning with improved Q-learning",
         "",
@@ -150,10 +158,12 @@ def _header(ctx: Context, counts: pd.DataFrame, command: str, uri: str | None, c
         "",
         "Runs per experiment: only FINISHED runs are used; FAILED, KILLED and RUNNING runs are excluded and "
         "counted, and so is a superseded run (tagged qpp.superseded\\_by after a rerun, or an older FINISHED run "
-        "of the same experiment, preset, map, scenario and seed as a newer one).",
+        "of the same experiment, preset, map, scenario, variant and seed as a newer one). Per experiment, preset "
+        "and map one variant (config but the seed) is used, the experiment's declared one; FINISHED runs of "
+        "other variants are counted under \"other variants\" and shown apart in their section.",
         "",
         table(["experiment", "MLflow experiment", "used (FINISHED)", "FAILED", "KILLED", "RUNNING", "superseded",
-               "presets (used runs)"], rows, ["l", "l", "r", "r", "r", "r", "r", "l"]),
+               "other variants", "presets (used runs)"], rows, ["l", "l", "r", "r", "r", "r", "r", "r", "l"]),
         "",
     ]
     other = shown["other"].sum() if len(shown) else 0
@@ -226,6 +236,7 @@ def _write(tmp: Path, markdown: str, sections: list[Section]) -> tuple[list[Path
             frame.to_csv(path, index=False)
             tabs.append(path)
     (tmp / "REPORT.md").write_text(markdown, encoding="utf-8")
+    (tmp / MARKER).write_text(marker_text(sections), encoding="utf-8")
     return figs, tabs
 
 
@@ -289,16 +300,23 @@ def build_report(
     tracking_uri: str | None = None,
     command: str | None = None,
     now: _dt.datetime | None = None,
+    force: bool = False,
+    owned: bool = False,
 ) -> Report:
     """Write the report of the runs in `source` into `out_dir`; return what was written.
 
     `source` is a tracking URI, or a runs frame in the columns of ``mlflow.search_runs`` (or `load_runs`),
     in which case `tracking_uri` (optional) is where series and artifacts are fetched from. `experiments`
     limits the report to those experiments (None: all in the store); `bootstrap` and `seed` set the
-    bootstrap intervals. Raises `ReportError` for an empty store, a requested experiment without runs, or an
-    unwritable output folder.
+    bootstrap intervals. Raises `ReportError` for an empty store, a requested experiment without runs, an
+    unwritable output folder, a folder the report does not own (`qpp.report.owner.check_owner`; `owned`: the
+    caller made it for this report), or one holding a report with sections that this one would lose (unless
+    `force`).
     """
     from qpp import tracking
+
+    if not owned:
+        check_owner(Path(out_dir))
 
     if isinstance(source, pd.DataFrame):
         uri = check_store(tracking_uri) if tracking_uri else None
@@ -310,11 +328,13 @@ def build_report(
     if "status" not in frame.columns and not frame.empty:
         raise ReportError("the runs frame has no 'status' column (expected mlflow.search_runs columns)")
     runs = normalize(frame) if not frame.empty else frame.assign(experiment=[], used=[], excluded=[])
+    selection = select_variants(runs, CONF_DIR) if not runs.empty else None
     _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
                      else "the given runs frame")
     store = Store(uri) if uri else None
     try:
-        ctx = Context(runs=runs, selected=selected, store=store, n_boot=int(bootstrap), seed=int(seed))
+        ctx = Context(runs=runs, selected=selected, store=store, n_boot=int(bootstrap), seed=int(seed),
+                      selection=selection)
         sections = [_run_section(fn, ctx) for fn in SECTIONS]
         counts = _counts(runs)
         date = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y-%m-%d %H:%M UTC")
@@ -325,6 +345,11 @@ def build_report(
             parts += [s.markdown.rstrip("\n"), ""]
         parts += _readings(ctx)
         markdown = "\n".join(parts).rstrip("\n") + "\n"
+        lost = going(Path(out_dir), sections)
+        if lost and not force:
+            raise ReportError(f"not replacing the report in {Path(out_dir).absolute()}: it has results that this one "
+                              f"would not ({'; '.join(lost)}); write elsewhere (report.out=...), or add "
+                              "report.force=true to replace it")
         figs, tabs = write_atomically(Path(out_dir), lambda tmp: _write(tmp, markdown, sections))
     finally:
         if store is not None:

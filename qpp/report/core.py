@@ -19,10 +19,11 @@ import pandas as pd
 from qpp.report import stats
 from qpp.tracking import project_root
 from qpp.report.load import Store, metric
-from qpp.report.md import esc, fmt, fmt_ci, fmt_int
+from qpp.report.md import esc, fmt, fmt_ci, fmt_int, table
+from qpp.report.variants import OTHER, Selection, differing_keys
 
-__all__ = ["CONF_DIR", "Context", "Section", "VariantStats", "converged_text", "representative_run",
-           "variant_stats"]
+__all__ = ["CONF_DIR", "Context", "Section", "VariantStats", "converged_text", "differing_text", "others_lines",
+           "representative_run", "variant_stats"]
 
 CONF_DIR = project_root() / "conf"
 """The project's conf/ folder (to tell whether an experiment config exists, and for the maps of Figure 1)."""
@@ -40,7 +41,9 @@ class Section:
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
     """File stem (in tables/, as CSV) -> the section's numbers at full precision."""
     status: str = "ok"
-    """'ok', 'partial', 'not run', 'no finished runs' or 'not selected'."""
+    """'ok', 'partial', 'not run', 'no finished runs', 'refused' (its runs mix configs) or 'not selected'."""
+    refusal: str | None = None
+    """Why the section refused its runs (status 'refused'): one line."""
     headline: str | None = None
     """One line for the report's headline (the paper tables)."""
 
@@ -57,6 +60,8 @@ class Context:
     """Series and artifacts (None when the report is built from a frame without a store)."""
     n_boot: int = 10000
     seed: int = 0
+    selection: Selection | None = None
+    """Which variant each experiment, preset and map uses (`qpp.report.variants.select`); None: not selected."""
 
     @property
     def used(self) -> pd.DataFrame:
@@ -70,6 +75,21 @@ class Context:
         """Used runs of experiment `name` (possibly empty)."""
         used = self.used
         return used[used["experiment"] == name]
+
+    def others(self, name: str, presets: Sequence[str] | None = None) -> pd.DataFrame:
+        """FINISHED runs of experiment `name` (of `presets`) left out as another variant than the one used."""
+        runs = self.runs[(self.runs["experiment"] == name) & (self.runs["excluded"] == OTHER)]
+        return runs if presets is None else runs[runs["preset"].isin(presets)]
+
+    def refusal(self, name: str, presets: Sequence[str]) -> str | None:
+        """The refusal line of the first of `presets` whose runs in experiment `name` mix configs, else None."""
+        refusals = self.selection.refusals if self.selection is not None else {}
+        return next((refusals[(name, p)] for p in presets if (name, p) in refusals), None)
+
+    def refused(self, key: str, title: str, line: str, heading: str = "##") -> Section:
+        """The section of a table whose runs mix configs: one line, no numbers."""
+        return Section(key, title, f"{heading} {title}\n\n**Refused:** {esc(line)}.\n", status="refused",
+                       refusal=f"{title}: {line}")
 
     def rng(self, *labels: Any) -> np.random.Generator:
         return stats.rng(self.seed, *[str(x) for x in labels])
@@ -225,3 +245,25 @@ def seeds_text(runs: pd.DataFrame) -> str:
 
 def ci_text(v: VariantStats) -> str:
     return fmt_ci(v.summary.ci)
+
+
+def differing_text(runs: pd.DataFrame) -> str:
+    """The line listing every config key whose values differ among the runs a section used."""
+    keys = differing_keys(runs)
+    if not keys:
+        return "Config keys whose values differ among the runs used: none."
+    return "Config keys whose values differ among the runs used: " + "; ".join(esc(k) for k in keys) + "."
+
+
+def others_lines(ctx: Context, name: str, presets: Sequence[str] | None = None, what: str = "the table") -> list[str]:
+    """A table of the other variants of experiment `name` (runs left out of `what`), or nothing."""
+    others = ctx.others(name, presets)
+    if others.empty:
+        return []
+    rows = []
+    for label, part in others.groupby("variant_label", sort=True):
+        v = variant_stats(ctx, part, str(part["preset"].iloc[0]), f"{name} other {label}")
+        rows.append([esc(label), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.sd), seeds_text(part)])
+    return [f"Other variants in experiment {esc(name)}, kept apart from {what} (another config than the one "
+            "used; named by the keys that differ):", "",
+            table(["variant", "runs", "converged", "mean", "SD", "seeds"], rows, ["l", "r", "l", "r", "r", "l"]), ""]

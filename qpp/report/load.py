@@ -10,8 +10,10 @@ artifact) and artifacts on demand.
 
 Which runs are used: FINISHED runs only; FAILED, KILLED and RUNNING runs (and deleted runs, which MLflow
 hides) are excluded and counted; a FINISHED run tagged ``qpp.superseded_by`` (an older run after a
-``rerun=true``), or one of the same experiment, preset, map, scenario and seed as a newer FINISHED run, is
-excluded and counted as superseded.
+``rerun=true``), or one of the same experiment, preset, map, scenario, variant and seed as a newer FINISHED
+run, is excluded and counted as superseded. A run's variant (column ``variant``) is read from its params
+(`qpp.report.variants.variant_ids`): runs of another config never supersede each other, and
+`qpp.report.variants.select` then keeps one variant per experiment, preset and map.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from qpp.report.variants import variant_ids  # noqa: E402
 
 __all__ = ["OUTCOMES", "STATUSES", "ReportError", "Store", "check_store", "load_runs", "metric", "normalize", "param"]
 
@@ -158,10 +162,12 @@ def _first(*series: pd.Series, default: str) -> pd.Series:
 def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     """`frame` (``load_runs`` or ``mlflow.search_runs`` columns) with the report's columns added.
 
-    * ``experiment``: tag qpp.experiment, else the MLflow experiment's name (column ``mlflow_experiment``,
-      or ``experiment_name``, else the experiment id);
+    * ``experiment``: the MLflow experiment's name (column ``mlflow_experiment`` or ``experiment_name``; runs
+      written elsewhere with ``tracking.experiment=...`` belong there), else tag qpp.experiment, else the
+      experiment id;
     * ``preset`` (tag qpp.preset, else param algorithm.name), ``map`` (tag qpp.map, else param map.name),
-      ``seed`` (tag qpp.seed, else param seed; nullable integer);
+      ``seed`` (tag qpp.seed, else param seed; nullable integer); ``variant`` (the id of its config but the
+      seed, from its params; '' without params);
     * ``episodes``: episodes_to_convergence of converged runs (NaN otherwise); ``outcome``: one of OUTCOMES;
       ``censor_at``: metric n_episodes (else param train.max_episodes) of censored runs: where they stopped;
     * ``used``: FINISHED and not superseded; ``excluded``: why not ('' when used).
@@ -172,16 +178,21 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
             df[col] = None
     if "start_time" not in df.columns:
         df["start_time"] = pd.NaT
+    named = "mlflow_experiment" in df.columns or "experiment_name" in df.columns
     name = df["mlflow_experiment"] if "mlflow_experiment" in df.columns else (
         df["experiment_name"] if "experiment_name" in df.columns else df["experiment_id"].astype(str))
     df["mlflow_experiment"] = name.astype(str)
     tag_exp = _tag(df, "qpp.experiment")
     tag_exp = tag_exp.where(tag_exp != "none", None)
-    df["experiment"] = _first(tag_exp, df["mlflow_experiment"], default="default")
+    if named:
+        df["experiment"] = _first(name.where(name.notna() & (name.astype(str) != ""), None), tag_exp, default="default")
+    else:
+        df["experiment"] = _first(tag_exp, df["mlflow_experiment"], default="default")
     df["preset"] = _first(_tag(df, "qpp.preset"), param(df, "algorithm.name"), default="unknown")
     df["map"] = _first(_tag(df, "qpp.map"), param(df, "map.name"), default="unknown")
     seed = _tag(df, "qpp.seed").where(lambda s: s.notna(), param(df, "seed"))
     df["seed"] = pd.to_numeric(seed, errors="coerce").astype("Int64")
+    df["variant"] = variant_ids(df)
 
     conv = metric(df, "converged")
     e = metric(df, "episodes_to_convergence")
@@ -197,10 +208,7 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     df["excluded"] = np.where(df["status"] == "FINISHED", "", df["status"].fillna("UNKNOWN").astype(str))
     superseded = _tag(df, "qpp.superseded_by").notna() & (df["excluded"] == "")
     df.loc[superseded, "excluded"] = "superseded"
-    ident = ["experiment", "preset", "map", "seed"]
-    if "tags.qpp.variant" in df.columns:  # a run supersedes only older runs of its own variant
-        df["_id.variant"] = df["tags.qpp.variant"].astype(str)
-        ident.append("_id.variant")
+    ident = ["experiment", "preset", "map", "seed", "variant"]
     for p in IDENTITY_PARAMS:
         col = f"params.{p}"
         if col in df.columns:

@@ -7,16 +7,18 @@ section that says "not run" and the command that runs it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
-from qpp.report.core import (Context, Section, VariantStats, converged_text, known_text, optimal_text,
-                             representative_run, seeds_text, stats_cells, variant_stats)
+from qpp.report.core import (Context, Section, VariantStats, converged_text, differing_text, known_text,
+                             optimal_text, others_lines, representative_run, seeds_text, stats_cells, variant_stats)
 from qpp.report.load import param
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, slug, table
+from qpp.report.variants import mixed_keys, run_params
 from qpp.report.paper import (ABLATION_LADDER, ABLATION_LOO, BASELINE_ORDER, BASELINES, LADDER, LOO, LOO_FULL,
                               PAPER_RUNS, TABLES, Rung, TableSpec)
 
@@ -144,12 +146,24 @@ def _restrict(runs: pd.DataFrame, column: str, wanted: Any, what: str, notes: li
     return kept
 
 
-def _mixed_caps(runs: pd.DataFrame, notes: list[str]) -> None:
-    caps = param(runs, "train.max_episodes").dropna().astype(str)
-    if caps.nunique() > 1:
-        notes.append("These runs mix train.max_episodes values (" +
-                     ", ".join(f"{esc(v)}: {n} runs" for v, n in caps.value_counts().items()) +
-                     "); censoring points differ.")
+def _mixed(runs: pd.DataFrame, presets: Sequence[str], experiment: str) -> str | None:
+    """Why a table's runs cannot be compared (None when they can): a preset with runs of two variants, or
+    presets that differ in a shared key (train, convergence, map, transfer source)."""
+    firsts, counts, by = [], [], []
+    for p in presets:
+        part = runs[runs["preset"] == p]
+        if part["variant"].nunique() > 1:  # the selection keeps one variant per map: two maps of one name
+            keys = mixed_keys([run_params(r) for r in part.filter(like="params.").to_dict("records")])
+            return f"the runs of {p} in {experiment} differ in {'; '.join(keys) or 'their map'}"
+        if len(part):
+            firsts.append(run_params(part.filter(like="params.").iloc[0].to_dict()))
+            counts.append(len(part))
+            by.append(p)
+    keys = mixed_keys(firsts, counts, only=("train.", "convergence.", "map.", "experiment.transfer."))
+    if keys:
+        return (f"its presets ({', '.join(by)}) were run with different settings: {'; '.join(keys)}; run them "
+                f"with the same settings (python -m pipelines.train -m experiment={experiment})")
+    return None
 
 
 def _missing_metrics(per: dict[str, VariantStats], notes: list[str]) -> None:
@@ -172,7 +186,9 @@ def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
         notes.append("Runs of presets outside the paper's table left out: " +
                      ", ".join(f"{esc(k)} ({n})" for k, n in others["preset"].value_counts().items()) + ".")
     runs = runs[runs["preset"].isin(spec.presets)]
-    _mixed_caps(runs, notes)
+    refusal = ctx.refusal(spec.key, spec.presets) or _mixed(runs, spec.presets, spec.key)
+    if refusal is not None:
+        return ctx.refused(spec.key, title, refusal)
     per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, spec.key) for p in spec.presets}
     _missing_metrics(per, notes)
     base, imp = per[spec.baseline], per[spec.improved]
@@ -219,7 +235,8 @@ def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
     ratio = imp.summary.mean / base.summary.mean if base.summary.converged and imp.summary.converged else math.nan
     ratio_ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(spec.key, "ratio"))
     text, short = verdict(spec, base, imp, p, ratio_ci, p_cens)
-    lines += [f"**Verdict:** {text}", "", _spread(spec, base, imp), ""]
+    lines += [f"**Verdict:** {text}", "", _spread(spec, base, imp), "", differing_text(runs), ""]
+    lines += others_lines(ctx, spec.key, spec.presets, f"Table {spec.number}")
 
     if spec.transfer:
         lines += _source_phase(ctx, spec, runs)
@@ -501,6 +518,7 @@ def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
         md += [CENSORED_NOTE, ""]
     if missing:
         md += ["Rungs not run: " + ", ".join(esc(r.preset) for r in missing) + ".", ""]
+    md += [differing_text(runs), ""]
     return md, _chart_rows(members, per), pd.DataFrame(records), "ok" if not missing else "partial"
 
 
@@ -533,6 +551,7 @@ def _loo(ctx: Context, runs: pd.DataFrame, where: str, heading: str
         md += ["The full algorithm (loo\\_full) was not run, so no effect can be measured.", ""]
     if missing:
         md += ["Members not run: " + ", ".join(esc(r.preset) for r in missing) + ".", ""]
+    md += [differing_text(runs), ""]
     return md, _chart_rows(members, per), pd.DataFrame(records), "ok" if not missing else "partial"
 
 
@@ -555,6 +574,7 @@ def ablation_section(ctx: Context) -> Section:
     title = "Ablations"
     md = [f"## {title}", ""]
     figs, tabs, statuses = {}, {}, set()
+    refusals: list[str] = []
     maps = _ablation_maps(ctx)
     for kind, fn, name, heading in (("ladder", _ladder, ABLATION_LADDER, "### Ablation ladder"),
                                     ("loo", _loo, ABLATION_LOO, "### Leave-one-out")):
@@ -574,6 +594,16 @@ def ablation_section(ctx: Context) -> Section:
             if runs.empty:
                 parts.append(None)
                 continue
+            members = LADDER if kind == "ladder" else LOO
+            presets = [r.preset for r in members] + sorted(set(runs["preset"]) - {r.preset for r in members})
+            line = ctx.refusal(name, presets) or _mixed(runs, presets, name)
+            if line is not None:  # its members' runs mix configs: one line, no numbers
+                refused = ctx.refused(kind, heading[4:] + suffix, line, heading="###")
+                md.append(refused.markdown)
+                refusals.append(refused.refusal)
+                statuses.add("refused")
+                parts.append(None)
+                continue
             text, chart, tab, status = fn(ctx, runs, where, heading + suffix)
             md += text
             statuses.add(status)
@@ -589,13 +619,18 @@ def ablation_section(ctx: Context) -> Section:
         md += [f"![Ablation on {esc(m)}: episodes to convergence per ladder rung and leave-one-out member]"
                f"(figures/{fname})", "", f"Ablation chart ({esc(m)}): grey dots are converged runs; the marker and "
                "bar are the mean and its 95% bootstrap interval; (converged/total) under each label.", ""]
+    for name, what in ((ABLATION_LADDER, "the ladder"), (ABLATION_LOO, "leave-one-out")):
+        md += others_lines(ctx, name, what=what)
     if len(maps):
         eff = ablation_effects(ctx, maps)
         md += eff.markdown.splitlines()
         figs.update(eff.figures)
         tabs.update(eff.tables)
     status = "ok" if statuses == {"ok"} else ("not run" if statuses <= {"not run", "not selected"} else "partial")
-    return Section("ablation", title, "\n".join(md), figures=figs, tables=tabs, status=status)
+    if "refused" in statuses:
+        status = "refused"
+    return Section("ablation", title, "\n".join(md), figures=figs, tables=tabs, status=status,
+                   refusal="; ".join(refusals) or None)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -611,6 +646,9 @@ def baselines_section(ctx: Context) -> Section:
     runs = ctx.experiment(BASELINES)
     presets = [p for p in BASELINE_ORDER if (runs["preset"] == p).any()]
     presets += sorted(set(runs["preset"]) - set(presets))
+    refusal = ctx.refusal(BASELINES, [*BASELINE_ORDER, *presets]) or _mixed(runs, presets, BASELINES)
+    if refusal is not None:
+        return ctx.refused("baselines", title, refusal)
     per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, BASELINES) for p in presets}
     ref = per.get("q")
     header = ["preset", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "p (vs q)", "optimal path",
@@ -635,6 +673,7 @@ def baselines_section(ctx: Context) -> Section:
           table(header, rows, ["l", "r", "l"] + ["r"] * 10), ""]
     if missing:
         md += ["Not run: " + ", ".join(esc(p) for p in missing) + ".", ""]
+    md += [differing_text(runs), "", *others_lines(ctx, BASELINES, what="the baselines table")]
     return Section("baselines", title, "\n".join(md), tables={"baselines": pd.DataFrame(records)},
                    status="ok" if not missing else "partial")
 

@@ -1,0 +1,86 @@
+"""Where a report may be written: only a folder the report owns, and never a fuller report replaced by surprise.
+
+A report folder holds `MARKER` (JSON: the status of every section). `check_owner` lets the report write into a
+folder that does not exist, is empty, holds the marker, or holds a REPORT.md of a report written before markers
+existed; anything else (a project folder, one holding a live MLflow store, ``report.out=.``) is refused with one
+line. `going` names the sections that the folder's report has and the new one would not (its experiments not
+run or not selected in this store, or refused): `build_report` refuses to replace it unless forced.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from qpp.report.load import ReportError
+
+__all__ = ["ABSENT", "MARKER", "check_owner", "going", "marker_text", "present_sections"]
+
+MARKER = ".qpp-report.json"
+"""The file that marks a folder as a report's (written with every report)."""
+
+ABSENT = ("not run", "no finished runs", "not selected", "refused", "failed")
+"""Section statuses that mean the section holds no results."""
+
+_ABSENT_TEXT = ("**Not run:**", "**No FINISHED runs**", "Not in this report (report.experiments", "**Refused:**",
+                "**Could not be built:**")
+"""How a section without results reads in REPORT.md (for a report written before the marker existed)."""
+
+_TITLE = "# Reproduction report:"
+
+
+def present_sections(folder: Path) -> dict[str, str] | None:
+    """Section title -> status of the report in `folder` (its marker, else its REPORT.md); None if it has none."""
+    marker = folder / MARKER
+    if marker.is_file():
+        try:
+            data = json.loads(marker.read_text(encoding="utf-8"))
+            return {str(k): str(v) for k, v in data.get("sections", {}).items()}
+        except (OSError, ValueError, AttributeError):
+            return {}
+    report = folder / "REPORT.md"
+    try:
+        text = report.read_text(encoding="utf-8") if report.is_file() else ""
+    except OSError:
+        return None
+    if not text.startswith(_TITLE):
+        return None
+    found = {}
+    for part in re.split(r"\n(?=## )", text)[1:]:
+        title = part.splitlines()[0][3:].strip()
+        found[title] = "not run" if any(t in part for t in _ABSENT_TEXT) else "ok"
+    return found
+
+
+def check_owner(out: Path) -> None:
+    """ReportError (one line) unless the report may write `out` (see the module doc)."""
+    out = Path(out).absolute()
+    here = Path.cwd().absolute()
+    if out == here or out in here.parents or out == Path.home() or out == Path(out.anchor):
+        raise ReportError(f"report.out={out}: refusing to replace the current folder, one of its parents or the "
+                          "home folder; give a folder of its own, e.g. report.out=reports")
+    if not out.exists() or (out.is_dir() and not any(out.iterdir())):
+        return
+    if not out.is_dir():
+        raise ReportError(f"cannot write the report to {out}: it exists and is not a folder")
+    if present_sections(out) is None:
+        names = ", ".join(sorted(p.name for p in out.iterdir())[:5])
+        raise ReportError(f"report.out={out}: the folder holds files that are not a report's ({names}); the report "
+                          f"replaces its folder, so it writes only into an empty folder or a previous report's "
+                          f"(with {MARKER})")
+
+
+def going(out: Path, sections: Sequence[Any]) -> list[str]:
+    """Titles of the sections with results in the report at `out` that the new `sections` have none of."""
+    old = present_sections(Path(out)) if Path(out).is_dir() else None
+    if not old:
+        return []
+    new = {s.title: s.status for s in sections}
+    return [t for t, status in old.items() if status not in ABSENT and t in new and new[t] in ABSENT]
+
+
+def marker_text(sections: Sequence[Any]) -> str:
+    return json.dumps({"sections": {s.title: s.status for s in sections}}, indent=1) + "\n"

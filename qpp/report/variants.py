@@ -1,0 +1,177 @@
+"""Which variant of each experiment, preset and map the report uses, and which it shows apart or refuses.
+
+A run's variant is read from its params (`qpp.variant.variant_id`; runs without config params, such as older
+or synthetic ones, have the empty variant). For each experiment whose sections compare presets as one variant each
+(`SINGLE`: the paper's tables, the ablations, the baselines) and each preset and map in it (a *cell*), `select`
+keeps the runs of one variant:
+
+1. the variant of the runs tagged with empty ``qpp.overrides`` (run by the experiment's own sweep, nothing
+   added), when that is one variant and no untagged run has another;
+2. else the only variant of the cell, unless each of its runs says it was made with undeclared overrides;
+3. else the experiment's declared variants, composed from conf/ (`qpp.variant.declared_variants`, only in this
+   rare case: ~0.4 s a compose; a cell whose runs hold several declared variants keeps them all, and a table
+   that needs one refuses them).
+
+Runs of the other variants are marked ``other variant`` (shown apart by the sections). A cell with several
+variants none of which can be told to be the declared one is *refused*: none of its runs is used and
+`Selection.refusals` holds one line naming the keys that differ and their run counts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from qpp import variant
+
+__all__ = ["OTHER", "REFUSED", "SINGLE", "Selection", "differing_keys", "mixed_keys", "run_params", "select", "variant_ids"]
+
+OTHER = "other variant"
+"""`excluded` of a FINISHED run of another variant than the one its cell uses."""
+
+REFUSED = "refused (mixed configs)"
+"""`excluded` of a FINISHED run of a refused cell."""
+
+_NO_PARAMS = ""
+
+SINGLE = (*variant.PAPER_EXPERIMENTS, "baselines")
+"""Experiments whose sections use one variant per preset and map (the others, e.g. the readings, compare
+variants of a preset by design)."""
+
+
+def run_params(row: Mapping) -> dict[str, str]:
+    """The flattened config params of a runs-frame row (``params.<key>`` columns that are set)."""
+    return {k[7:]: str(v) for k, v in row.items() if k.startswith("params.") and v is not None and not pd.isna(v)}
+
+
+def variant_ids(frame: pd.DataFrame) -> pd.Series:
+    """Each run's variant id from its params; for a run without config params its tag ``qpp.variant``, else ''."""
+    tag = frame["tags.qpp.variant"] if "tags.qpp.variant" in frame.columns else pd.Series(None, index=frame.index)
+    fallback = tag.where(tag.notna(), _NO_PARAMS).astype(str)
+    cols = [c for c in frame.columns if c.startswith("params.")]
+    if "params.algorithm.name" not in cols:
+        return fallback.astype(object)
+    ids = []
+    for (_, row), other in zip(frame[cols].iterrows(), fallback):
+        ids.append(variant.variant_id(run_params(row)) if pd.notna(row.get("params.algorithm.name")) else other)
+    return pd.Series(ids, index=frame.index, dtype=object)
+
+
+def _cell(params: Mapping[str, str]) -> str:
+    """The map part of a variant (map keys and a transfer source) that tells the cells of a preset apart."""
+    own = variant.variant_params(params)
+    return repr(sorted((k, v) for k, v in own.items() if k.startswith(("map.", "experiment.transfer."))))
+
+
+def _counts(values: pd.Series) -> str:
+    return ", ".join(f"{v}: {n} run{'s' if n != 1 else ''}" for v, n in values.value_counts().sort_index().items())
+
+
+def mixed_keys(params: Iterable[Mapping[str, str]], runs: Iterable[int] | None = None,
+               only: tuple[str, ...] | None = None) -> list[str]:
+    """"key (value: n runs, ...)" for every variant key whose value differs among the `params` of some runs
+    (`runs`: how many runs each stands for, default 1 each); `only` limits the keys to those prefixes."""
+    params = list(params)
+    weights = list(runs) if runs is not None else [1] * len(params)
+    defaults = variant.schema_defaults()
+    own = [variant.variant_params(p) for p in params]
+    keys = sorted({k for p in own for k in p})
+    out = []
+    for key in keys:
+        if only is not None and not key.startswith(only):
+            continue
+        values = pd.Series([o.get(key, defaults.get(key, "null")) for o, w in zip(own, weights) for _ in range(w)])
+        if values.nunique() > 1:
+            out.append(f"{key} ({_counts(values)})")
+    return out
+
+
+def differing_keys(runs: pd.DataFrame, most: int = 6) -> list[str]:
+    """"key (value: n runs, ...)" for every config param whose value differs among `runs` (a key some runs lack
+    counts as 'missing'); a key with more than `most` values is shown as "key (k values)"."""
+    out = []
+    for col in sorted(c for c in runs.columns if c.startswith("params.")):
+        values = runs[col].where(runs[col].notna(), "missing").astype(str)
+        if values.nunique() <= 1:
+            continue
+        key = col[7:]
+        out.append(f"{key} ({values.nunique()} values)" if values.nunique() > most else f"{key} ({_counts(values)})")
+    return out
+
+
+@dataclass
+class Selection:
+    """What `select` decided."""
+
+    refusals: dict[tuple[str, str], str] = field(default_factory=dict)
+    """(experiment, preset) -> the one line saying why its runs are not used (they mix configs)."""
+    declared_checked: list[str] = field(default_factory=list)
+    """Experiments whose declared variants were composed from conf/ (rule 3)."""
+
+
+def select(runs: pd.DataFrame, conf_dir: str | Path) -> Selection:
+    """Mark, in place, the FINISHED runs (``excluded == ''``) of `runs` (a normalised frame with a ``variant``
+    column) that their cell does not use (`OTHER`, `REFUSED`), and add ``variant_label`` (the preset and the keys
+    in which a run's variant differs from the one its cell uses, e.g. ``q (alpha=0.25)``). See the module doc."""
+    sel = Selection()
+    runs["variant_label"] = runs["preset"].astype(str)
+    live = runs[(runs["excluded"] == "") & runs["experiment"].isin(SINGLE)]
+    if live.empty:
+        return sel
+    typed = live["tags.qpp.overrides"] if "tags.qpp.overrides" in live.columns else pd.Series(None, index=live.index)
+    params = {i: run_params(row) for i, row in live.filter(like="params.").to_dict("index").items()}
+    cells = pd.Series({i: _cell(params[i]) for i in live.index}, dtype=object)
+    for (experiment, preset, _), part in live.groupby([live["experiment"], live["preset"], cells], sort=False):
+        vids = list(dict.fromkeys(part["variant"]))
+        tags = typed.loc[part.index]
+        declared_tagged = set(part.loc[tags.fillna("\0") == "", "variant"])
+        untagged = set(part.loc[tags.isna(), "variant"])
+        chosen: str | list[str] | None
+        if len(declared_tagged) == 1 and untagged <= declared_tagged:
+            chosen = next(iter(declared_tagged))
+        elif len(vids) == 1 and (untagged or declared_tagged):
+            chosen = vids[0]
+        else:
+            declared = variant.declared_variants(str(experiment), str(conf_dir))
+            if str(experiment) not in sel.declared_checked:
+                sel.declared_checked.append(str(experiment))
+            if declared is not None:
+                matches = [v for v in vids if v in declared]
+                chosen = matches or None
+                reference = next((p for p in declared.values() if p.get("algorithm.name") == preset), None)
+            else:
+                chosen, reference = None, None
+            if chosen is None and (untagged or declared_tagged):
+                counts = part["variant"].value_counts()
+                firsts = [params[part.index[part["variant"] == v][0]] for v in counts.index]
+                keys = mixed_keys(firsts, counts.tolist()) or ["(no config key: an older schema?)"]
+                why = ("none is its declared config" if declared is not None
+                       else f"conf/experiment/{experiment}.yaml declares none of them")
+                sel.refusals[(str(experiment), str(preset))] = (
+                    f"the runs of {preset} in {experiment} differ in {'; '.join(keys)}, and {why}: run the "
+                    f"experiment's sweep, or keep other variants in another experiment (tracking.experiment=...)")
+                runs.loc[part.index, "excluded"] = REFUSED
+                _label(runs, part, params, reference, str(preset))
+                continue
+            if chosen is None:
+                _label(runs, part, params, reference, str(preset))
+                runs.loc[part.index, "excluded"] = OTHER
+                continue
+        used = part.index[part["variant"].isin(chosen if isinstance(chosen, list) else [chosen])]
+        _label(runs, part, params, params[used[0]], str(preset))
+        runs.loc[part.index.difference(used), "excluded"] = OTHER
+    runs["used"] = runs["excluded"] == ""
+    return sel
+
+
+def _label(runs: pd.DataFrame, part: pd.DataFrame, params: dict, reference: Mapping[str, str] | None,
+           preset: str) -> None:
+    """``variant_label`` of the runs of `part`: the preset and the keys in which they differ from `reference`."""
+    if reference is None:
+        return
+    for vid in set(part["variant"]):
+        idx = part.index[part["variant"] == vid]
+        runs.loc[idx, "variant_label"] = variant.label(preset, variant.differing(params[idx[0]], reference))
