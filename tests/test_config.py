@@ -21,7 +21,7 @@ def composed(*overrides: str):
 
 
 def check(cfg) -> None:
-    check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.tracking)
+    check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map, cfg.tracking)
 
 
 @pytest.mark.parametrize(
