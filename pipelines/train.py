@@ -481,6 +481,22 @@ def _sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _interrupted(e: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM (`Terminated`) behind `e`: `e` itself, or one in its chain of causes.
+
+    A signal whose handler raises while a numba kernel runs comes out of the kernel call as a SystemError
+    ("... returned a result with an exception set") whose context is the interrupt: the run is then
+    KILLED, as for any interrupt, not FAILED."""
+    seen: set[int] = set()
+    cur: BaseException | None = e
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
 COMPILING = "compiling kernels (first run only, ~20 s)"
 """Said on stderr before numba compiles the kernels (their cache is cold: a fresh clone, or edited kernels)."""
 
@@ -606,14 +622,17 @@ def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, o
             with _writing(out, "job summary"):
                 write_summary_json(out, outcome)  # before FINISHED: a FINISHED run always has its job files
             client.set_terminated(run_id, "FINISHED")
-    except KeyboardInterrupt as e:
-        reason = f"interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'KeyboardInterrupt'})"
-        if getattr(watch, "gone", False):
-            reason = "interrupted (the launching process died)"
-        _end_run(client, run_id, "KILLED", reason)
-        _write_summary_quietly(out, {**outcome, "status": "KILLED", "error": reason})
-        raise
     except BaseException as e:
+        interrupt = _interrupted(e)
+        if interrupt is not None:
+            reason = f"interrupted ({'SIGTERM' if isinstance(interrupt, Terminated) else 'KeyboardInterrupt'})"
+            if getattr(watch, "gone", False):
+                reason = "interrupted (the launching process died)"
+            _end_run(client, run_id, "KILLED", reason)
+            _write_summary_quietly(out, {**outcome, "status": "KILLED", "error": reason})
+            if interrupt is e:
+                raise
+            raise interrupt from None
         error = f"{type(e).__name__}: {_one_line(e)}"
         _end_run(client, run_id, "FAILED", error)
         _write_summary_quietly(out, {**outcome, "status": "FAILED", "error": error})

@@ -702,3 +702,19 @@ def test_sweep_into_a_real_mlflow_server(tmp_path):
         assert again.returncode == 0 and "0 run, 2 skipped" in again.stderr
     finally:
         stop_mlflow_server(server)
+
+
+def test_an_interrupt_wrapped_by_a_kernel_call_is_still_an_interrupt():
+    """SIGTERM inside a numba kernel surfaces as a SystemError whose context is Terminated: it counts as one."""
+    from pipelines.train import Terminated, _interrupted
+
+    try:
+        try:
+            raise Terminated("signal 15")
+        except Terminated:
+            raise SystemError("CPUDispatcher(<function k>) returned a result with an exception set")
+    except SystemError as wrapped:
+        assert isinstance(_interrupted(wrapped), Terminated)
+    assert _interrupted(RuntimeError("plain failure")) is None
+    plain = KeyboardInterrupt()
+    assert _interrupted(plain) is plain
