@@ -18,7 +18,7 @@ from qpp.env import build_env, distances_to
 from qpp.learn import loop, train
 from qpp.learn.pathnum import path_number_update
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
-from qpp.maps import PACKAGED_MAPS, MapError, load_map, read_scen
+from qpp.maps import PACKAGED_MAPS, MapError, load_map, parse_layout, read_scen
 from qpp.planning import SQRT2, astar_octile, fewest_moves, path_length, scored_plan
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -88,8 +88,13 @@ def test_mid_is_void_without_a_band():
 
 # ---- E's count: epsilon.count --------------------------------------------------------------------------------
 
+LADDER = parse_layout("S....\n.###.\n.....\n.###.\n....G", name="ladder")
+"""Four simple routes from S to G: after a few goal-reaching episodes no walk brings a new start-goal chain."""
+
+
 @pytest.mark.parametrize("count", ["chains", "episodes"])
-def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
+@pytest.mark.parametrize("grid", [ENV1, LADDER], ids=["env1", "ladder"])
+def test_count_is_chains_or_contributing_episodes(monkeypatch, count, grid):
     """n passed to Eq. 8 after each episode equals an independent count over the episodes' chain sets:
     distinct start-goal chains so far, or goal-reaching episodes that brought a new one."""
     sets, ns = [], []
@@ -106,10 +111,10 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
 
     monkeypatch.setattr(loop, "chain_set", chains)
     monkeypatch.setattr(loop, "path_number_update", update)
-    res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), episodes=120)
+    res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), grid=grid, episodes=120)
     reached = np.flatnonzero(res.episodes["reached_goal"])  # 0-based episodes whose chain sets were recorded
     assert len(sets) == len(reached)
-    start = ENV1.index(ENV1.start)
+    start = grid.index(grid.start)
     joining, contributing, expected = set(), 0, {}
     by_episode = dict(zip((int(i) + 1 for i in reached), sets))
     for e in range(1, res.n_episodes):
@@ -118,8 +123,10 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
         contributing += bool(new)
         expected[e] = len(joining) if count == "chains" else contributing
     assert dict(ns) == expected
-    if count == "episodes":
+    if grid is ENV1:
         assert contributing < len(joining)  # walks that revisit the start yield several chains: the counts differ
+    else:
+        assert contributing < len(reached)  # most goal-reaching episodes bring no new start-goal chain
 
 
 # ---- R's gamma clip: distance_reward.gamma_clip --------------------------------------------------------------
