@@ -36,8 +36,9 @@ test-slow: install  ## only the slow tests
 test-all: install
 	$(BIN)/python -m pytest -q -m "slow or not slow"
 
-mutants: install  ## apply each curated semantic mutant alone, run its fast tests, print the kill rate
-	$(BIN)/python tests/mutants.py
+MUTANT_JOBS ?= 1
+mutants: install  ## apply each curated semantic mutant alone, run its fast tests, print the kill rate (MUTANT_JOBS=2: two at a time, on copies)
+	$(BIN)/python tests/mutants.py --jobs $(MUTANT_JOBS)
 
 bench: install  ## every benchmark of benchmarks/, each prints its figures
 	$(BIN)/python benchmarks/kernel.py

@@ -24,6 +24,22 @@ ROOM = "\n".join([
 ])
 
 
+def test_greedy_path_breaks_ties_by_the_lowest_action_index():
+    """SPEC 2: on S./.G with right and down tied at the start, the greedy path goes right (action 1) before down
+    (action 2): start, (0, 1), goal."""
+    from qpp.learn.core import greedy_path
+
+    grid = parse_layout("S.\n.G", name="square")
+    t = build_env(grid, algorithm_config())
+    Q = np.zeros((t.n_states, t.n_actions))
+    right, down = 1, 2
+    Q[0, right] = Q[0, down] = 1.0
+    Q[1, down] = Q[2, right] = 1.0
+    out = np.zeros(8, dtype=np.int64)
+    n, ok = greedy_path(Q, t.next_state, t.start, t.goal, 10, out)
+    assert ok and out[:n].tolist() == [0, 1, 3]
+
+
 def test_no_bootstrap_past_the_goal_even_when_its_q_is_not_zero():
     """SPEC 3: the move into the goal backs up its reward alone. P's initial Q gives the goal's own row
     U(goal) = 40 (it is never acted from, so it stays): Q(2, right) = 0.5 U(2) + 0.5 * 10, no 0.95 * 40 added."""
@@ -97,6 +113,28 @@ def test_prioritized_sweeping_hand_worked():
     assert queued[0 * A + right] == pytest.approx(3.75) and np.count_nonzero(queued) == 1
     assert sweep(Q, *args, 0, right, 1, 1e-4, t.gamma, t.goal, 0.5) == 1
     assert Q[0, right] == pytest.approx(0.5 * 3.75) and np.count_nonzero(queued) == 0
+
+
+def test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain(monkeypatch):
+    """SPEC 8 epsilon.count: episodes: on S...G every goal-reaching walk yields the same start-goal chain, so the n
+    passed to Eq. 8 is 1 from the first goal-reaching episode on (counting every goal-reaching episode would
+    give 1, 2, 3, ...)."""
+    from qpp.learn import loop
+
+    seen = []
+    real = loop.path_number_update
+
+    def update(cfg, previous, n_paths, episode):
+        seen.append(n_paths)
+        return real(cfg, previous, n_paths, episode)
+
+    monkeypatch.setattr(loop, "path_number_update", update)
+    grid = parse_layout("S...G", name="corridor5")
+    algo = algorithm_config({"epsilon": {"schedule": "pathnum", "count": "episodes"}})
+    res = train(algo, grid, seed=0, train_cfg={"max_episodes": 20}, convergence_cfg={"stop": False})
+    reached = res.episodes["reached_goal"][:-1].astype(bool)  # n after episodes 1..19
+    assert reached.sum() >= 10
+    assert seen == np.maximum.accumulate(reached).astype(int).tolist()
 
 
 def episode_workspace(tables, max_steps):
