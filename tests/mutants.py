@@ -244,7 +244,8 @@ TESTS: dict[str, list[str]] = {
                    "tests/test_formulas.py", I],
     "qpp/maps.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
     "qpp/planning.py": ["tests/test_planning.py", "tests/test_sensitivities.py"],
-    "qpp/report/stats.py": ["tests/test_report.py"],
+    "qpp/report/stats.py": ["tests/test_report.py::test_censored_runs_rank_above_a_run_converged_at_the_cap",
+                            "tests/test_report.py"],
     "qpp/tracking.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }
 """Source file -> the fast tests that cover it (files or test ids): the hand-worked tests of its formulas first,

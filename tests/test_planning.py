@@ -153,6 +153,13 @@ S....
     assert astar_octile(open_room).length == pytest.approx(1 + 3 * SQRT2)
 
 
+def test_bfs_uses_only_the_4_moves_on_an_8_move_grid():
+    """bfs is the 4-connected reference whatever the grid's moves: across an open 3 x 3 grid it takes 4 straight
+    steps, where the 8 moves would take 2 diagonals."""
+    plan = bfs(parse_layout("S..\n...\n..G", name="open", moves=8))
+    assert (plan.steps, plan.length) == (4, 4.0)
+
+
 def test_astar_prices_a_diagonal_at_sqrt2_where_routes_compete():
     """Hand-made: over the top is 8 diagonals + 3 straight (3 + 8 sqrt 2 = 14.31), along the bottom 1 diagonal +
     13 straight (13 + sqrt 2 = 14.41). A* takes the top, as an independent Dijkstra does; a diagonal priced 1.5

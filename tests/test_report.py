@@ -190,6 +190,16 @@ def filled(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
 # tables equal the logged runs
 
 
+def test_censored_runs_rank_above_a_run_converged_at_the_cap():
+    """Censored runs enter the Mann-Whitney test as censor_at + 1, above every converged run, also one that
+    converged at the cap itself (patience 1): U of [100] against one censored run is 0, p as scipy's."""
+    from qpp.report.stats import mann_whitney_censored
+
+    u, p = mann_whitney_censored([100.0], 0, [], 1, censor_at=100)
+    expected = mannwhitneyu([100.0], [101.0], alternative="two-sided")
+    assert (u, p) == (0.0, float(expected.pvalue))
+
+
 @pytest.mark.parametrize("key", sorted(TABLES))
 def test_table_numbers_equal_values_recomputed_from_mlflow(filled, key):
     """Each paper table's mean, SD, max, min, median, CI, counts, path and time columns match pandas on search_runs."""
