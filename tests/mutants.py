@@ -245,6 +245,7 @@ TESTS: dict[str, list[str]] = {
     "qpp/maps.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
     "qpp/planning.py": ["tests/test_planning.py", "tests/test_sensitivities.py"],
     "qpp/report/stats.py": ["tests/test_report.py::test_censored_runs_rank_above_a_run_converged_at_the_cap",
+                            "tests/test_report.py::test_bootstrap_interval_is_the_central_95_percent_of_resampled_means",
                             "tests/test_report.py"],
     "qpp/tracking.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }

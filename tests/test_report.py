@@ -190,6 +190,16 @@ def filled(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
 # tables equal the logged runs
 
 
+def test_bootstrap_interval_is_the_central_95_percent_of_resampled_means():
+    """bootstrap_ci at level 0.95 is the 2.5 and 97.5 percentiles of the means of the same resamples."""
+    from qpp.report.stats import bootstrap_ci
+
+    a = np.arange(1.0, 11.0)
+    lo, hi = bootstrap_ci(a, 2000, np.random.default_rng(0))
+    means = a[np.random.default_rng(0).integers(0, a.size, size=(2000, a.size))].mean(axis=1)
+    assert (lo, hi) == tuple(float(x) for x in np.percentile(means, [2.5, 97.5]))
+
+
 def test_censored_runs_rank_above_a_run_converged_at_the_cap():
     """Censored runs enter the Mann-Whitney test as censor_at + 1, above every converged run, also one that
     converged at the cap itself (patience 1): U of [100] against one censored run is 0, p as scipy's."""
