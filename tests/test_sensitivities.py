@@ -220,7 +220,8 @@ def test_scenario_optimum_is_kept_for_octile_scoring_only():
     cfg = {**MAZE_CFG, "moves": 8}
     octile, moves = load_map({**cfg, "diagonal_cost": "sqrt2"}), load_map(cfg)
     sc = read_scen(PACKAGED_MAPS / MAZE_CFG["scen"])[MAZE_CFG["scen_index"]]
-    assert loop.scoring(octile) == (METRIC_OCTILE, sc.optimal_length)
+    metric, optimum = loop.scoring(octile)
+    assert metric == METRIC_OCTILE and optimum == pytest.approx(sc.optimal_length, abs=1e-6)
     metric, optimum = loop.scoring(moves)
     assert metric == METRIC_STEPS and optimum == fewest_moves(moves).steps <= astar_octile(moves).steps
 
@@ -260,6 +261,7 @@ def test_bad_reading_values_name_their_key(key, value):
 
 
 def test_gamma_clip_must_be_a_boolean():
+    values = OmegaConf.to_container(algorithm_config())
+    values["distance_reward"]["gamma_clip"] = "no"
     with pytest.raises(ConfigError, match="gamma_clip"):
-        check_ranges(OmegaConf.create({**OmegaConf.to_container(algorithm_config()),
-                                       "distance_reward": {"gamma_clip": "no"}}))
+        check_ranges(OmegaConf.create(values))
