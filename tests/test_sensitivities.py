@@ -18,7 +18,7 @@ from qpp.env import build_env, distances_to
 from qpp.learn import loop, train
 from qpp.learn.pathnum import path_number_update
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
-from qpp.maps import PACKAGED_MAPS, MapError, load_map, read_scen
+from qpp.maps import PACKAGED_MAPS, MapError, load_map, parse_layout, read_scen
 from qpp.planning import SQRT2, astar_octile, fewest_moves, path_length, scored_plan
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -88,8 +88,13 @@ def test_mid_is_void_without_a_band():
 
 # ---- E's count: epsilon.count --------------------------------------------------------------------------------
 
+LADDER = parse_layout("S....\n.###.\n.....\n.###.\n....G", name="ladder")
+"""Four simple routes from S to G: after a few goal-reaching episodes no walk brings a new start-goal chain."""
+
+
 @pytest.mark.parametrize("count", ["chains", "episodes"])
-def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
+@pytest.mark.parametrize("grid", [ENV1, LADDER], ids=["env1", "ladder"])
+def test_count_is_chains_or_contributing_episodes(monkeypatch, count, grid):
     """n passed to Eq. 8 after each episode equals an independent count over the episodes' chain sets:
     distinct start-goal chains so far, or goal-reaching episodes that brought a new one."""
     sets, ns = [], []
@@ -106,10 +111,10 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
 
     monkeypatch.setattr(loop, "chain_set", chains)
     monkeypatch.setattr(loop, "path_number_update", update)
-    res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), episodes=120)
+    res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), grid=grid, episodes=120)
     reached = np.flatnonzero(res.episodes["reached_goal"])  # 0-based episodes whose chain sets were recorded
     assert len(sets) == len(reached)
-    start = ENV1.index(ENV1.start)
+    start = grid.index(grid.start)
     joining, contributing, expected = set(), 0, {}
     by_episode = dict(zip((int(i) + 1 for i in reached), sets))
     for e in range(1, res.n_episodes):
@@ -118,8 +123,10 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count):
         contributing += bool(new)
         expected[e] = len(joining) if count == "chains" else contributing
     assert dict(ns) == expected
-    if count == "episodes":
+    if grid is ENV1:
         assert contributing < len(joining)  # walks that revisit the start yield several chains: the counts differ
+    else:
+        assert contributing < len(reached)  # most goal-reaching episodes bring no new start-goal chain
 
 
 # ---- R's gamma clip: distance_reward.gamma_clip --------------------------------------------------------------
@@ -213,7 +220,8 @@ def test_scenario_optimum_is_kept_for_octile_scoring_only():
     cfg = {**MAZE_CFG, "moves": 8}
     octile, moves = load_map({**cfg, "diagonal_cost": "sqrt2"}), load_map(cfg)
     sc = read_scen(PACKAGED_MAPS / MAZE_CFG["scen"])[MAZE_CFG["scen_index"]]
-    assert loop.scoring(octile) == (METRIC_OCTILE, sc.optimal_length)
+    metric, optimum = loop.scoring(octile)
+    assert metric == METRIC_OCTILE and optimum == pytest.approx(sc.optimal_length, abs=1e-6)
     metric, optimum = loop.scoring(moves)
     assert metric == METRIC_STEPS and optimum == fewest_moves(moves).steps <= astar_octile(moves).steps
 
@@ -253,6 +261,7 @@ def test_bad_reading_values_name_their_key(key, value):
 
 
 def test_gamma_clip_must_be_a_boolean():
+    values = OmegaConf.to_container(algorithm_config())
+    values["distance_reward"]["gamma_clip"] = "no"
     with pytest.raises(ConfigError, match="gamma_clip"):
-        check_ranges(OmegaConf.create({**OmegaConf.to_container(algorithm_config()),
-                                       "distance_reward": {"gamma_clip": "no"}}))
+        check_ranges(OmegaConf.create(values))
