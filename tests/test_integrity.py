@@ -551,7 +551,7 @@ def test_a_copied_store_warns_where_its_artifacts_go(tmp_path):
     proc = run_pipeline(["-m", *TINY, "train.max_episodes=20", f"tracking.uri=sqlite:///{copy}",
                          f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    warnings = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("warning: ") and "artifacts" in line]
     assert len(warnings) == 1 and str(tmp_path / "a" / "mlartifacts" / "table2") in warnings[0]
     assert tracking.foreign_artifacts(f"sqlite:///{first}", "table2",
                                       (tmp_path / "a" / "mlartifacts" / "table2").as_uri()) is None

@@ -396,7 +396,7 @@ def test_tiny_sweep_series_are_steps_and_greedy_path_ends(tiny_sweep):
 
 def test_series_all_logs_every_record_and_figures_all_draws_the_path(compose, tmp_store, tmp_path):
     """tracking.series=all logs every train/ series at every episode, as the episode records have them (a series
-    zero throughout is left out unless always logged); tracking.figures=all adds path.png."""
+    zero throughout is left out unless always logged); tracking.figures=all adds path.png and q_values.png."""
     from pipelines.train import run_job
 
     cfg = compose(["algorithm=sspfq", "seed=2", "train.max_episodes=40", f"tracking.uri={tmp_store}",
@@ -405,8 +405,9 @@ def test_series_all_logs_every_record_and_figures_all_draws_the_path(compose, tm
     (run,) = all_runs(tmp_store)
     c = tracking.client(tmp_store)
     folder = artifact_dir(run)
-    assert {p.name for p in folder.iterdir()} == ARTIFACTS | {"path.png"}
+    assert {p.name for p in folder.iterdir()} == ARTIFACTS | {"path.png", "q_values.png"}
     assert (folder / "path.png").read_bytes()[:4] == b"\x89PNG"
+    assert (folder / "q_values.png").read_bytes()[:4] == b"\x89PNG"
     rows = list(csv.DictReader(io.StringIO(episodes_text(folder))))
     assert episodes_text(folder) == (tmp_path / "job" / "episodes.csv").read_text()
     for name in SERIES:

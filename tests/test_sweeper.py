@@ -154,7 +154,7 @@ def test_unknown_key_message_suggests_the_closest_schema_key():
     ([["algorithm.alpha=0.25"], ["algorithm.alpha=7"]], 1, "algorithm.alpha=7.0: must be in (0, 1]"),
     ([["seed=0", "map.moves=4"], ["seed=0", "map.moves=5"]], 1, "map.moves: must be 4 or 8"),
     ([["algorithm=sspfq", "train.max_episodes=5"], ["algorithm=q", "train.max_episodes=0"]], 1,
-     "train.max_episodes=0: must be >= 1"),
+     "train.max_episodes=0: must be in [1, 1_000_000]"),
     ([["seed=0"], ["seed=1", "+algorithm.alpah=0.5"]], 1, "did you mean `algorithm.alpha`?"),
     ([["map=env1"], ["map=movingai", "map.file=/nonexistent/x.map"]], 1, "/nonexistent/x.map"),
 ], ids=["range", "map moves", "train", "typo", "map file"])
