@@ -76,7 +76,7 @@ def test_absurd_episodes_on_the_command_line_are_one_line_exit_2_and_no_run(tmp_
     (["seed=0,1", "algorithm.alpha=0.5,7"], "algorithm.alpha=7.0: must be in (0, 1]"),
     pytest.param(["seed=0", "algorithm.rewards.goal=10,nan"], "algorithm.rewards.goal=nan: must be a finite number",
                  marks=pytest.mark.slow),
-    pytest.param(["seed=0", "map=env1,movingai"], "map config 'movingai'", marks=pytest.mark.slow),
+    pytest.param(["seed=0", "map=env1,movingai"], "got none; e.g. map.file=PATH.map", marks=pytest.mark.slow),
 ], ids=["range", "finite", "map"])
 def test_an_error_only_in_the_last_job_of_a_sweep_runs_no_job(sweep, needle, tmp_path):
     """The whole sweep is checked up front (ranges, finite values, maps): exit 2, one error line, no run."""

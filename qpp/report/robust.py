@@ -229,7 +229,7 @@ def readings_section(ctx: Context) -> Section:
         cells = []
         mine = alt[alt["_reading"] == reading.key]
         if mine.empty:
-            rows.append([esc(reading.label), *["not run"] * len(specs)])
+            rows.append([reading.label, *["not run"] * len(specs)])
             continue
         for spec in specs:
             per, acted = {}, False
@@ -243,7 +243,7 @@ def readings_section(ctx: Context) -> Section:
                 per[p] = variant_stats(ctx, with_criterion(src, "length"), p, f"{READINGS}/{reading.key}/{spec.key}")
             cells.append(ratio_cell(spec, per[spec.improved], per[spec.baseline], reading.key, acted)
                          if acted else "n/a (no preset of the table uses it)")
-        rows.append([esc(reading.label), *cells])
+        rows.append([reading.label, *cells])
     md = [f"## {title}", "",
           f"Experiment {READINGS} runs the improved presets of Tables 1-3 on env1 under each alternative reading of "
           "SPEC 8, one at a time (`conf/reading/`); the baseline q is untouched by every reading, so its runs of "
@@ -343,7 +343,13 @@ def table4_family_section(ctx: Context) -> Section:
     md += ["![Table 4 over a family of env2](figures/table4_family.png)", "",
            "Each point is one perturbation's ratio of means with its bootstrap 95% interval; the dashed line is the "
            f"paper's {spec.paper_ratio:.2f}x; colour: whether the change blocks env1's optimal route.", ""]
-    return Section(TABLE4_FAMILY, title, "\n".join(md), figures=figs, tables={"table4_family": frame})
+    ratios = frame["ratio"].dropna()
+    headline = (f"Table 4 over {len(frame)} env2 made from env1 by changing two cells ({esc(spec.improved)} vs "
+                f"{esc(spec.baseline)}): median ratio {fmt(float(ratios.median()) if len(ratios) else math.nan)}x "
+                f"(paper {spec.paper_ratio:.2f}x); direction reproduces on {int(frame['direction'].sum())}/{len(frame)}, "
+                f"the paper's size inside the 95% CI on {int(frame['size'].sum())}/{len(frame)}.")
+    return Section(TABLE4_FAMILY, title, "\n".join(md), figures=figs, tables={"table4_family": frame},
+                   headline=headline)
 
 
 # --------------------------------------------------------------------------------------------------
