@@ -173,3 +173,35 @@ def test_each_reading_config_sets_exactly_its_alternative():
         assert changed == {k.removeprefix("algorithm."): v for k, v in reading.params}, reading.key
         frame = pd.DataFrame([{f"params.algorithm.{k}": v for k, v in alt.items()}])
         assert run_reading(frame).iloc[0] == reading.key
+
+
+def test_design_breaks_section_solves_each_maps_eq910_optimum(tmp_path):
+    """A random 32x32 map rebuilt from a run's params is solved by value iteration; the verdict counts it."""
+    from qpp.config import algorithm_config
+    from qpp.env import build_env
+    from qpp.maps import random_map
+    from qpp.planning import policy_path, value_iteration
+    from qpp.tracking import flatten_params
+
+    algo = algorithm_config({"distance_reward": {"enabled": True}, "name": "sspfq"})
+    frames = []
+    expected = {}
+    for size in (16, 32):
+        grid = random_map(size, 0.2, 0)
+        expected[size] = policy_path(build_env(grid, algo), value_iteration(build_env(grid, algo)).policy)[1]
+        f = synthetic("scaling", {"sspfq": [50, None]})
+        params = flatten_params({"algorithm": dict(algo), "map": {"name": "random", "moves": 4,
+                                                                   "random": {"size": size, "density": 0.2, "seed": 0}}})
+        for k, v in params.items():
+            f[f"params.{k}"] = v
+        f["tags.qpp.map"] = "random"
+        f["run_id"] += f"-{size}"
+        frames.append(f)
+    text = build_report(pd.concat(frames, ignore_index=True), tmp_path / "r", bootstrap=100).path.read_text()
+    part = section(text, "## Where the paper's design breaks")
+    rows = md_tables(part)[0]
+    got = {r["scenario / size"]: r["Eq. 9-10 optimum reaches the goal"] for r in rows}
+    for size, reached in expected.items():
+        cell = next(v for k, v in got.items() if f"random.size={size}" in k)
+        assert cell == ("yes" if reached else "**no**")
+    assert f"on {sum(not r for r in expected.values())} of 2 maps the optimal policy" in part

@@ -471,7 +471,15 @@ def _unflatten(row: pd.Series, prefix: str) -> dict:
             parsed = text
         node = out
         for k in keys[:-1]:
-            node = node.setdefault(k, {})
+            if node.get(k) in (None, {}):  # a null parent (map.random: null) beside its own keys
+                node[k] = {}
+            node = node[k]
+            if not isinstance(node, dict):  # metadata under a set value (map.scen.index beside map.scen: FILE)
+                break
+        if not isinstance(node, dict):
+            continue
+        if isinstance(node.get(keys[-1]), dict) and parsed in (None, {}):
+            continue  # the parent's null or {} param never hides the keys under it
         node[keys[-1]] = parsed
     return out
 
@@ -546,6 +554,5 @@ def design_breaks_section(ctx: Context) -> Section:
                f"{conv_fine[0]} of {conv_fine[1]} on the maps where the optimum does reach it. Where the optimum "
                "misses the goal no exploration schedule can fix the learner: the reward and discount ask for a "
                "policy that stays away from the goal (d ignores walls, and gamma is 0 beyond C_gamma / k_gamma = "
-               "29.4 cells). Convergence there means a stable greedy path that the Q table held before it settled "
-               "on the optimum, or a stable path the criterion accepts; it is not the MDP's answer.", ""]
+               "29.4 cells).", ""]
     return Section("design_breaks", title, "\n".join(md), tables={"design_breaks": frame})
