@@ -85,6 +85,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from qpp import lease, tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
 from qpp import variant
+from qpp.errors import QppError
 from qpp.config import ConfigError, check_finite, check_keys, check_ranges, register_configs, unknown_key_message
 from qpp.maps import Grid, MapError, load_map
 
@@ -92,33 +93,16 @@ register_configs()
 
 log = logging.getLogger("qpp.train")
 
-SERIES = (
-    "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
-    "share_set_size", "share_set_length", "subtargets",
-)
-"""Per-episode records logged as ``train/<name>`` series (step = episode; NaN entries skipped; a series that is
-zero in every episode, because its piece is switched off, is not logged unless in `ALWAYS_LOGGED`)."""
-
-ALWAYS_LOGGED = frozenset(("steps", "return", "epsilon", "learning_rate", "q_updates", "greedy_path_length"))
-"""The series every run logs (issue 4's list), even when zero."""
-
-SUMMARY_METRICS = (
-    "episodes_to_convergence", "converged", "episodes_to_convergence_length", "converged_length",
-    "episodes_to_convergence_identical", "converged_identical", "episodes_to_convergence_optimal", "converged_optimal",
-    "path_length", "path_steps", "optimal_length", "path_optimal",
-    "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
-    "share_set_size", "share_set_length", "n_subtargets", "free_cells",
-)
-"""Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least)."""
+from qpp.tracking.schema import ALWAYS_LOGGED, CHARTED, EPISODES_ARTIFACT, SERIES, SUMMARY_METRICS  # noqa: E402,F401
 
 
-class OutputError(RuntimeError):
+class OutputError(QppError, RuntimeError):
     """A folder the run writes to (Hydra output folder, sweep folder, artifact root) is read-only, full or not a
     folder: one line naming it. Found before the run: no MLflow run; found during the run: the run ends FAILED and
     the exception carries its ``run_id``."""
 
     def __init__(self, message: str, run_id: str | None = None):
-        super().__init__(" ".join(str(message).split()))
+        super().__init__(message)
         self.run_id = run_id
 
 
@@ -782,7 +766,6 @@ def run_description(cfg: Any, plan: Plan, summary: dict[str, Any] | None = None)
     return f"{text}: {outcome}, {summary.get('train_seconds', 0.0):.3g} s of training."
 
 
-EPISODES_ARTIFACT = "episodes.csv.gz"
 """The run's artifact with every per-episode record (`qpp.learn.RECORD_FIELDS`), gzip-compressed CSV; the
 Hydra job folder keeps a plain ``episodes.csv``."""
 
@@ -806,12 +789,6 @@ def _save_figures(art: Path, plan: Plan, result: Any, source: Any) -> None:
     if source is not None:
         save_path_png(art / "source_path.png", plan.source, source.path if source.reached_goal else None,
                       optimal(plan.source), title=_png_title(f"{plan.run_name} [source]", plan.source, source))
-
-
-CHARTED = ("steps", "greedy_path_length")
-"""The series logged as MLflow metrics by default (``tracking.series=charted``): steps per episode (the
-paper's learning curve; every episode) and the greedy path's length (at the ends of each stretch of equal
-values, `run_ends`: the same chart, a fraction of the rows). Every other record is in `EPISODES_ARTIFACT`."""
 
 
 def run_ends(values: Any) -> Any:

@@ -16,8 +16,10 @@ from typing import Any, Optional
 
 from omegaconf import DictConfig, OmegaConf
 
+from qpp.errors import QppError
 
-class ConfigError(ValueError):
+
+class ConfigError(QppError, ValueError):
     """A user's mistake in a config: one line naming the key."""
 
 

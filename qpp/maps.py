@@ -38,6 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from qpp.errors import QppError
+
 __all__ = [
     "ACTIONS4",
     "ACTIONS8",
@@ -66,11 +68,8 @@ ACTIONS8 = ACTIONS4 + ((-1, 1), (1, 1), (1, -1), (-1, -1))
 """ACTIONS4 then the diagonals: up-right, down-right, down-left, up-left (indices 4..7)."""
 
 
-class MapError(ValueError):
+class MapError(QppError, ValueError):
     """A user's mistake in a map: message is ONE line 'SOURCE[:LINE[:COL]]: what is wrong'."""
-
-    def __init__(self, message: str):
-        super().__init__(" ".join(str(message).splitlines()))
 
 
 CELLS = "(row, col) counted from 0"

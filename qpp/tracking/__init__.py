@@ -38,6 +38,8 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
 
+from qpp.errors import QppError, one_line
+
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 __all__ = [
@@ -87,11 +89,11 @@ SERVER_CHECK_TIMEOUT = 3.0
 log = logging.getLogger(__name__)
 
 
-class TrackingError(RuntimeError):
+class TrackingError(QppError, RuntimeError):
     """The tracking store cannot be used (unreachable server, unsupported URI): one line, a user's error."""
 
     def __init__(self, message: str):
-        super().__init__(scrub(" ".join(str(message).split())))
+        super().__init__(scrub(one_line(message)))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -139,7 +141,7 @@ def project_root() -> Path:
         root = Path(location).resolve().parent
         if (root / "conf").is_dir():
             return root
-    return Path(__file__).resolve().parent.parent
+    return Path(__file__).resolve().parents[2]
 
 
 def default_store_uri() -> str:
