@@ -15,18 +15,17 @@ unwritable output folder, a bad override) into one ``error: ...`` line and exit 
 from __future__ import annotations
 
 import os
+import shlex
+import shutil
+import sys
+from pathlib import Path
 
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, ListConfig
+from omegaconf.errors import OmegaConfBaseException
 
-import shlex  # noqa: E402
-import shutil  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import hydra  # noqa: E402
-from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig, ListConfig  # noqa: E402
-from omegaconf.errors import OmegaConfBaseException  # noqa: E402
+from pipelines import configure
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder, absolute (as in pipelines.train: a module-relative "../conf" would be looked up
@@ -49,6 +48,7 @@ def _experiments(value) -> list[str] | None:
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="report")
 def main(cfg: DictConfig) -> None:
     """Hydra task function: one `build_report` call; a ReportError is one line and exit status 2."""
+    configure()
     from qpp import tracking
     from qpp.report import ReportError, build_report
 
@@ -78,6 +78,7 @@ def cli() -> int:
 
     from qpp import tracking
 
+    configure()  # before MLflow is imported: telemetry off, the project's mlflow.db as the default store
     sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
     user_full_error = os.environ.get("HYDRA_FULL_ERROR")
     if user_full_error is None:

@@ -63,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace the report even if it would lose sections")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
     args = parser.parse_args(argv)
-    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+    from pipelines import configure
+
+    configure()  # the sweeps and the report it starts inherit it
 
     launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     timings: list[tuple[str, float, int]] = []

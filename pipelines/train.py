@@ -83,8 +83,8 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from qpp import lease, tracking  # sets MLFLOW_DISABLE_TELEMETRY at import, before MLflow is ever imported
-from qpp import variant
+from qpp import tracking, variant
+from qpp.tracking import lease
 from qpp.errors import QppError
 from qpp.config import ConfigError, check_finite, check_keys, check_ranges, register_configs, unknown_key_message
 from qpp.maps import Grid, MapError, load_map
@@ -163,13 +163,20 @@ class Plan:
     grid: Grid
     source: Grid | None
     """The transfer experiment's first-phase map (None for ordinary runs)."""
-    uri: str
-    experiment: str
-    artifacts: str | None
+    target: tracking.Target
+    """Where the run is logged (`qpp.tracking.target`: the store's URI resolved once, the experiment)."""
     key: str
     run_name: str
     params: dict[str, str]
     tags: dict[str, str]
+
+    @property
+    def uri(self) -> str:
+        return self.target.uri
+
+    @property
+    def experiment(self) -> str:
+        return self.target.experiment
 
 
 def _transfer_cfg(cfg: Any) -> Any:
@@ -222,13 +229,12 @@ def prepare(cfg: DictConfig) -> Plan:
     grid, source = check_config(cfg)
     seed = cfg.seed
     try:
-        uri = tracking.resolve_uri(cfg.tracking.uri)
-        name = tracking.experiment_name(cfg)
+        target = tracking.target(cfg)
         key = tracking.run_key(cfg)
         params = tracking.flatten_params(cfg)
     except OmegaConfBaseException as e:
         raise ConfigError(_one_line(e)) from None
-    params.update({f"map.{k}": tracking._param_value(v) for k, v in grid.meta.items()})
+    params.update({f"map.{k}": tracking.param_value(v) for k, v in grid.meta.items()})
     preset = str(cfg.algorithm.name)
     experiment = experiment_label(cfg)
     commit = tracking.git_commit()
@@ -253,8 +259,8 @@ def prepare(cfg: DictConfig) -> Plan:
     if "perturb.blocks_route" in grid.meta:
         tags["qpp.map.perturb.blocks_route"] = str(grid.meta["perturb.blocks_route"]).lower()
     tags["qpp.variant"] = variant.variant_id(params)
-    return Plan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
-                key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
+    return Plan(grid=grid, source=source, target=target, key=key, run_name=f"{preset}-{grid.name}-s{seed}",
+                params=params, tags=tags)
 
 
 def _map_choice(cfg: Any, group: str) -> str | None:
@@ -519,7 +525,7 @@ def run_job(
 ) -> dict[str, Any]:
     """Validate `cfg`, train, and log exactly one MLflow run; return the outcome (summary.json's content).
 
-    One job per run key at a time (`qpp.lease`): a second job of the same key waits for the first. With
+    One job per run key at a time (`qpp.tracking.lease`): a second job of the same key waits for the first. With
     `watch_parent` (a job in a worker process) the run ends KILLED when the launching process dies.
     `overrides` (the job's, as typed) and `declared` (the experiment's declared sweep values,
     `qpp.variant.declared_values`) give tag ``qpp.overrides``: the overrides that are not declared.
@@ -535,8 +541,7 @@ def run_job(
     plan = prepare(cfg)
     out = check_writable(output_dir, "output folder") if output_dir is not None else None
     tracking.configure_environment()
-    experiment_id = tracking.ensure_experiment(
-        plan.uri, plan.experiment, tracking.artifact_location_for(plan.uri, plan.experiment, plan.artifacts))
+    experiment_id = tracking.open_experiment(plan.target)  # once per process: the callback's call is reused
     client = tracking.client(plan.uri)
     check_artifact_root(client, experiment_id)
     outcome: dict[str, Any] = {
@@ -546,7 +551,7 @@ def run_job(
     }
 
     try:
-        held = lease.hold_key(tracking.sqlite_path(plan.uri), plan.key, say=log.warning)
+        held = lease.hold_key(plan.target.db, plan.key, say=log.warning)
         held.__enter__()
     except OSError as e:
         raise tracking.TrackingError(f"tracking.uri={plan.uri}: cannot hold the run key's lock: "
@@ -561,7 +566,7 @@ def run_job(
 def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, out: Path | None,
                  outcome: dict[str, Any], overrides: Sequence[str] | None, show_progress: bool | None,
                  progress_position: int, watch_parent: bool, declared: dict[str, set[str]] | None) -> dict[str, Any]:
-    """`run_job` once the run key is held (`qpp.lease`): stale runs KILLED, skip or run."""
+    """`run_job` once the run key is held (`qpp.tracking.lease`): stale runs KILLED, skip or run."""
     from mlflow.exceptions import MlflowException
 
     tags = {**plan.tags, **lease.owner_tags()}
@@ -579,7 +584,7 @@ def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, o
             raise tracking.TrackingError(f"tracking store {plan.uri}: cannot create the run: {e.message}") from None
 
     done, run = lease.claim(client, experiment_id, plan.key, create, rerun=bool(cfg.get("rerun", False)),
-                            exclusive=not tracking.is_server(plan.uri), say=log.warning)
+                            exclusive=not plan.target.server, say=log.warning)
     if done is not None:
         outcome.update(status="SKIPPED", run_id=done.info.run_id)
         outcome.update({k: v for k, v in done.data.metrics.items() if "/" not in k})
@@ -589,7 +594,7 @@ def _claimed_run(client: Any, experiment_id: str, plan: Plan, cfg: DictConfig, o
     outcome["run_id"] = run_id
     show = _progress_enabled() if show_progress is None else show_progress
     watch = lease.ParentWatch() if watch_parent else contextlib.nullcontext()
-    beat = lease.Heartbeat(client, run_id) if tracking.is_server(plan.uri) else contextlib.nullcontext()
+    beat = lease.Heartbeat(client, run_id) if plan.target.server else contextlib.nullcontext()
     try:
         with _sigterm_as_interrupt(), watch, beat:
             summary = _execute(client, run_id, cfg, plan, out, overrides, show, progress_position,
@@ -1025,9 +1030,9 @@ class SweepCallback(Callback):
         """Before Hydra makes the run folder: a bad config, map, name, output folder or store is one line, exit 2."""
         try:
             check_maps_dir(config, multirun=False)
-            prepare(_without_hydra(config))  # names first: hydra.run.dir is made of them
-            uri, _, experiment_id = self._ensure_experiment(config)
-            check_artifact_root(tracking.client(uri), experiment_id)
+            plan = prepare(_without_hydra(config))  # names first: hydra.run.dir is made of them
+            experiment_id = tracking.open_experiment(plan.target)
+            check_artifact_root(tracking.client(plan.uri), experiment_id)
             SWEEP.folder = check_writable(str(config.hydra.run.dir), "output folder (hydra.run.dir)")
         except USER_ERRORS as e:
             # Hydra turns a callback's Exception into a warning; SystemExit stops before the run folder is made
@@ -1039,8 +1044,9 @@ class SweepCallback(Callback):
         try:
             check_sweep_names(config)  # before any folder is made of them
             check_maps_dir(config, multirun=True)
-            uri, name = self._store(config)
-            if tracking.sqlite_path(uri) is not None and tracking.sqlite_path(uri).exists():
+            target = self._target(config)
+            uri, name = target.uri, target.experiment
+            if target.db is not None and target.db.exists():
                 tracking.check_store(uri)  # corrupt, half-created or another MLflow's: refused once, here
             known = tracking.known_experiment(uri, name)  # ~ms; MLflow's imports cost ~1.6 s before any job
             if known is not None:
@@ -1050,7 +1056,7 @@ class SweepCallback(Callback):
                 if warning:
                     _say(f"warning: {warning}")
             else:
-                uri, name, experiment_id = self._ensure_experiment(config)
+                experiment_id = tracking.open_experiment(target)
                 check_artifact_root(tracking.client(uri), experiment_id)
             shutil.rmtree(_marker_dir(sweep_dir), ignore_errors=True)
             check_writable(_marker_dir(sweep_dir), "sweep folder (hydra.sweep.dir)")
@@ -1084,21 +1090,12 @@ class SweepCallback(Callback):
             _scrub_files(Path(str(config.hydra.sweep.dir)), ("multirun.yaml",))
 
     @staticmethod
-    def _store(config: DictConfig) -> tuple[str, str]:
-        """The tracking URI and the MLflow experiment name of `config`."""
+    def _target(config: DictConfig) -> tracking.Target:
+        """Where the runs of `config` go (`qpp.tracking.target`)."""
         try:
-            return tracking.resolve_uri(config.tracking.uri), tracking.experiment_name(config)
+            return tracking.target(config)
         except OmegaConfBaseException as e:
             raise ConfigError(_one_line(e)) from None
-
-    @staticmethod
-    def _ensure_experiment(config: DictConfig) -> tuple[str, str, str]:
-        uri, name = SweepCallback._store(config)
-        try:
-            artifacts = tracking.artifact_location_for(uri, name, config.tracking.get("artifacts"))
-        except OmegaConfBaseException as e:
-            raise ConfigError(_one_line(e)) from None
-        return uri, name, tracking.ensure_experiment(uri, name, artifacts)
 
 
 def _reap_sweep(config: DictConfig, patience: float = 10.0) -> None:
@@ -1107,7 +1104,8 @@ def _reap_sweep(config: DictConfig, patience: float = 10.0) -> None:
     import time
 
     try:
-        uri, name = SweepCallback._store(config)
+        target = SweepCallback._target(config)
+        uri, name = target.uri, target.experiment
         known = tracking.known_experiment(uri, name)
         c = tracking.client(uri)
         experiment_id = known[0] if known else c.get_experiment_by_name(name).experiment_id
@@ -1183,6 +1181,9 @@ when the task function is imported as pipelines.train, and the editable install 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> dict[str, Any]:
     """Hydra task function: one job = one `run_job`. In a multirun a failing job never stops the sweep."""
+    from pipelines import configure
+
+    configure()  # a worker process's own (what cli set in the launching one)
     hc = HydraConfig.get()
     overrides = list(hc.overrides.task)
     declared = variant.declared_values(hc.sweeper.get("params"))
@@ -1314,6 +1315,9 @@ def cli() -> int:
     """
     from hydra.errors import ConfigCompositionException, OverrideParseException
 
+    from pipelines import configure
+
+    configure()  # before MLflow is imported: telemetry off, the project's mlflow.db as the default store
     sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
     os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
     verbose = any(a in ("-v", "--verbose") for a in sys.argv[1:])

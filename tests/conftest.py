@@ -4,20 +4,19 @@ and the subprocess and store helpers of the pipeline and reliability tests."""
 from __future__ import annotations
 
 import os
+import signal
+import socket
+import subprocess
+import time
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+import pytest
 
-import signal  # noqa: E402
-import socket  # noqa: E402
-import subprocess  # noqa: E402
-import time  # noqa: E402
-import sys  # noqa: E402
-from collections.abc import Callable, Sequence  # noqa: E402
-from pathlib import Path  # noqa: E402
+from qpp import tracking
 
-import pytest  # noqa: E402
-
-from qpp import tracking  # noqa: E402
+tracking.configure_environment()  # telemetry off before MLflow is imported; no default store: tests name theirs
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder."""

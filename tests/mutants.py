@@ -213,7 +213,7 @@ MUTANTS: list[Mutant] = [
            "report: censored runs ranked below the slowest converged run"),
     Mutant("stats-ci-level", "qpp/report/stats.py", "tail = (1.0 - level) / 2.0 * 100.0\n    lo, hi = np.percentile(means",
            "tail = (1.0 - level) * 100.0\n    lo, hi = np.percentile(means", "report: a 90% interval labelled 95%"),
-    Mutant("run-key-seed", "qpp/tracking/__init__.py", 'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")',
+    Mutant("run-key-seed", "qpp/tracking/identity.py", 'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")',
            'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun", "seed")',
            "run key: the seed left out, so seeds of a sweep would be skipped as done"),
 ]
@@ -247,7 +247,7 @@ TESTS: dict[str, list[str]] = {
     "qpp/report/stats.py": ["tests/test_report.py::test_censored_runs_rank_above_a_run_converged_at_the_cap",
                             "tests/test_report.py::test_bootstrap_interval_is_the_central_95_percent_of_resampled_means",
                             "tests/test_report.py"],
-    "qpp/tracking/__init__.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
+    "qpp/tracking/identity.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }
 """Source file -> the fast tests that cover it (files or test ids): the hand-worked tests of its formulas first,
 then whole files (pytest -x stops at the first failure, so a kill costs little; a test named before its

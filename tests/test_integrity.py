@@ -183,7 +183,7 @@ def test_no_file_a_run_a_sweep_and_a_report_write_holds_the_password(tmp_path):
 # breaks 1 and 2: run ownership
 
 
-from qpp import lease  # noqa: E402
+from qpp.tracking import lease  # noqa: E402
 
 LONG = ["map=maze-32-32-2", "algorithm.epsilon.schedule=constant", "algorithm.epsilon.initial=1.0",
         "train.max_steps=50000", "convergence.stop=false"]
@@ -211,7 +211,7 @@ def test_a_held_run_key_is_released_when_its_holder_is_killed(tmp_path):
     """hold_key: a second holder waits while the first lives, and gets the key once the first is SIGKILLed."""
     db, key = tmp_path / "mlflow.db", "c" * 64
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from pathlib import Path; from qpp import lease\n"
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; from qpp.tracking import lease\n"
          f"with lease.hold_key(Path({str(db)!r}), {key!r}):\n    print('held', flush=True); time.sleep(600)"],
         stdout=subprocess.PIPE, text=True)
     try:
@@ -385,7 +385,7 @@ def test_ctrl_c_on_a_joblib_sweep_leaves_no_running_run(tmp_path):
 import sqlite3  # noqa: E402
 import random  # noqa: E402
 
-from qpp import store as qstore  # noqa: E402
+from qpp.tracking import store as qstore  # noqa: E402
 
 CREATE = ("import sys, time\nimport mlflow\nfrom qpp import tracking\nprint('imported', flush=True)\n"
           "tracking.ensure_experiment(sys.argv[1], 'x')\nprint('created', flush=True)\n")
@@ -394,8 +394,7 @@ CREATE = ("import sys, time\nimport mlflow\nfrom qpp import tracking\nprint('imp
 
 def _usable(uri: str) -> None:
     """ensure_experiment, a run with a param, a metric and FINISHED: the store works."""
-    tracking._CHECKED_STORES.clear()
-    tracking.client.cache_clear()
+    tracking.forget()
     eid = tracking.ensure_experiment(uri, "after")
     c = tracking.client(uri)
     run = c.create_run(eid).info.run_id
@@ -451,8 +450,7 @@ def _store_with_runs(tmp_path: Path, runs: int) -> tuple[str, Path]:
     c = tracking.client(uri)
     for _ in range(runs):
         c.set_terminated(c.create_run(eid).info.run_id, "FINISHED")
-    tracking.client.cache_clear()
-    tracking._CHECKED_STORES.clear()
+    tracking.forget()
     return uri, db
 
 

@@ -27,7 +27,7 @@ SWEEP = ["-m", "experiment=table1", "seed=0,1,2", "hydra/launcher=joblib", "hydr
 
 
 def _postgres_missing() -> str | None:
-    from pipelines import pg_server
+    from qpp.tracking import pg_server
 
     try:
         pg_server.pg_bin("initdb")
@@ -40,7 +40,7 @@ def _postgres_missing() -> str | None:
 @pytest.fixture(scope="module")
 def pg():
     """A PostgreSQL-backed MLflow server in a fresh folder (readable by the postgres user), stopped at the end."""
-    from pipelines import pg_server
+    from qpp.tracking import pg_server
 
     missing = _postgres_missing()
     if missing:

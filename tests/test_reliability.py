@@ -371,12 +371,14 @@ def _mlflow_commands(text: str) -> list[str]:
 
 
 def test_mlflow_ui_and_server_commands_bind_to_localhost():
-    """Every mlflow ui/server command in the Makefile, README and pipeline docs passes --host 127.0.0.1."""
+    """Every mlflow ui/server command in the Makefile, README, pipeline and UI docs passes --host 127.0.0.1."""
     import pipelines.train
     import pipelines.ui
+    import qpp.tracking.ui
 
     sources = {"Makefile": (ROOT / "Makefile").read_text(), "README.md": (ROOT / "README.md").read_text(),
-               "pipelines/train.py": pipelines.train.__doc__, "pipelines/ui.py": pipelines.ui.__doc__}
+               "pipelines/train.py": pipelines.train.__doc__, "pipelines/ui.py": pipelines.ui.__doc__,
+               "qpp/tracking/ui.py": qpp.tracking.ui.__doc__}
     commands = {name: _mlflow_commands(text) for name, text in sources.items()}
     assert commands["Makefile"] and commands["README.md"], commands
     for name, found in commands.items():

@@ -62,7 +62,7 @@ def test_bulk_series_equal_metric_histories_and_fall_back_to_the_records(small_s
     frame = load.load_runs(small_store)
     ids = list(frame["run_id"])
     bulk, slow = load.Store(small_store), load.Store(small_store)
-    slow._sql_store = None  # as on a server: one get_metric_history per run
+    slow.bulk = False  # as on a server: one get_metric_history per run
     try:
         for key in ("train/steps", "train/greedy_path_length", "train/share_set_length"):
             fast, ref = bulk.many(ids, key), slow.many(ids, key)
@@ -88,7 +88,7 @@ def test_local_artifacts_are_read_in_place_and_equal_the_downloaded_ones(small_s
     frame = load.load_runs(small_store)
     run_id = frame.loc[frame["status"] == "FINISHED", "run_id"].iloc[0]
     fast, slow = load.Store(small_store), load.Store(small_store)
-    slow._sql_store = None
+    slow.bulk = False
     try:
         for name in ("q_table.npy", "episodes.csv.gz", "config.yaml"):
             here, copied = fast.artifact(run_id, name), slow.artifact(run_id, name)
@@ -108,7 +108,7 @@ def test_pg_server_binds_postgres_and_mlflow_to_localhost_and_keeps_the_password
     import subprocess
     from types import SimpleNamespace
 
-    from pipelines import pg_server
+    from qpp.tracking import pg_server
 
     calls, spawned = [], []
     monkeypatch.setattr(pg_server, "pg_bin", lambda name: f"/pg/{name}")

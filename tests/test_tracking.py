@@ -11,14 +11,27 @@ from pathlib import Path
 import pytest
 
 from qpp import tracking
+from qpp.tracking import _mlflow
 
 
-def test_default_store_is_absolute_sqlite_at_project_root():
-    """With no tracking.uri the store is sqlite:///<root>/mlflow.db, root being the folder that holds conf/."""
+def test_default_store_is_the_one_the_entry_point_gives(tmp_path, monkeypatch):
+    """With no tracking.uri the store is the entry point's default (pipelines: sqlite:///<root>/mlflow.db,
+    root being the folder that holds conf/), as an absolute URI; without one, a one-line TrackingError."""
+    import pipelines
+
+    monkeypatch.delenv(tracking.DEFAULT_STORE_VAR, raising=False)
+    with pytest.raises(tracking.TrackingError, match="tracking.uri is not set") as info:
+        tracking.resolve_uri(None)
+    assert "\n" not in str(info.value)
+    pipelines.configure()
     uri = tracking.resolve_uri(None)
     path = tracking.sqlite_path(uri)
     assert uri.startswith("sqlite:////") and path.is_absolute()
     assert path.name == "mlflow.db" and (path.parent / "conf" / "config.yaml").is_file()
+    monkeypatch.delenv(tracking.DEFAULT_STORE_VAR)
+    monkeypatch.chdir(tmp_path)
+    tracking.configure_environment(default_store="here.db")  # a relative default resolves like tracking.uri
+    assert tracking.resolve_uri(None) == tracking.resolve_uri("") == f"sqlite:///{tmp_path}/here.db"
 
 
 def test_relative_sqlite_uri_is_made_absolute(tmp_path, monkeypatch):
@@ -117,20 +130,20 @@ def test_bulk_insert_stores_what_log_batch_stores(tmp_store, monkeypatch):
     eid = tracking.ensure_experiment(tmp_store, "bulk")
     c = tracking.client(tmp_store)
     taken = []
-    real = tracking._bulk_insert_metrics
-    monkeypatch.setattr(tracking, "_bulk_insert_metrics", lambda *a: taken.append(real(*a)) or taken[-1])
+    real = _mlflow.insert_metrics
+    monkeypatch.setattr(_mlflow, "insert_metrics", lambda *a: taken.append(real(*a)) or taken[-1])
     series = {"up": [float(i) for i in range(1, 301)], "down": [300.0 - i for i in range(300)],
               "gap": [math.nan if i % 3 else 0.5 * i for i in range(300)]}
     runs = {}
     for path in ("bulk", "log_batch"):
         if path == "log_batch":
-            monkeypatch.setattr(tracking, "_sql_store", lambda c: None)
+            monkeypatch.setattr(_mlflow, "sql_store", lambda c: None)  # as on a server
         run_id = c.create_run(eid).info.run_id
         c.log_batch(run_id, metrics=[Metric("train/up", -1.0, 0, 500)], synchronous=True)  # newer, logged first
         tracking.log_series(c, run_id, series, range(1, 301), prefix="train/")
         tracking.log_metrics(c, run_id, {"episodes": 42, "censored": None})
         runs[path] = run_id
-    assert taken == [True, True]  # the log_batch run never reached it
+    assert taken == [True, True, False, False]  # the log_batch run's series and metrics went to log_batch
     fast, slow = runs["bulk"], runs["log_batch"]
     for key in ("train/up", "train/down", "train/gap"):
         assert [h[0] for h in _history(c, fast, key)] == [h[0] for h in _history(c, slow, key)]
@@ -148,12 +161,11 @@ def test_bulk_insert_falls_back_on_values_already_stored(tmp_store):
     eid = tracking.ensure_experiment(tmp_store, "twice")
     c = tracking.client(tmp_store)
     run_id = c.create_run(eid).info.run_id
-    store = tracking._sql_store(c)
     rows = [("train/x", float(i), 1000, i) for i in range(50)]
-    assert tracking._bulk_insert_metrics(store, run_id, rows) is True
-    assert tracking._bulk_insert_metrics(store, run_id, rows + [("train/x", 99.0, 1000, 99)]) is False
+    assert _mlflow.insert_metrics(c, run_id, rows) is True
+    assert _mlflow.insert_metrics(c, run_id, rows + [("train/x", 99.0, 1000, 99)]) is False
     assert len(_history(c, run_id, "train/x")) == 50  # the failed insert left nothing behind
-    tracking._log_metric_rows(c, run_id, rows + [("train/x", 99.0, 1000, 99)])
+    tracking.log_rows(c, run_id, rows + [("train/x", 99.0, 1000, 99)])
     assert len(_history(c, run_id, "train/x")) == 51 and c.get_run(run_id).data.metrics == {"train/x": 99.0}
 
 
@@ -171,7 +183,7 @@ def test_bulk_insert_takes_only_names_mlflow_accepts(tmp_store, key):
         accepted = True
     except MlflowException:
         accepted = False
-    assert tracking._bulk_insert_metrics(tracking._sql_store(c), run_id, [(key, 1.0, 0, 0)]) is accepted
+    assert _mlflow.insert_metrics(c, run_id, [(key, 1.0, 0, 0)]) is accepted
     if not accepted:
         with pytest.raises(MlflowException):
             tracking.log_series(c, run_id, {key: [1.0]}, [0])
@@ -259,3 +271,37 @@ def test_sqlite_folder_is_created(tmp_path):
     uri = f"sqlite:///{tmp_path}/deep/er/s.db"
     tracking.ensure_experiment(uri, "e")
     assert Path(tmp_path, "deep", "er", "s.db").is_file()
+
+
+def test_target_resolves_the_store_once_with_its_experiment_and_artifacts(tmp_path, monkeypatch):
+    """`target` of a config: the absolute URI, the experiment's name and a new experiment's artifact location."""
+    monkeypatch.chdir(tmp_path)
+    cfg = {"tracking": {"uri": "runs/x.db", "experiment": None, "artifacts": None}, "experiment": {"name": "table2"}}
+    t = tracking.target(cfg)
+    assert t == tracking.Target(f"sqlite:///{tmp_path}/runs/x.db", "table2",
+                                (tmp_path / "runs" / "mlartifacts" / "table2").as_uri())
+    assert t.db == tmp_path / "runs" / "x.db" and not t.server
+    server = tracking.target({"tracking": {"uri": "http://h:5000/", "artifacts": "s3://b/a"}})
+    assert (server.uri, server.experiment, server.artifact_location) == ("http://h:5000", "default", "s3://b/a/default")
+    assert server.server and server.db is None
+
+
+def test_open_experiment_ensures_once_per_process_and_store_file(tmp_path, monkeypatch):
+    """A run's callback and its job open the experiment with one ensure_experiment; a store replaced at the same
+    path (another file) is opened anew, and so is every target after `forget`."""
+    from qpp.tracking import experiments
+
+    calls = []
+    real = experiments.ensure_experiment
+    monkeypatch.setattr(experiments, "ensure_experiment", lambda *a: calls.append(a) or real(*a))
+    t = tracking.target({"tracking": {"uri": f"sqlite:///{tmp_path}/s.db"}, "experiment": {"name": "once"}})
+    first = tracking.open_experiment(t)
+    assert tracking.open_experiment(t) == first and len(calls) == 1
+    assert calls[0] == (t.uri, "once", t.artifact_location)
+    copy = tmp_path / "copy.db"
+    copy.write_bytes((tmp_path / "s.db").read_bytes())
+    copy.replace(tmp_path / "s.db")
+    assert tracking.open_experiment(t) == first and len(calls) == 2
+    assert tracking.open_experiment(t) == first and len(calls) == 2
+    tracking.forget()
+    assert tracking.open_experiment(t) == first and len(calls) == 3

@@ -1,4 +1,5 @@
-"""`make mlflow-ui` (pipelines/ui.py): every experiment opens on its runs table, grouped, with its description.
+"""`make mlflow-ui` (pipelines/ui.py, qpp/tracking/ui.py): every experiment opens on its runs table, grouped, with its
+description.
 
 The fast tests check what the entry writes into a store and its errors; the slow ones start the real MLflow
 UI server through the entry, call the API the printed page calls, and open the page in headless Chromium.
@@ -20,8 +21,9 @@ import numpy as np
 import pytest
 
 from conftest import free_port, stop_mlflow_server
-from pipelines import ui
+from pipelines import ui as ui_cli
 from qpp import tracking
+from qpp.tracking import ui
 from qpp.report.paper import PAPER_TABLES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -111,7 +113,7 @@ def test_busy_port_is_one_line_and_exit_2(tmp_store, capsys):
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
-        code = ui.main(["--store", tmp_store, "--port", str(port)])
+        code = ui_cli.main(["--store", tmp_store, "--port", str(port)])
     err = capsys.readouterr().err
     assert code == 2
     assert err.splitlines() == [f"error: port {port} on 127.0.0.1 is already in use (another MLflow UI?); stop it or "
@@ -124,13 +126,13 @@ def test_busy_port_is_one_line_and_exit_2(tmp_store, capsys):
     (["--store", "/tmp/some/folder"], "error: tracking.uri=/tmp/some/folder: MLflow's file store is not supported"),
 ])
 def test_bad_arguments_are_one_line_and_exit_2(args, message, capsys):
-    assert ui.main(args) == 2
+    assert ui_cli.main(args) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith(message), err
 
 
 def test_default_host_is_localhost_and_the_makefile_passes_host_and_port():
-    assert ui.parse_args([]).host == "127.0.0.1" and ui.parse_args([]).port == 5000
+    assert ui_cli.parse_args([]).host == "127.0.0.1" and ui_cli.parse_args([]).port == 5000
     make = (ROOT / "Makefile").read_text()
     assert re.search(r"^HOST \?= 127\.0\.0\.1$", make, re.M) and re.search(r"^PORT \?= 5000$", make, re.M)
     assert "-m pipelines.ui --host $(HOST) --port $(PORT)" in make

@@ -8,11 +8,7 @@ sections), `build` (assembly and atomic writing).
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
-
-from qpp.report.build import Report, build_report  # noqa: E402
-from qpp.report.load import ReportError, load_runs, normalize  # noqa: E402
+from qpp.report.build import Report, build_report
+from qpp.report.load import ReportError, load_runs, normalize
 
 __all__ = ["Report", "ReportError", "build_report", "load_runs", "normalize"]

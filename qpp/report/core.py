@@ -11,13 +11,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from qpp.report import stats
-from qpp.tracking import project_root
 from qpp.report.load import Store, metric
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, table
 from qpp.report.variants import OTHER, Selection, differing_keys
@@ -25,7 +25,7 @@ from qpp.report.variants import OTHER, Selection, differing_keys
 __all__ = ["CONF_DIR", "Context", "Section", "VariantStats", "converged_text", "differing_text", "others_lines",
            "representative_run", "variant_stats"]
 
-CONF_DIR = project_root() / "conf"
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 """The project's conf/ folder (to tell whether an experiment config exists, and for the maps of Figure 1)."""
 
 

@@ -18,19 +18,16 @@ run, is excluded and counted as superseded. A run's variant (column ``variant``)
 
 from __future__ import annotations
 
-import os
 import tempfile
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+import numpy as np
+import pandas as pd
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from qpp.report.variants import variant_ids  # noqa: E402
+from qpp.report.variants import variant_ids
 
 __all__ = ["OUTCOMES", "STATUSES", "ReportError", "Store", "check_store", "load_runs", "metric", "normalize", "param"]
 
@@ -57,7 +54,6 @@ def _quiet() -> None:
     from qpp import tracking
 
     tracking.configure_environment()
-    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     warnings.filterwarnings("ignore", module=r"sqlalchemy(\..*)?")
     warnings.filterwarnings("ignore", module=r"alembic(\..*)?")
 
@@ -90,7 +86,7 @@ def load_runs(uri: str) -> pd.DataFrame:
     """Every active run of every active experiment of the store at `uri`, one row each (see module doc).
 
     On a SQL store (SQLite, PostgreSQL) the runs, params, tags and latest metrics are read with one query
-    per table (`_load_runs_sql`; MLflow's search_runs builds an object per value: ~40x slower on a
+    per table (`qpp.tracking.read_runs`; MLflow's search_runs builds an object per value: ~40x slower on a
     5,000-run store); on a server through ``search_runs`` pages. Both give the same frame."""
     from mlflow.entities import ViewType
     from mlflow.exceptions import MlflowException
@@ -102,15 +98,13 @@ def load_runs(uri: str) -> pd.DataFrame:
     try:
         c = _client(uri)
         experiments = c.search_experiments(view_type=ViewType.ACTIVE_ONLY)
-        store = tracking._sql_store(c)
-        if store is not None:
-            frame = _load_runs_sql(store, {str(e.experiment_id): e.name for e in experiments})
-        else:
+        frame = tracking.read_runs(c, {str(e.experiment_id): e.name for e in experiments})
+        if frame is None:  # a server
             frame = pd.DataFrame(_search_rows(c, experiments))
     except MlflowException as e:
         raise ReportError(f"cannot read the MLflow store at {uri}: {e.message}") from None
     except SQLAlchemyError as e:
-        raise ReportError(f"cannot read the MLflow store at {uri}: {tracking._store_message(e)}") from None
+        raise ReportError(f"cannot read the MLflow store at {uri}: {tracking.store_message(e)}") from None
     if frame.empty:
         frame = pd.DataFrame(columns=["run_id", "experiment_id", "mlflow_experiment", "status", "start_time",
                                       "end_time", "artifact_uri"])
@@ -133,42 +127,6 @@ def _search_rows(c: Any, experiments: list) -> list[dict[str, Any]]:
             if not token:
                 break
     return rows
-
-
-def _load_runs_sql(store: Any, experiments: dict[str, str]) -> pd.DataFrame:
-    """`load_runs`'s frame read from MLflow's tables of a SQL store: one query for the active runs, one per table
-    of params, tags and latest metrics (pivoted to ``params.<key>``, ``tags.<key>``, ``metrics.<key>``)."""
-    import sqlalchemy
-
-    active = "SELECT run_uuid FROM runs WHERE lifecycle_stage = 'active'"
-    with store.engine.connect() as con:
-        runs = pd.read_sql(sqlalchemy.text(
-            "SELECT run_uuid, experiment_id, status, start_time, end_time, artifact_uri FROM runs "
-            "WHERE lifecycle_stage = 'active'"), con)
-        runs["experiment_id"] = runs["experiment_id"].astype(str)
-        runs = runs[runs["experiment_id"].isin(experiments)].reset_index(drop=True)
-        parts = []
-        for table, prefix, extra in (("latest_metrics", "metrics.", ", is_nan"), ("params", "params.", ""),
-                                     ("tags", "tags.", "")):
-            values = pd.read_sql(sqlalchemy.text(
-                f"SELECT run_uuid, key, value{extra} FROM {table} WHERE run_uuid IN ({active})"), con)
-            values = values[values["run_uuid"].isin(runs["run_uuid"])]
-            if extra:
-                values["value"] = values["value"].astype(float).where(~values["is_nan"].astype(bool), np.nan)
-            wide = values.pivot(index="run_uuid", columns="key", values="value")
-            parts.append(wide.rename(columns=lambda k, p=prefix: p + k))
-    frame = pd.DataFrame({
-        "run_id": runs["run_uuid"], "experiment_id": runs["experiment_id"],
-        "mlflow_experiment": runs["experiment_id"].map(experiments), "status": runs["status"],
-        "start_time": pd.to_datetime(runs["start_time"], unit="ms", utc=True),
-        "end_time": pd.to_datetime(runs["end_time"].where(runs["end_time"] > 0), unit="ms", utc=True),
-        "artifact_uri": runs["artifact_uri"]})
-    if frame.empty:
-        return frame
-    frame = frame.join(pd.concat(parts, axis=1), on="run_id")
-    metrics = [c for c in frame.columns if c.startswith("metrics.")]
-    frame[metrics] = frame[metrics].astype(float)
-    return frame.reset_index(drop=True)
 
 
 def _row(run: Any, experiment: str) -> dict[str, Any]:
@@ -287,6 +245,7 @@ class Store:
 
     def __init__(self, uri: str):
         self.uri = uri
+        self.bulk = True  # read a SQL store's tables in bulk (qpp.tracking.read_*); False: per run, as on a server
         self._series: dict[tuple[str, str], pd.Series | None] = {}
         self._csv: dict[str, pd.DataFrame | None] = {}
         self._tmp = tempfile.TemporaryDirectory(prefix="qpp-report-artifacts-")
@@ -349,36 +308,16 @@ class Store:
                 found[run_id] = s
         return found
 
-    def _sql(self) -> Any:
-        """The SQL store behind this URI (SQLite, PostgreSQL), or None (a server)."""
-        if not hasattr(self, "_sql_store"):
-            from qpp import tracking
-
-            self._sql_store = tracking._sql_store(self.client)
-        return self._sql_store
-
     def _histories(self, run_ids: list[str], key: str) -> dict[str, pd.Series] | None:
         """The metric histories of `key` of `run_ids` that a SQL store holds, as `series` builds them (the last
         value of each step, steps sorted); None on a server or when the store's tables cannot be read."""
-        import sqlalchemy
-        from sqlalchemy.exc import SQLAlchemyError
+        from qpp import tracking
 
-        store = self._sql()
-        if store is None:
+        rows = tracking.read_histories(self.client, run_ids, key) if self.bulk else None
+        if rows is None:
             return None
-        query = sqlalchemy.text("SELECT run_uuid, step, timestamp, value, is_nan FROM metrics WHERE key = :key "
-                                "AND run_uuid IN :ids").bindparams(sqlalchemy.bindparam("ids", expanding=True))
-        frames = []
-        try:
-            with store.engine.connect() as con:
-                for i in range(0, len(run_ids), 500):
-                    frames.append(pd.read_sql(query, con, params={"key": key, "ids": run_ids[i: i + 500]}))
-        except SQLAlchemyError:
-            return None
-        rows = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
         if rows.empty:
             return {}
-        rows["value"] = rows["value"].astype(float).where(~rows["is_nan"].astype(bool), np.nan)
         rows = rows.sort_values(["run_uuid", "step", "timestamp"], kind="stable")
         rows = rows.drop_duplicates(["run_uuid", "step"], keep="last")
         out = {}
@@ -391,18 +330,9 @@ class Store:
         """The run's artifact folder when it is a local one (a SQL store's ``file:`` artifact URIs), else None;
         the URIs of every run are read in one query the first time."""
         if not hasattr(self, "_roots"):
-            import sqlalchemy
-            from sqlalchemy.exc import SQLAlchemyError
+            from qpp import tracking
 
-            self._roots: dict[str, str] = {}
-            store = self._sql()
-            if store is not None:
-                try:
-                    with store.engine.connect() as con:
-                        rows = con.execute(sqlalchemy.text("SELECT run_uuid, artifact_uri FROM runs")).all()
-                    self._roots = {str(r[0]): r[1] for r in rows}
-                except SQLAlchemyError:
-                    self._roots = {}
+            self._roots: dict[str, str] = (tracking.read_artifact_uris(self.client) if self.bulk else None) or {}
         root = self._roots.get(run_id)
         if not root or not str(root).startswith("file://"):
             return None

@@ -1,7 +1,7 @@
 """What a run writes to MLflow and the report reads back: every tag, param, series, metric and artifact name.
 
 Runs are written by `qpp.run` (tags, params, series, summary metrics, artifacts) and read by `qpp.report.load`
-and `pipelines.ui`; both import these names from here, so a rename is one edit. The full description of a
+and `qpp.tracking.ui`; all import these names from here, so a rename is one edit. The full description of a
 run's record is in ``pipelines/train.py``'s docstring.
 """
 
@@ -28,6 +28,10 @@ MAP_FAMILY = "qpp.map_family"
 BLOCKS_ROUTE = "qpp.map.perturb.blocks_route"
 ERROR = "qpp.error"
 """FAILED and KILLED runs only."""
+LEASE_HOST, LEASE_PID, LEASE_STARTED, LEASE_HEARTBEAT = (
+    "qpp.lease.host", "qpp.lease.pid", "qpp.lease.started", "qpp.lease.heartbeat")
+"""The owner of a run (`qpp.tracking.lease`): host name, process id, process start time, last heartbeat (unix
+seconds)."""
 SUPERSEDED_BY = "qpp.superseded_by"
 """On an older FINISHED run after a ``rerun=true``."""
 NOTE = "mlflow.note.content"
@@ -37,6 +41,12 @@ SOURCE_NAME = "mlflow.source.name"
 SOURCE_TYPE = "mlflow.source.type"
 SOURCE_COMMIT = "mlflow.source.git.commit"
 USER = "mlflow.user"
+
+# --- experiment tags ------------------------------------------------------------------------------------
+CHECKED_WITH_MLFLOW = "qpp.checked_with_mlflow"
+"""The MLflow version whose store (schema verified) last opened the experiment (`qpp.tracking.experiments`)."""
+AUTO_DESCRIPTION = "qpp.auto_description"
+"""The description ``make mlflow-ui`` last wrote (`qpp.tracking.ui`); a note that differs was edited by a user."""
 
 # --- series (step = episode) and summary metrics (step 0) -------------------------------------------------
 TRAIN_PREFIX = "train/"

@@ -30,10 +30,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+from qpp.tracking import schema
+from qpp.tracking.identity import find_runs
+
 __all__ = ["HEARTBEAT_SECONDS", "STALE_AFTER", "Heartbeat", "ParentWatch", "claim", "hold_key", "owner_gone",
            "owner_tags", "pid_alive", "process_start", "reap"]
 
-HOST, PID, STARTED, HEARTBEAT = "qpp.lease.host", "qpp.lease.pid", "qpp.lease.started", "qpp.lease.heartbeat"
+HOST, PID, STARTED, HEARTBEAT = schema.LEASE_HOST, schema.LEASE_PID, schema.LEASE_STARTED, schema.LEASE_HEARTBEAT
 """Run tags of a run's owner: host name, process id, process start time, last heartbeat (unix seconds)."""
 
 HEARTBEAT_SECONDS = 60.0
@@ -177,7 +180,7 @@ def reap(client: Any, runs: list, reason: str, exclusive: bool) -> tuple[list[st
         if r.info.status != "RUNNING":
             continue
         if exclusive or owner_gone(r.data.tags):
-            client.set_tag(r.info.run_id, "qpp.error", reason)
+            client.set_tag(r.info.run_id, schema.ERROR, reason)
             client.set_terminated(r.info.run_id, "KILLED")
             killed.append(r.info.run_id)
         else:
@@ -200,11 +203,9 @@ def claim(client: Any, experiment_id: str, key: str, create: Callable[[], Any], 
     RUNNING runs of the key whose owner is gone end KILLED first; a live owner (a server: `exclusive` False)
     is waited for, polling every `wait` seconds; a FINISHED run then means skip unless `rerun`. On a server
     two claimants may create their runs at once: the younger deletes its run and waits for the older."""
-    from qpp import tracking
-
     told = False
     while True:
-        killed, alive = reap(client, tracking.find_runs(client, experiment_id, key, ("RUNNING",)), STALE_REASON,
+        killed, alive = reap(client, find_runs(client, experiment_id, key, ("RUNNING",)), STALE_REASON,
                              exclusive)
         if killed:
             log.info("marked %d stale RUNNING run(s) KILLED: %s", len(killed), ", ".join(killed))
@@ -217,13 +218,13 @@ def claim(client: Any, experiment_id: str, key: str, create: Callable[[], Any], 
             time.sleep(wait)
             continue
         if not rerun:
-            finished = tracking.find_runs(client, experiment_id, key, ("FINISHED",))
+            finished = find_runs(client, experiment_id, key, ("FINISHED",))
             if finished:
                 return finished[0], None
         run = create()
         if exclusive:
             return None, run
-        rivals = [r for r in tracking.find_runs(client, experiment_id, key, ("RUNNING",))
+        rivals = [r for r in find_runs(client, experiment_id, key, ("RUNNING",))
                   if r.info.run_id != run.info.run_id and not owner_gone(r.data.tags)]
         if not rivals or first_claim([*rivals, run]) is run:
             return None, run
