@@ -3,12 +3,15 @@ and the subprocess and store helpers of the pipeline and reliability tests."""
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import time
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -16,7 +19,10 @@ import pytest
 
 from qpp import tracking
 
-tracking.configure_environment()  # telemetry off before MLflow is imported; no default store: tests name theirs
+DEFAULT_STORE = Path(tempfile.mkdtemp(prefix="qpp-tests-")) / "mlflow.db"
+"""What ``tracking.uri: null`` means in the tests and the entry points they start: never the checkout's store."""
+atexit.register(shutil.rmtree, DEFAULT_STORE.parent, True)
+tracking.configure_environment(default_store=DEFAULT_STORE)  # before MLflow is imported: telemetry off
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder."""
