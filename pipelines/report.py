@@ -30,7 +30,8 @@ from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder, absolute (as in pipelines.train: a module-relative "../conf" would be looked up
-as a Python package when the task function is imported as pipelines.report)."""
+as a Python package when the task function is imported as pipelines.report); the report gets it as an argument
+(`build_report`'s `conf_dir`: declared variants, whether an experiment has a config), never looks for it."""
 
 
 def _say(message: str) -> None:
@@ -60,7 +61,8 @@ def main(cfg: DictConfig) -> None:
     try:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
-                              seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh)
+                              seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh,
+                              conf_dir=CONF_DIR)
     except (ReportError, tracking.TrackingError) as e:
         _say(f"error: {e}")
         if fresh:

@@ -20,7 +20,7 @@ def _runs():
 
 
 def test_per_run_draws_points_per_seed_our_mean_beside_the_papers_and_no_lines_joining_seeds():
-    fig, ax = figures._figure(6, 4)
+    fig, ax = figures.figure(6, 4)
     figures.per_run(ax, _runs(), ["q", "sspfq"], "t", paper_means={"q": 350.74, "sspfq": 88.0})
     texts = sorted(t.get_text() for t in ax.texts)
     assert texts == ["ours 270.0", "ours 85.0", "paper 350.7", "paper 88.0"]
@@ -40,7 +40,9 @@ def test_per_run_draws_points_per_seed_our_mean_beside_the_papers_and_no_lines_j
 
 
 def test_nudged_keeps_labels_apart_in_order():
-    assert figures._nudged([10.0, 10.5, 50.0], 100.0) == [pytest_approx(8.0), pytest_approx(12.5), 50.0]
+    from qpp.report.figures.paper import _nudged
+
+    assert _nudged([10.0, 10.5, 50.0], 100.0) == [pytest_approx(8.0), pytest_approx(12.5), 50.0]
 
 
 def pytest_approx(x):
@@ -52,7 +54,7 @@ def pytest_approx(x):
 def test_steps_curve_is_cut_below_five_runs_and_counts_the_runs_still_training():
     runs = {f"r{k}": pd.Series(np.full(10 * (k + 1), 100.0 + k), index=np.arange(1, 10 * (k + 1) + 1))
             for k in range(6)}  # runs of 10, 20, ..., 60 episodes
-    fig, ax = figures._figure(6, 4)
+    fig, ax = figures.figure(6, 4)
     figures.steps_curve(ax, {"q": runs}, None, ["q"], "t")
     (mean,) = [line for line in ax.lines if line.get_label().startswith("q: mean")]
     assert mean.get_xdata().max() == 20  # 6 runs until 10, 5 until 20, then 4: cut

@@ -420,7 +420,7 @@ def test_report_never_unpickles_a_q_table_artifact(tmp_path):
     """A q_table.npy holding a pickle that would run code is refused by the report (and the payload is live)."""
     from omegaconf import OmegaConf
 
-    from qpp.report.tables import _learned
+    from qpp.report.sections.maps import _learned
 
     sentinel = tmp_path / "pwned"
 

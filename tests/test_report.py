@@ -435,8 +435,11 @@ def test_an_error_while_writing_leaves_the_previous_report_intact(tmp_path, monk
 
     original = figures.save
     monkeypatch.setattr(figures, "save", failing_save)
+    two_figures = pd.concat([synthetic("table1", {"q": [30, 31], "q_pathnum": [5, 6]}),
+                             synthetic("table2", {"q": [30, 31], "sspfq": [5, 6]})], ignore_index=True)
     with pytest.raises(RuntimeError, match="disk on fire"):
-        build_report(synthetic("table1", {"q": [30, 31], "q_pathnum": [5, 6]}), out, bootstrap=50)
+        build_report(two_figures, out, bootstrap=50)
+    assert len(calls) == 2
     assert (out / "REPORT.md").read_bytes() == before
     assert (out / "KEEP.txt").read_text() == "mine"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["reports"]

@@ -16,7 +16,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from qpp.report import build_report  # noqa: E402
-from qpp.report.robust import READING_SWITCHES, run_reading, with_criterion  # noqa: E402
+from qpp.report.sections.readings import READING_SWITCHES, run_reading  # noqa: E402
+from qpp.report.summary import with_criterion  # noqa: E402
 from test_report import md_tables, row_of, section, synthetic  # noqa: E402
 
 
@@ -37,7 +38,7 @@ def criteria_runs(experiment: str, presets: dict[str, dict[str, list]], **extra)
 def test_with_criterion_takes_that_criterions_metrics_and_censors_where_not_met():
     """Outcome and episodes follow converged_<c> / episodes_to_convergence_<c>; a miss is censored at n_episodes."""
     runs = criteria_runs("table1", {"q": {"length": [10, 20], "identical": [30, None]}})
-    from qpp.report.load import normalize
+    from qpp.report.runs import normalize
 
     norm = normalize(runs)
     ident = with_criterion(norm, "identical")
@@ -153,8 +154,8 @@ def test_effects_table_marks_a_sign_flip_between_maps(tmp_path):
 
 def test_the_study_runs_every_experiment_of_the_project():
     """`pipelines.reproduce --all` (make study) covers every experiment config in conf/experiment/, tables first."""
+    from conftest import CONF_DIR
     from pipelines.reproduce import STUDY, TABLES
-    from qpp.report.core import CONF_DIR
 
     configs = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")}
     assert configs <= set(STUDY), f"experiments missing from the study: {sorted(configs - set(STUDY))}"

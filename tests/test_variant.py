@@ -9,7 +9,7 @@ os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
 import pytest  # noqa: E402
 
-from conftest import compose_config  # noqa: E402
+from conftest import CONF_DIR, compose_config  # noqa: E402
 from qpp import tracking, variant  # noqa: E402
 
 
@@ -125,14 +125,14 @@ def contaminated(tmp_path_factory):
     for preset in ("q", "q_pathnum"):
         for seed in (0, 1):
             _job(uri, f"algorithm={preset}", "map=env1", f"seed={seed}")
-    before = build_report(uri, root / "before", experiments=["table1"], bootstrap=200)
+    before = build_report(uri, root / "before", experiments=["table1"], bootstrap=200, conf_dir=CONF_DIR)
     for preset in ("q", "q_pathnum"):
         for seed in (0, 1):
             _job(uri, f"algorithm={preset}", "map=env1", f"seed={seed}", "algorithm.alpha=0.25")
     _job(uri, "algorithm=q", "map=env1", "seed=0", "train.max_episodes=50")
     for seed in (0, 1):
         _job(uri, "algorithm=q", "map=env1", f"seed={seed}", "algorithm.alpha=0.9", "tracking.experiment=mine")
-    after = build_report(uri, root / "after", experiments=["table1"], bootstrap=200)
+    after = build_report(uri, root / "after", experiments=["table1"], bootstrap=200, conf_dir=CONF_DIR)
     return before, after
 
 
@@ -192,7 +192,7 @@ def test_a_table_whose_runs_of_one_preset_differ_in_a_deciding_key_is_refused(tm
 
     frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q", 310, {**Q, "train.max_episodes": "280"}),
                         ("q", 320, {**Q, "train.max_episodes": "300"}), ("q_pathnum", 200, QP)])
-    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100)
+    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100, conf_dir=CONF_DIR)
     text = section(report.markdown, "## Table 1")
     refused = [x for x in text.splitlines() if x.startswith("**Refused:**")]
     assert len(refused) == 1 and "train.max\\_episodes (280: 2 runs, 300: 1 run)" in refused[0]
@@ -205,7 +205,7 @@ def test_a_table_whose_presets_ran_with_different_settings_is_refused(tmp_path):
 
     frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q", 310, {**Q, "train.max_episodes": "280"}),
                         ("q_pathnum", 200, {**QP, "train.max_episodes": "500"})])
-    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100)
+    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100, conf_dir=CONF_DIR)
     text = section(report.markdown, "## Table 1")
     assert "**Refused:**" in text and "train.max\\_episodes (280: 2 runs, 500: 1 run)" in text
 
@@ -215,11 +215,12 @@ def test_one_variant_of_older_runs_is_used_and_the_declared_one_wins_over_the_ot
     from qpp.report import build_report
 
     frame = _synthetic([("q", 300, {**Q, "train.max_episodes": "280"}), ("q_pathnum", 200, {**QP, "train.max_episodes": "280"})])
-    text = section(build_report(frame, tmp_path / "a", experiments=["table1"], bootstrap=100).markdown, "## Table 1")
+    report = build_report(frame, tmp_path / "a", experiments=["table1"], bootstrap=100, conf_dir=CONF_DIR)
+    text = section(report.markdown, "## Table 1")
     assert "**Refused:**" not in text
     q, qp = (_params("experiment=table1", f"algorithm={p}") for p in ("q", "q_pathnum"))  # every param, as logged
     frame = _synthetic([("q", 300, q), ("q", 301, q), ("q", 900, {**q, "algorithm.alpha": "0.9"}), ("q_pathnum", 200, qp)])
-    report = build_report(frame, tmp_path / "b", experiments=["table1"], bootstrap=100)
+    report = build_report(frame, tmp_path / "b", experiments=["table1"], bootstrap=100, conf_dir=CONF_DIR)
     text = section(report.markdown, "## Table 1")
     rows = {r["preset"]: r for r in md_tables(text)[1]}
     assert rows["q"]["runs"] == "2" and rows["q"]["median"] == "300.5"

@@ -1,58 +1,54 @@
 """`build_report`: runs (an MLflow store or a runs frame) -> ``<out>/REPORT.md``, ``figures/``, ``tables/``.
 
 The pure function the CLI (`pipelines.report`) and the tests call. It reads the runs, builds every section
-(`SECTIONS`, each a function of the `Context`), and writes the report atomically: everything goes into a
-temporary folder beside ``<out>`` that then replaces ``<out>`` (files in ``<out>`` that the report does not
-make are carried over), so an error never leaves a half-written report. User-facing failures (empty store,
-missing experiment, unwritable folder) raise `ReportError` with one line.
+(`SECTIONS`, the build order: each a function of the `Context`, one module of `qpp.report.sections` each), puts
+the header, the headline and the deviations around them (`qpp.report.page`), and writes the report atomically
+(`qpp.report.owner.write_atomically`), so an error never leaves a half-written report. User-facing failures
+(empty store, missing experiment, unwritable folder) raise `ReportError` with one line.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import logging
-import os
-import shutil
-import tempfile
-import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-from urllib.parse import urlparse, urlunparse
 
 import pandas as pd
 
 from qpp.report import figures
-from qpp.report.core import CONF_DIR, Context, Section
-from qpp.report.load import ReportError, Store, check_store, load_runs, metric, normalize
-from qpp.report.md import esc, esc_prose, slug, table
-from qpp.report.owner import MARKER, check_owner, going, marker_text
-from qpp.report.readings import READINGS, run_values
-from qpp.report.beyond import beyond_section
-from qpp.report.robust import criteria_section, design_breaks_section, readings_section, table4_family_section
-from qpp.report.studies import movingai_section, scaling_section
-from qpp.report.tables import ablation_section, baselines_section, maps_section, paper_sections
-from qpp.report.variants import OTHER, REFUSED, select as select_variants
+from qpp.report.context import Context, Section
+from qpp.report.load import ReportError, Store, check_store, load_runs
+from qpp.report.md import esc, slug
+from qpp.report.owner import MARKER, check_owner, going, marker_text, write_atomically
+from qpp.report.page import deviations, header, headline, run_counts, safe_uri
+from qpp.report.paper import TABLES
+from qpp.report.runs import normalize
+from qpp.report.sections.ablation import ablation_section
+from qpp.report.sections.baselines import baselines_section
+from qpp.report.sections.beyond import beyond_section
+from qpp.report.sections.criteria import criteria_section
+from qpp.report.sections.design_breaks import design_breaks_section
+from qpp.report.sections.maps import maps_section
+from qpp.report.sections.movingai import movingai_section
+from qpp.report.sections.paper_tables import paper_table_section
+from qpp.report.sections.readings import readings_section
+from qpp.report.sections.scaling import scaling_section
+from qpp.report.sections.table4_family import table4_family_section
+from qpp.report.variants import select as select_variants
 
-__all__ = ["OWNED", "Report", "SECTIONS", "build_report", "safe_uri"]
+__all__ = ["Report", "SECTIONS", "build_report"]
 
 log = logging.getLogger("qpp.report")
 
 SECTIONS: list[Callable[[Context], Section]] = [
-    maps_section, *paper_sections(), criteria_section, table4_family_section, readings_section, ablation_section,
-    baselines_section, movingai_section, scaling_section, design_breaks_section,
-    beyond_section,
+    maps_section, *[lambda ctx, spec=spec: paper_table_section(ctx, spec) for spec in TABLES], criteria_section,
+    table4_family_section, readings_section, ablation_section, baselines_section, movingai_section, scaling_section,
+    design_breaks_section, beyond_section,
 ]
-"""The report's sections, in order."""
-
-OWNED = ("REPORT.md", "figures", "tables", MARKER)
-"""What the report writes in ``<out>``; anything else there is kept."""
-
-EXPECTED_METRICS = ("converged", "optimal_length", "path_optimal", "train_seconds", "env_steps",
-                    "q_updates", "n_episodes")
-"""Summary metrics every FINISHED run of the current schema has; the others (episodes_to_convergence,
-path_length, path_over_optimal) are absent by design when a run is censored or its greedy path misses the goal."""
+"""The report's sections, in order: the build order (Figure 1, Tables 1-4, then the robustness sections, the
+ablations, the baselines, the extra studies and the map-aware variants)."""
 
 
 @dataclass
@@ -82,19 +78,6 @@ class Report:
         return [s.key for s in self.sections if s.status not in ("ok", "not selected")]
 
 
-def safe_uri(uri: str | None) -> str:
-    """`uri` without user, password or query (which may carry a token)."""
-    if not uri:
-        return "(none: built from a runs frame)"
-    parsed = urlparse(uri)
-    if parsed.scheme in ("http", "https", "postgresql", "mysql", "mssql") or "@" in parsed.netloc:
-        host = parsed.hostname or ""
-        if parsed.port:
-            host += f":{parsed.port}"
-        return urlunparse((parsed.scheme, host, parsed.path, "", "", ""))
-    return uri.split("?", 1)[0]
-
-
 def _selection(experiments: Sequence[str] | str | None) -> list[str] | None:
     if experiments is None:
         return None
@@ -102,23 +85,6 @@ def _selection(experiments: Sequence[str] | str | None) -> list[str] | None:
         experiments = [e for e in experiments.replace(",", " ").split()]
     names = [str(e).strip() for e in experiments if str(e).strip()]
     return names or None
-
-
-def _counts(runs: pd.DataFrame) -> pd.DataFrame:
-    rows = []
-    for name, part in runs.groupby("experiment", sort=True):
-        ex = part["excluded"]
-        used = part[part["used"]]
-        rows.append({
-            "experiment": name, "mlflow": ", ".join(sorted(part["mlflow_experiment"].astype(str).unique())),
-            "used": int(part["used"].sum()), "FAILED": int((ex == "FAILED").sum()),
-            "KILLED": int((ex == "KILLED").sum()), "RUNNING": int((ex == "RUNNING").sum()),
-            "superseded": int((ex == "superseded").sum()),
-            "variants": int(ex.isin([OTHER, REFUSED]).sum()),
-            "other": int((~ex.isin(["", "FAILED", "KILLED", "RUNNING", "superseded", OTHER, REFUSED])).sum()),
-            "presets": ", ".join(f"{p} ({n})" for p, n in used["preset"].value_counts().sort_index().items()),
-        })
-    return pd.DataFrame(rows)
 
 
 def _check_selection(runs: pd.DataFrame, selected: list[str] | None, where: str) -> None:
@@ -139,81 +105,6 @@ def _check_selection(runs: pd.DataFrame, selected: list[str] | None, where: str)
     elif not runs["used"].any():
         raise ReportError(f"no FINISHED runs in {where} "
                           f"({', '.join(f'{n} {s}' for s, n in runs['excluded'].value_counts().items())})")
-
-
-def _header(ctx: Context, counts: pd.DataFrame, command: str, uri: str | None, commit: str, date: str,
-            sections: list[Section]) -> list[str]:
-    shown = counts if ctx.selected is None else counts[counts["experiment"].isin(ctx.selected)]
-    rows = [[esc(r.experiment), esc(r.mlflow), str(r.used), str(r.FAILED), str(r.KILLED), str(r.RUNNING),
-             str(r.superseded), str(r.variants), esc(r.presets) or "–"] for r in shown.itertuples()]
-    lines = [
-        "# Reproduction report: Chen & Wang, path planning with improved Q-learning",
-        "",
-        "Generated file; do not edit. Regenerate with the command below.",
-        "",
-        f"- Command: `{command.replace('`', chr(39))}`",
-        f"- Code: commit `{commit}`",
-        f"- MLflow tracking URI: `{safe_uri(uri).replace('`', chr(39))}`",
-        f"- Date: {date}",
-        f"- Experiments: {'all in the store' if ctx.selected is None else esc(', '.join(ctx.selected))}; "
-        f"bootstrap {ctx.n_boot} resamples, seed {ctx.seed}",
-        "",
-        "Runs per experiment: only FINISHED runs are used; FAILED, KILLED and RUNNING runs are excluded and "
-        "counted, and so is a superseded run (tagged qpp.superseded\\_by after a rerun, or an older FINISHED run "
-        "of the same experiment, preset, map, scenario, variant and seed as a newer one). Per experiment, preset "
-        "and map one variant (config but the seed) is used, the experiment's declared one; FINISHED runs of "
-        "other variants are counted under \"other variants\" and shown apart in their section.",
-        "",
-        table(["experiment", "MLflow experiment", "used (FINISHED)", "FAILED", "KILLED", "RUNNING", "superseded",
-               "other variants", "presets (used runs)"], rows, ["l", "l", "r", "r", "r", "r", "r", "r", "l"]),
-        "",
-    ]
-    other = shown["other"].sum() if len(shown) else 0
-    if other:
-        lines += [f"{int(other)} more runs with another status (e.g. SCHEDULED) are excluded.", ""]
-    missing = [s for s in sections if s.status not in ("ok", "not selected")]
-    if missing:
-        lines += ["**Partial report.** Missing or incomplete: " +
-                  "; ".join(f"{esc(s.title)} ({s.status})" for s in missing) + ".", ""]
-    skipped = [s for s in sections if s.status == "not selected"]
-    if skipped:
-        lines += ["Not in this report (report.experiments): " + "; ".join(esc(s.title) for s in skipped) + ".", ""]
-    notes = _data_notes(ctx.used)
-    if notes:
-        lines += ["Data notes: " + " ".join(notes), ""]
-    return lines
-
-
-def _data_notes(used: pd.DataFrame) -> list[str]:
-    notes = []
-    for name in EXPECTED_METRICS:
-        lacking = metric(used, name).isna()
-        if lacking.any():
-            by = ", ".join(f"{esc(e)} ({n})" for e, n in used.loc[lacking, "experiment"].value_counts().items())
-            notes.append(f"{int(lacking.sum())} used runs lack metric {esc(name)} (an older schema?): {by}; counted "
-                         "as missing where it is used.")
-    return notes
-
-
-def _headline(sections: list[Section]) -> list[str]:
-    lines = ["## Headline: the paper's four tables, paper versus ours", ""]
-    for s in sections:
-        if s.key.startswith("table"):
-            lines.append(f"- {s.headline}" if s.headline else f"- {esc(s.title.split(':')[0])}: {s.status}.")
-    return lines + [""]
-
-
-def _readings(ctx: Context) -> list[str]:
-    lines = ["## Deviations and readings", "",
-             "Every choice of SPEC (and of the code) that the numbers above depend on. \"Ours\" marks a choice the "
-             "paper leaves open; the others read an ambiguous or misprinted passage.", ""]
-    for r in READINGS:
-        lines.append(f"- **{esc(r.topic)}**{' (ours)' if r.ours else ''}: {esc_prose(r.text)} ({esc(r.where)})")
-    values = run_values(ctx.used)
-    if values:
-        lines += ["", "Values of the deciding config keys in the runs used:", ""]
-        lines += [f"- {esc(label)}: {esc(text)}" for label, text in values]
-    return lines + [""]
 
 
 def _run_section(fn: Callable[[Context], Section], ctx: Context) -> Section:
@@ -242,56 +133,6 @@ def _write(tmp: Path, markdown: str, sections: list[Section]) -> tuple[list[Path
     return figs, tabs
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def write_atomically(out: Path, fill: Callable[[Path], Any]) -> Any:
-    """Call ``fill(tmp)`` on a temporary folder beside `out`, then put it in place of `out`.
-
-    Files in an existing `out` that are not in OWNED are copied over first. OSError -> ReportError (one
-    line); on any error the temporary folder is removed and `out` is left as it was.
-    """
-    out = Path(out).absolute()
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if out.exists() and not out.is_dir():
-            raise ReportError(f"cannot write the report to {out}: it exists and is not a folder")
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    except OSError as e:
-        raise ReportError(f"cannot write the report to {out}: {e.strerror or e}") from None
-    try:
-        os.chmod(tmp, 0o777 & ~_umask())
-        result = fill(tmp)
-        if out.exists():
-            for item in out.iterdir():
-                if item.name in OWNED:
-                    continue
-                if item.is_dir() and not item.is_symlink():
-                    shutil.copytree(item, tmp / item.name, symlinks=True)
-                else:
-                    shutil.copy2(item, tmp / item.name, follow_symlinks=False)
-            trash = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
-            os.rename(out, trash)
-            try:
-                os.rename(tmp, out)
-            except OSError:
-                os.rename(trash, out)
-                raise
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-        return result
-    except OSError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise ReportError(f"cannot write the report to {out}: {e.strerror or e}") from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
 def build_report(
     source: str | pd.DataFrame,
     out_dir: str | Path,
@@ -304,6 +145,7 @@ def build_report(
     now: _dt.datetime | None = None,
     force: bool = False,
     owned: bool = False,
+    conf_dir: str | Path | None = None,
 ) -> Report:
     """Write the report of the runs in `source` into `out_dir`; return what was written.
 
@@ -313,7 +155,9 @@ def build_report(
     bootstrap intervals. Raises `ReportError` for an empty store, a requested experiment without runs, an
     unwritable output folder, a folder the report does not own (`qpp.report.owner.check_owner`; `owned`: the
     caller made it for this report), or one holding a report with sections that this one would lose (unless
-    `force`).
+    `force`). `conf_dir` is the app's conf/ folder, given by the entry point: the experiments' declared variants
+    (`qpp.report.variants.select`, rule 3) and whether an experiment not run has a config; None: neither is
+    looked up. Everything else comes from the runs (their params, tags, metrics and artifacts).
     """
     from qpp import tracking
 
@@ -330,22 +174,23 @@ def build_report(
     if "status" not in frame.columns and not frame.empty:
         raise ReportError("the runs frame has no 'status' column (expected mlflow.search_runs columns)")
     runs = normalize(frame) if not frame.empty else frame.assign(experiment=[], used=[], excluded=[])
-    selection = select_variants(runs, CONF_DIR) if not runs.empty else None
+    conf = Path(conf_dir) if conf_dir is not None else None
+    selection = select_variants(runs, conf) if not runs.empty else None
     _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
                      else "the given runs frame")
     store = Store(uri) if uri else None
     try:
         ctx = Context(runs=runs, selected=selected, store=store, n_boot=int(bootstrap), seed=int(seed),
-                      selection=selection)
+                      selection=selection, conf_dir=conf)
         sections = [_run_section(fn, ctx) for fn in SECTIONS]
-        counts = _counts(runs)
+        counts = run_counts(runs)
         date = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y-%m-%d %H:%M UTC")
         cmd = command or "python -m pipelines.report"
-        parts = _header(ctx, counts, cmd, uri, tracking.git_commit(), date, sections)
-        parts += _headline(sections)
+        parts = header(ctx, counts, cmd, uri, tracking.git_commit(), date, sections)
+        parts += headline(sections)
         for s in sections:
             parts += [s.markdown.rstrip("\n"), ""]
-        parts += _readings(ctx)
+        parts += deviations(ctx)
         markdown = "\n".join(parts).rstrip("\n") + "\n"
         lost = going(Path(out_dir), sections)
         if lost and not force:

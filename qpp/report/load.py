@@ -1,19 +1,11 @@
-"""MLflow -> pandas: every run of the store as one row, normalised for the report, and lazy series/artifacts.
+"""MLflow -> pandas: every run of the store as one row, and lazy series and artifacts.
 
 `load_runs` reads the store with an :class:`mlflow.MlflowClient` (no global MLflow state) into a frame with
 the columns of ``mlflow.search_runs`` (``run_id``, ``experiment_id``, ``status``, ``start_time``,
 ``artifact_uri``, ``metrics.<key>`` as floats (only the *last* value of a series), ``params.<key>`` and
-``tags.<key>`` as strings) plus ``mlflow_experiment`` (the experiment's name). `normalize` adds the
-columns the sections use (``experiment``, ``preset``, ``map``, ``seed``, ``episodes``, ``outcome``,
-``censor_at``, ``used``); `Store` fetches full series (``get_metric_history``, or the ``episodes.csv``
-artifact) and artifacts on demand.
-
-Which runs are used: FINISHED runs only; FAILED, KILLED and RUNNING runs (and deleted runs, which MLflow
-hides) are excluded and counted; a FINISHED run tagged ``qpp.superseded_by`` (an older run after a
-``rerun=true``), or one of the same experiment, preset, map, scenario, variant and seed as a newer FINISHED
-run, is excluded and counted as superseded. A run's variant (column ``variant``) is read from its params
-(`qpp.report.variants.variant_ids`): runs of another config never supersede each other, and
-`qpp.report.variants.select` then keeps one variant per experiment, preset and map.
+``tags.<key>`` as strings) plus ``mlflow_experiment`` (the experiment's name); `qpp.report.runs.normalize`
+adds the columns the sections use. `Store` fetches full series (``get_metric_history``, or the run's episode
+records artifact) and artifacts on demand.
 """
 
 from __future__ import annotations
@@ -25,32 +17,17 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+import numpy as np
+import pandas as pd
 
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+from qpp.errors import QppError
+from qpp.tracking import schema
 
-from qpp.report.variants import variant_ids  # noqa: E402
-
-__all__ = ["OUTCOMES", "STATUSES", "ReportError", "Store", "check_store", "load_runs", "metric", "normalize", "param"]
-
-STATUSES = ("FINISHED", "FAILED", "KILLED", "RUNNING", "SCHEDULED")
-"""MLflow run statuses, in the order the header counts them."""
-
-OUTCOMES = ("converged", "censored", "unknown")
-"""A FINISHED run's convergence outcome; 'unknown' when its convergence metrics are missing."""
-
-IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random.size", "map.random.density", "map.random.seed",
-                   "map.perturb.seed", "map.perturb.cells", "map.kind", "map.size", "map.seed", "map.pair",
-                   "map.diagonal_cost")
-"""Params that tell apart runs of one experiment, preset, map name and seed (besides those)."""
+__all__ = ["ReportError", "Store", "check_store", "load_runs"]
 
 
-class ReportError(RuntimeError):
+class ReportError(QppError, RuntimeError):
     """The report cannot be made (empty store, missing experiment, unwritable output): one line for the user."""
-
-    def __init__(self, message: str):
-        super().__init__(" ".join(str(message).split()))
 
 
 def _quiet() -> None:
@@ -185,103 +162,6 @@ def _row(run: Any, experiment: str) -> dict[str, Any]:
     return row
 
 
-def metric(frame: pd.DataFrame, name: str) -> pd.Series:
-    """``metrics.<name>`` as floats, all NaN when the column is missing (an older schema)."""
-    col = f"metrics.{name}"
-    if col not in frame.columns:
-        return pd.Series(np.nan, index=frame.index, dtype=float)
-    return pd.to_numeric(frame[col], errors="coerce").astype(float)
-
-
-def param(frame: pd.DataFrame, name: str) -> pd.Series:
-    """``params.<name>`` as strings (None where missing; ``null`` params read as None)."""
-    col = f"params.{name}"
-    if col not in frame.columns:
-        return pd.Series(None, index=frame.index, dtype=object)
-    return frame[col].where(frame[col].notna() & (frame[col].astype(str) != "null"), None)
-
-
-def _tag(frame: pd.DataFrame, name: str) -> pd.Series:
-    col = f"tags.{name}"
-    if col not in frame.columns:
-        return pd.Series(None, index=frame.index, dtype=object)
-    return frame[col].where(frame[col].notna() & (frame[col].astype(str) != ""), None)
-
-
-def _first(*series: pd.Series, default: str) -> pd.Series:
-    out = series[0].copy()
-    for s in series[1:]:
-        out = out.where(out.notna(), s)
-    return out.fillna(default).astype(str)
-
-
-def normalize(frame: pd.DataFrame) -> pd.DataFrame:
-    """`frame` (``load_runs`` or ``mlflow.search_runs`` columns) with the report's columns added.
-
-    * ``experiment``: the MLflow experiment's name (column ``mlflow_experiment`` or ``experiment_name``; runs
-      written elsewhere with ``tracking.experiment=...`` belong there), else tag qpp.experiment, else the
-      experiment id;
-    * ``preset`` (tag qpp.preset, else param algorithm.name), ``map`` (tag qpp.map, else param map.name),
-      ``seed`` (tag qpp.seed, else param seed; nullable integer); ``variant`` (the id of its config but the
-      seed, from its params; '' without params);
-    * ``episodes``: episodes_to_convergence of converged runs (NaN otherwise); ``outcome``: one of OUTCOMES;
-      ``censor_at``: metric n_episodes (else param train.max_episodes) of censored runs: where they stopped;
-    * ``used``: FINISHED and not superseded; ``excluded``: why not ('' when used).
-    """
-    df = frame.copy()
-    for col in ("run_id", "status", "experiment_id"):
-        if col not in df.columns:
-            df[col] = None
-    if "start_time" not in df.columns:
-        df["start_time"] = pd.NaT
-    named = "mlflow_experiment" in df.columns or "experiment_name" in df.columns
-    name = df["mlflow_experiment"] if "mlflow_experiment" in df.columns else (
-        df["experiment_name"] if "experiment_name" in df.columns else df["experiment_id"].astype(str))
-    df["mlflow_experiment"] = name.astype(str)
-    tag_exp = _tag(df, "qpp.experiment")
-    tag_exp = tag_exp.where(tag_exp != "none", None)
-    if named:
-        df["experiment"] = _first(name.where(name.notna() & (name.astype(str) != ""), None), tag_exp, default="default")
-    else:
-        df["experiment"] = _first(tag_exp, df["mlflow_experiment"], default="default")
-    df["preset"] = _first(_tag(df, "qpp.preset"), param(df, "algorithm.name"), default="unknown")
-    df["map"] = _first(_tag(df, "qpp.map"), param(df, "map.name"), default="unknown")
-    seed = _tag(df, "qpp.seed").where(lambda s: s.notna(), param(df, "seed"))
-    df["seed"] = pd.to_numeric(seed, errors="coerce").astype("Int64")
-    df["variant"] = variant_ids(df)
-
-    conv = metric(df, "converged")
-    e = metric(df, "episodes_to_convergence")
-    converged = ((conv == 1) & e.notna()) | (conv.isna() & e.notna())
-    censored = conv == 0
-    df["outcome"] = np.where(converged, "converged", np.where(censored, "censored", "unknown"))
-    df["episodes"] = e.where(converged)
-    # where the run stopped: max_episodes, or earlier when train.max_total_steps (a step budget) ended it
-    max_ep = pd.to_numeric(param(df, "train.max_episodes"), errors="coerce")
-    ran = metric(df, "n_episodes")
-    df["censor_at"] = ran.where(ran.notna(), max_ep).where(censored)
-
-    df["excluded"] = np.where(df["status"] == "FINISHED", "", df["status"].fillna("UNKNOWN").astype(str))
-    superseded = _tag(df, "qpp.superseded_by").notna() & (df["excluded"] == "")
-    df.loc[superseded, "excluded"] = "superseded"
-    ident = ["experiment", "preset", "map", "seed", "variant"]
-    for p in IDENTITY_PARAMS:
-        col = f"params.{p}"
-        if col in df.columns:
-            df[f"_id.{p}"] = df[col].astype(str)
-            ident.append(f"_id.{p}")
-    live = df[df["excluded"] == ""].sort_values("start_time", ascending=False, na_position="last")
-    key = live[ident].astype(str).agg("\x1f".join, axis=1)
-    older = live.index[key.duplicated(keep="first") & live["seed"].notna()]
-    df.loc[older, "excluded"] = "superseded"
-    df = df.drop(columns=[c for c in df.columns if c.startswith("_id.")])
-    df["used"] = df["excluded"] == ""
-    # one order whatever the store returns (SQLite in insertion order, a server newest first): bootstrap
-    # intervals resample the runs in this order, so the same runs give the same report from any store
-    order = ["experiment", "preset", "map", "seed", *[f"params.{p}" for p in IDENTITY_PARAMS], "start_time", "run_id"]
-    return df.sort_values([c for c in order if c in df.columns], kind="stable", na_position="last")
-
-
 class Store:
     """Series and artifacts of the runs of one tracking store, fetched on demand and cached."""
 
@@ -298,7 +178,7 @@ class Store:
     def client(self):
         return _client(self.uri)
 
-    def series(self, run_id: str, key: str, csv_name: str = "episodes.csv.gz") -> pd.Series | None:
+    def series(self, run_id: str, key: str, csv_name: str = schema.EPISODES_ARTIFACT) -> pd.Series | None:
         """The full series `key` (e.g. ``train/steps``) of a run, indexed by episode; None if not logged.
 
         From ``get_metric_history``; when the store has no history of it (an older schema), from the
@@ -321,7 +201,7 @@ class Store:
         self._series[cache] = out
         return out
 
-    def _from_records(self, run_id: str, key: str, csv_name: str = "episodes.csv.gz") -> pd.Series | None:
+    def _from_records(self, run_id: str, key: str, csv_name: str = schema.EPISODES_ARTIFACT) -> pd.Series | None:
         """The column of series `key` in the run's episode records (``train/steps`` -> ``steps``), or None."""
         table = self.episodes_csv(run_id, csv_name)
         column = key.split("/", 1)[-1]
@@ -428,7 +308,7 @@ class Store:
             return None
         return Path(local) if Path(local).is_file() else None
 
-    def episodes_csv(self, run_id: str, name: str = "episodes.csv.gz") -> pd.DataFrame | None:
+    def episodes_csv(self, run_id: str, name: str = schema.EPISODES_ARTIFACT) -> pd.DataFrame | None:
         """The run's per-episode records: artifact `name`, else the same without ``.gz`` (an older run's)."""
         key = f"{run_id}/{name}"
         if key not in self._csv:

@@ -1,26 +1,36 @@
-"""Where a report may be written: only a folder the report owns, and never a fuller report replaced by surprise.
+"""Where a report may be written: only a folder the report owns, never a fuller report replaced by surprise, and
+never half of one.
 
 A report folder holds `MARKER` (JSON: the status of every section). `check_owner` lets the report write into a
 folder that does not exist, is empty, holds the marker, or holds a REPORT.md of a report written before markers
 existed; anything else (a project folder, one holding a live MLflow store, ``report.out=.``) is refused with one
 line. `going` names the sections that the folder's report has and the new one would not (its experiments not
 run or not selected in this store, or refused): `build_report` refuses to replace it unless forced.
+`write_atomically` fills a temporary folder beside ``<out>`` that then replaces ``<out>`` (files the report
+does not make, not in `OWNED`, are carried over), so an error never leaves a half-written report.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
-from collections.abc import Sequence
+import shutil
+import tempfile
+import uuid
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from qpp.report.load import ReportError
 
-__all__ = ["ABSENT", "MARKER", "check_owner", "going", "marker_text", "present_sections"]
+__all__ = ["ABSENT", "MARKER", "OWNED", "check_owner", "going", "marker_text", "present_sections", "write_atomically"]
 
 MARKER = ".qpp-report.json"
 """The file that marks a folder as a report's (written with every report)."""
+
+OWNED = ("REPORT.md", "figures", "tables", MARKER)
+"""What the report writes in ``<out>``; anything else there is kept."""
 
 ABSENT = ("not run", "no finished runs", "not selected", "refused", "failed")
 """Section statuses that mean the section holds no results."""
@@ -84,3 +94,53 @@ def going(out: Path, sections: Sequence[Any]) -> list[str]:
 
 def marker_text(sections: Sequence[Any]) -> str:
     return json.dumps({"sections": {s.title: s.status for s in sections}}, indent=1) + "\n"
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_atomically(out: Path, fill: Callable[[Path], Any]) -> Any:
+    """Call ``fill(tmp)`` on a temporary folder beside `out`, then put it in place of `out`.
+
+    Files in an existing `out` that are not in OWNED are copied over first. OSError -> ReportError (one
+    line); on any error the temporary folder is removed and `out` is left as it was.
+    """
+    out = Path(out).absolute()
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if out.exists() and not out.is_dir():
+            raise ReportError(f"cannot write the report to {out}: it exists and is not a folder")
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    except OSError as e:
+        raise ReportError(f"cannot write the report to {out}: {e.strerror or e}") from None
+    try:
+        os.chmod(tmp, 0o777 & ~_umask())
+        result = fill(tmp)
+        if out.exists():
+            for item in out.iterdir():
+                if item.name in OWNED:
+                    continue
+                if item.is_dir() and not item.is_symlink():
+                    shutil.copytree(item, tmp / item.name, symlinks=True)
+                else:
+                    shutil.copy2(item, tmp / item.name, follow_symlinks=False)
+            trash = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
+            os.rename(out, trash)
+            try:
+                os.rename(tmp, out)
+            except OSError:
+                os.rename(trash, out)
+                raise
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.rename(tmp, out)
+        return result
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise ReportError(f"cannot write the report to {out}: {e.strerror or e}") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

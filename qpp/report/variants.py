@@ -8,9 +8,9 @@ keeps the runs of one variant:
 1. the variant of the runs tagged with empty ``qpp.overrides`` (run by the experiment's own sweep, nothing
    added), when that is one variant and no untagged run has another;
 2. else the only variant of the cell, unless each of its runs says it was made with undeclared overrides;
-3. else the experiment's declared variants, composed from conf/ (`qpp.variant.declared_variants`, only in this
-   rare case: ~0.4 s a compose; a cell whose runs hold several declared variants keeps them all, and a table
-   that needs one refuses them).
+3. else the experiment's declared variants, composed from the app's conf/ folder that the entry point gives
+   (`select`'s `conf_dir`; `qpp.variant.declared_variants`, only in this rare case: ~0.4 s a compose; a cell
+   whose runs hold several declared variants keeps them all, and a table that needs one refuses them).
 
 Runs of the other variants are marked ``other variant`` (shown apart by the sections). A cell with several
 variants none of which can be told to be the declared one is *refused*: none of its runs is used and
@@ -19,15 +19,17 @@ variants none of which can be told to be the declared one is *refused*: none of 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from qpp import variant
+from qpp.tracking import schema
 
-__all__ = ["OTHER", "REFUSED", "SINGLE", "Selection", "differing_keys", "mixed_keys", "run_params", "select", "variant_ids"]
+__all__ = ["OTHER", "REFUSED", "SINGLE", "Selection", "differing_keys", "mixed_keys", "mixed_reason", "run_params", "select",
+           "variant_ids"]
 
 OTHER = "other variant"
 """`excluded` of a FINISHED run of another variant than the one its cell uses."""
@@ -49,7 +51,8 @@ def run_params(row: Mapping) -> dict[str, str]:
 
 def variant_ids(frame: pd.DataFrame) -> pd.Series:
     """Each run's variant id from its params; for a run without config params its tag ``qpp.variant``, else ''."""
-    tag = frame["tags.qpp.variant"] if "tags.qpp.variant" in frame.columns else pd.Series(None, index=frame.index)
+    col = f"tags.{schema.VARIANT}"
+    tag = frame[col] if col in frame.columns else pd.Series(None, index=frame.index)
     fallback = tag.where(tag.notna(), _NO_PARAMS).astype(str)
     cols = [c for c in frame.columns if c.startswith("params.")]
     if "params.algorithm.name" not in cols:
@@ -102,6 +105,26 @@ def differing_keys(runs: pd.DataFrame, most: int = 6) -> list[str]:
     return out
 
 
+def mixed_reason(runs: pd.DataFrame, presets: Sequence[str], experiment: str) -> str | None:
+    """Why a table's runs cannot be compared (None when they can): a preset with runs of two variants, or
+    presets that differ in a shared key (train, convergence, map, transfer source)."""
+    firsts, counts, by = [], [], []
+    for p in presets:
+        part = runs[runs["preset"] == p]
+        if part["variant"].nunique() > 1:  # the selection keeps one variant per map: two maps of one name
+            keys = mixed_keys([run_params(r) for r in part.filter(like="params.").to_dict("records")])
+            return f"the runs of {p} in {experiment} differ in {'; '.join(keys) or 'their map'}"
+        if len(part):
+            firsts.append(run_params(part.filter(like="params.").iloc[0].to_dict()))
+            counts.append(len(part))
+            by.append(p)
+    keys = mixed_keys(firsts, counts, only=("train.", "convergence.", "map.", "experiment.transfer."))
+    if keys:
+        return (f"its presets ({', '.join(by)}) were run with different settings: {'; '.join(keys)}; run them "
+                f"with the same settings (python -m pipelines.train -m experiment={experiment})")
+    return None
+
+
 @dataclass
 class Selection:
     """What `select` decided."""
@@ -112,16 +135,18 @@ class Selection:
     """Experiments whose declared variants were composed from conf/ (rule 3)."""
 
 
-def select(runs: pd.DataFrame, conf_dir: str | Path) -> Selection:
+def select(runs: pd.DataFrame, conf_dir: str | Path | None) -> Selection:
     """Mark, in place, the FINISHED runs (``excluded == ''``) of `runs` (a normalised frame with a ``variant``
     column) that their cell does not use (`OTHER`, `REFUSED`), and add ``variant_label`` (the preset and the keys
-    in which a run's variant differs from the one its cell uses, e.g. ``q (alpha=0.25)``). See the module doc."""
+    in which a run's variant differs from the one its cell uses, e.g. ``q (alpha=0.25)``). See the module doc.
+    `conf_dir` is the app's conf/ folder that rule 3 composes the declared variants from; None: rule 3 finds none."""
     sel = Selection()
     runs["variant_label"] = runs["preset"].astype(str)
     live = runs[(runs["excluded"] == "") & runs["experiment"].isin(SINGLE)]
     if live.empty:
         return sel
-    typed = live["tags.qpp.overrides"] if "tags.qpp.overrides" in live.columns else pd.Series(None, index=live.index)
+    col = f"tags.{schema.OVERRIDES}"
+    typed = live[col] if col in live.columns else pd.Series(None, index=live.index)
     params = {i: run_params(row) for i, row in live.filter(like="params.").to_dict("index").items()}
     cells = pd.Series({i: _cell(params[i]) for i in live.index}, dtype=object)
     for (experiment, preset, _), part in live.groupby([live["experiment"], live["preset"], cells], sort=False):
@@ -135,7 +160,7 @@ def select(runs: pd.DataFrame, conf_dir: str | Path) -> Selection:
         elif len(vids) == 1 and (untagged or declared_tagged):
             chosen = vids[0]
         else:
-            declared = variant.declared_variants(str(experiment), str(conf_dir))
+            declared = variant.declared_variants(str(experiment), str(conf_dir)) if conf_dir is not None else None
             if str(experiment) not in sel.declared_checked:
                 sel.declared_checked.append(str(experiment))
             if declared is not None:
@@ -149,7 +174,8 @@ def select(runs: pd.DataFrame, conf_dir: str | Path) -> Selection:
                 firsts = [params[part.index[part["variant"] == v][0]] for v in counts.index]
                 keys = mixed_keys(firsts, counts.tolist()) or ["(no config key: an older schema?)"]
                 why = ("none is its declared config" if declared is not None
-                       else f"conf/experiment/{experiment}.yaml declares none of them")
+                       else f"conf/experiment/{experiment}.yaml declares none of them" if conf_dir is not None
+                       else "no conf/ was given to tell its declared config")
                 sel.refusals[(str(experiment), str(preset))] = (
                     f"the runs of {preset} in {experiment} differ in {'; '.join(keys)}, and {why}: run the "
                     f"experiment's sweep, or keep other variants in another experiment (tracking.experiment=...)")

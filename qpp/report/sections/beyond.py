@@ -17,8 +17,9 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
-from qpp.report.core import Context, Section, converged_text, optimal_text, seeds_text, variant_stats
-from qpp.report.load import metric, param
+from qpp.report.context import Context, Section
+from qpp.report.runs import metric, param
+from qpp.report.summary import converged_text, optimal_text, seeds_text, variant_stats
 from qpp.report.md import esc, fmt, fmt_ci, table
 
 __all__ = ["BEYOND", "beyond_section"]
@@ -158,26 +159,6 @@ def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.
     return text, lines, ok, pd.DataFrame(slopes)
 
 
-def episodes_figure(points: pd.DataFrame, order: list[str]):
-    """Median episodes to convergence (bars, log scale) per problem and preset, converged runs only."""
-    with figures.style():
-        problems = list(dict.fromkeys(points["problem"]))
-        fig, ax = figures._figure(max(6.0, 1.2 * len(problems) + 2), 4.2)
-        colours = figures.palette(order)
-        width = 0.8 / max(len(order), 1)
-        for i, p in enumerate(order):
-            med = [points[(points["problem"] == pr) & (points["preset"] == p)]["episodes"].median() for pr in problems]
-            ax.bar(np.arange(len(problems)) + (i - (len(order) - 1) / 2) * width, med, width, label=p,
-                   color=colours[p], hatch="//" if p in GEO else None, edgecolor="white")
-        ax.set_yscale("log")
-        ax.set_xticks(np.arange(len(problems)))
-        ax.set_xticklabels(problems, rotation=20, ha="right")
-        ax.set_ylabel("median episodes to convergence (converged runs)")
-        ax.set_title("Beyond the paper: episodes to convergence per map and preset (log scale)")
-        ax.legend(fontsize=7, ncol=2)
-    return fig
-
-
 def beyond_section(ctx: Context) -> Section:
     """The _geo presets next to the paper's and the classical ones per map, the targets' verdicts, one figure."""
     title = "Beyond the paper"
@@ -212,7 +193,7 @@ def beyond_section(ctx: Context) -> Section:
     points = pd.DataFrame({"problem": conv["_problem"], "preset": conv["preset"], "episodes": conv["episodes"]})
     figs = {}
     if not points.empty:
-        figs["beyond.png"] = episodes_figure(points, _presets(conv))
+        figs["beyond.png"] = figures.beyond_episodes(points, _presets(conv), GEO)
         md += ["![Beyond the paper: episodes to convergence per map and preset](figures/beyond.png)", ""]
     status = "ok" if len(measured) == 3 else "partial"
     return Section(BEYOND, title, "\n".join(md), figures=figs,

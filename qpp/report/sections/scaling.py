@@ -1,91 +1,28 @@
-"""Extra studies beyond the paper, reported when their experiments are in the store: Moving AI maps, scaling.
-
-* ``movingai``: per map, scenario and preset, episodes to convergence and the learned path's length over
-  the scenario's optimal length (param ``map.scen_index``, ``map.moves``; metrics ``path_over_optimal``,
-  ``optimal_length``).
-* ``scaling``: random maps of growing size (param ``map.random.size``); episodes, environment steps,
-  Q updates and train seconds against the number of free cells (metric ``free_cells`` if logged, else
-  size^2 - round(density size^2), the obstacle count `qpp.maps.random_map` draws), fitted power laws on
-  log-log axes, and the share-set growth of the chain presets.
+"""Section "Scaling with map size": random maps of growing size (param ``map.random.size``); episodes,
+environment steps, Q updates and train seconds against the number of free cells (metric ``free_cells`` if
+logged, else size^2 - round(density size^2), the obstacle count `qpp.maps.random_map` draws), fitted power
+laws on log-log axes, and the share-set growth of the chain presets.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
-from qpp.report.core import Context, Section, converged_text, known_text, optimal_text, seeds_text, variant_stats
-from qpp.report.load import metric, param
-from qpp.report.md import esc, fmt, fmt_ci, fmt_int, table
+from qpp.report.context import Context, Section
+from qpp.report.md import esc, fmt, fmt_int, table
+from qpp.report.runs import metric, param
+from qpp.report.summary import converged_text, seeds_text, variant_stats
+from qpp.tracking import schema
 
-__all__ = ["movingai_section", "scaling_section"]
+__all__ = ["free_cells", "scaling_section"]
 
-MOVINGAI = "movingai"
 SCALING = "scaling"
 
 QUANTITIES = (("episodes", "episodes to convergence"), ("env_steps", "environment steps"),
               ("q_updates", "Q updates"), ("train_seconds", "train seconds"))
 """The scaling study's quantities (columns of the points frame) and their labels."""
-
-
-def movingai_section(ctx: Context) -> Section:
-    """Per map, scenario and preset: episodes to convergence and learned path length over the optimal."""
-    title = "Moving AI benchmark maps"
-    gate = ctx.gate(MOVINGAI, title, [MOVINGAI])
-    if gate is not None:
-        return gate
-    runs = ctx.experiment(MOVINGAI).copy()
-    if "tags.qpp.map_family" in runs.columns:  # the map without its -scen<i> suffix; the scenario has its column
-        runs["map"] = runs["tags.qpp.map_family"].where(runs["tags.qpp.map_family"].notna(), runs["map"])
-    sample = param(runs, "map.scen_sample").map(lambda k: None if k is None else f"sample {k}")
-    runs["_scen"] = param(runs, "map.scen_index").fillna(sample).fillna("–").astype(str)
-    runs["_moves"] = param(runs, "map.moves").fillna("–").astype(str)
-    runs["_optimum"] = optimum_kind(runs)
-    header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
-              "optimal length", "mean path / optimal", "optimal path"]
-    rows, records = [], []
-    for (m, scen, moves, preset), part in runs.groupby(["map", "_scen", "_moves", "preset"], sort=True):
-        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/{scen}/{moves}")
-        opt = metric(part, "optimal_length").dropna()
-        opt_text = fmt(opt.iloc[0], 2) if len(opt) and opt.nunique() == 1 else (
-            "varies" if len(opt) else "not logged")
-        rows.append([esc(m), esc(scen), esc(moves), esc(preset), str(v.n), converged_text(v), fmt(v.summary.mean),
-                     fmt(v.summary.median, 1), fmt_ci(v.summary.ci), opt_text,
-                     known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v)])
-        records.append({"map": m, "scen_index": scen, "moves": moves, "preset": preset, "runs": v.n,
-                        "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
-                        "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
-                        "optimal_length": opt.iloc[0] if len(opt) else math.nan,
-                        "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0]})
-    summary_header = ["map", "moves", "scored against", "preset", "runs", "converged", "median episodes",
-                      "mean path / optimal", "optimal path"]
-    summary_rows = []
-    for (m, moves, optimum, preset), part in runs.groupby(["map", "_moves", "_optimum", "preset"], sort=True):
-        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/all/{moves}/{optimum}")
-        summary_rows.append([esc(m), esc(moves), esc(optimum), esc(preset), str(v.n), converged_text(v),
-                             fmt(v.summary.median, 1), known_text(v.over_optimal, v.n, 3, " reaching the goal"),
-                             optimal_text(v)])
-    md = [f"## {title}", "",
-          f"Experiment {MOVINGAI} ({seeds_text(runs)}): each Moving AI scenario's start and goal, with 4 and with 8 "
-          "moves. Each row names the optimum it is scored against: with 4 moves the fewest-moves path (BFS); with 8 "
-          "moves and Eq. 11's -1 per move (`map.diagonal_cost: 1`) the fewest-moves path over the 8 moves, which is "
-          "what that reward makes optimal; with `map.diagonal_cost: sqrt2` the octile length (the scenario's own).",
-          "", "Per map and preset, over all its sampled scenarios and seeds:", "",
-          table(summary_header, summary_rows, ["l", "r", "l", "l", "r", "l", "r", "r", "r"]), "",
-          "Per scenario:", "",
-          table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 6), ""]
-    return Section(MOVINGAI, title, "\n".join(md), tables={MOVINGAI: pd.DataFrame(records)})
-
-
-def optimum_kind(runs: pd.DataFrame) -> pd.Series:
-    """Which optimum each run is scored against (SPEC 1, 8): fewest moves, or octile with diagonal_cost sqrt2."""
-    moves = param(runs, "map.moves").astype(str)
-    cost = param(runs, "map.diagonal_cost").fillna("1").astype(str)
-    return pd.Series(np.where(moves == "8", np.where(cost == "sqrt2", "octile length", "fewest moves (8)"),
-                              "fewest moves (4)"), index=runs.index)
 
 
 def free_cells(runs: pd.DataFrame) -> pd.Series:
@@ -171,7 +108,7 @@ def scaling_section(ctx: Context) -> Section:
     if ctx.store is not None and chains.any():
         curves: dict[str, dict[int, dict]] = {}
         for (preset, size), part in runs[chains].groupby(["preset", "size"]):
-            found = ctx.store.many(part["run_id"], "train/share_set_length")
+            found = ctx.store.many(part["run_id"], schema.TRAIN_PREFIX + "share_set_length")
             if found:
                 curves.setdefault(preset, {})[int(size)] = found
         if curves:

@@ -1,124 +1,33 @@
-"""What every section shares: the `Context` it reads, the `Section` it returns, per-variant statistics.
+"""Per-variant statistics and the cells that show them: what the sections compute from a variant's runs.
 
-A section is one function ``section(ctx) -> Section``: it takes the runs frame (through the context, which
-also holds the store for series and artifacts, the bootstrap settings and the experiment selection) and
-returns its markdown, its figures and its tables; an experiment that is missing gives a section that says
-so and how to run it.
+`variant_stats` summarises one variant's runs (episodes to convergence over converged runs, censored and
+unknown runs counted, path and cost metrics); `with_criterion` re-scores runs under one of SPEC 2's
+convergence criteria; the ``*_text`` helpers format the cells the tables share.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from qpp.report import stats
-from qpp.tracking import project_root
-from qpp.report.load import Store, metric
-from qpp.report.md import esc, fmt, fmt_ci, fmt_int, table
-from qpp.report.variants import OTHER, Selection, differing_keys
+from qpp.report.context import Context
+from qpp.report.md import esc, fmt, fmt_int, table
+from qpp.report.paper import TableSpec
+from qpp.report.runs import metric, metric_column, param
+from qpp.report.variants import differing_keys
 
-__all__ = ["CONF_DIR", "Context", "Section", "VariantStats", "converged_text", "differing_text", "others_lines",
-           "representative_run", "variant_stats"]
+__all__ = ["CRITERIA", "VariantStats", "converged_text", "differing_text", "known_text", "optimal_text",
+           "others_lines", "ratio", "representative_run", "seeds_text", "stats_cells", "table_runs", "variant_stats",
+           "with_criterion"]
 
-CONF_DIR = project_root() / "conf"
-"""The project's conf/ folder (to tell whether an experiment config exists, and for the maps of Figure 1)."""
-
-
-@dataclass
-class Section:
-    """One part of the report."""
-
-    key: str
-    title: str
-    markdown: str
-    figures: dict[str, Any] = field(default_factory=dict)
-    """File name (in figures/) -> matplotlib Figure."""
-    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
-    """File stem (in tables/, as CSV) -> the section's numbers at full precision."""
-    status: str = "ok"
-    """'ok', 'partial', 'not run', 'no finished runs', 'refused' (its runs mix configs) or 'not selected'."""
-    refusal: str | None = None
-    """Why the section refused its runs (status 'refused'): one line."""
-    headline: str | None = None
-    """One line for the report's headline (the paper tables)."""
-
-
-@dataclass
-class Context:
-    """The runs and settings every section reads."""
-
-    runs: pd.DataFrame
-    """Every run of the store, normalised (`qpp.report.load.normalize`), used or not."""
-    selected: list[str] | None
-    """Experiments asked for (None: every experiment in the store)."""
-    store: Store | None
-    """Series and artifacts (None when the report is built from a frame without a store)."""
-    n_boot: int = 10000
-    seed: int = 0
-    selection: Selection | None = None
-    """Which variant each experiment, preset and map uses (`qpp.report.variants.select`); None: not selected."""
-
-    @property
-    def used(self) -> pd.DataFrame:
-        """The runs the report uses: FINISHED, not superseded, of the selected experiments."""
-        used = self.runs[self.runs["used"]]
-        if self.selected is not None:
-            used = used[used["experiment"].isin(self.selected)]
-        return used
-
-    def experiment(self, name: str) -> pd.DataFrame:
-        """Used runs of experiment `name` (possibly empty)."""
-        used = self.used
-        return used[used["experiment"] == name]
-
-    def others(self, name: str, presets: Sequence[str] | None = None) -> pd.DataFrame:
-        """FINISHED runs of experiment `name` (of `presets`) left out as another variant than the one used."""
-        runs = self.runs[(self.runs["experiment"] == name) & (self.runs["excluded"] == OTHER)]
-        return runs if presets is None else runs[runs["preset"].isin(presets)]
-
-    def refusal(self, name: str, presets: Sequence[str]) -> str | None:
-        """The refusal line of the first of `presets` whose runs in experiment `name` mix configs, else None."""
-        refusals = self.selection.refusals if self.selection is not None else {}
-        return next((refusals[(name, p)] for p in presets if (name, p) in refusals), None)
-
-    def refused(self, key: str, title: str, line: str, heading: str = "##") -> Section:
-        """The section of a table whose runs mix configs: one line, no numbers."""
-        return Section(key, title, f"{heading} {title}\n\n**Refused:** {esc(line)}.\n", status="refused",
-                       refusal=f"{title}: {line}")
-
-    def rng(self, *labels: Any) -> np.random.Generator:
-        return stats.rng(self.seed, *[str(x) for x in labels])
-
-    @staticmethod
-    def command(name: str) -> str:
-        """The command that runs experiment `name`, noting when its config does not exist yet."""
-        cmd = f"python -m pipelines.train -m experiment={name}"
-        if not (CONF_DIR / "experiment" / f"{name}.yaml").is_file():
-            cmd = f"`{cmd}` (conf/experiment/{name}.yaml does not exist yet)"
-            return cmd
-        return f"`{cmd}`"
-
-    def gate(self, key: str, title: str, experiments: Sequence[str], heading: str = "##") -> Section | None:
-        """A placeholder section when none of `experiments` can be reported, else None."""
-        if self.selected is not None and not any(e in self.selected for e in experiments):
-            return Section(key, title, f"{heading} {title}\n\nNot in this report (report.experiments="
-                           f"{esc(','.join(self.selected))}).\n", status="not selected")
-        present = self.runs[self.runs["experiment"].isin(experiments)]
-        if present.empty:
-            cmds = "; ".join(self.command(e) for e in experiments)
-            return Section(key, title, f"{heading} {title}\n\n**Not run:** {cmds}\n", status="not run")
-        if not present["used"].any():
-            counts = present["excluded"].value_counts()
-            what = ", ".join(f"{n} {esc(s)}" for s, n in counts.items())
-            cmds = "; ".join(self.command(e) for e in experiments)
-            return Section(key, title, f"{heading} {title}\n\n**No FINISHED runs** ({what}); run {cmds}\n",
-                           status="no finished runs")
-        return None
+CRITERIA = ("length", "identical", "optimal")
+"""SPEC 2's convergence criteria, the headline first."""
 
 
 def _mean_known(values: pd.Series) -> tuple[float, int]:
@@ -154,7 +63,7 @@ class VariantStats:
 
 def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
                   prefix: str = "") -> VariantStats:
-    """Statistics of `runs` (one variant); `prefix` 'source/' reads the first phase of a transfer run."""
+    """Statistics of `runs` (one variant); `prefix` `schema.SOURCE_PREFIX` reads the first phase of a transfer run."""
     runs = runs.copy()
     if prefix:
         conv = metric(runs, prefix + "converged")
@@ -171,7 +80,7 @@ def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
     caps = sorted(set(pd.to_numeric(runs["censor_at"], errors="coerce").dropna().tolist()))
     missing = []
     for name in ("converged", "path_optimal", "path_over_optimal", "train_seconds", "env_steps"):
-        if f"metrics.{prefix}{name}" not in runs.columns:
+        if metric_column(prefix + name) not in runs.columns:
             missing.append(prefix + name)
     opt = metric(runs, prefix + "path_optimal")
     return VariantStats(
@@ -183,6 +92,37 @@ def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
         planning_updates=_mean_known(metric(runs, prefix + "planning_updates")),
         missing=missing,
     )
+
+
+def with_criterion(runs: pd.DataFrame, criterion: str) -> pd.DataFrame:
+    """`runs` with ``outcome``, ``episodes`` and ``censor_at`` recomputed for one convergence criterion.
+
+    Runs of an older schema without the criterion's metrics get outcome 'unknown' (counted, never averaged).
+    """
+    out = runs.copy()
+    conv = metric(out, f"converged_{criterion}")
+    e = metric(out, f"episodes_to_convergence_{criterion}")
+    converged = (conv == 1) & e.notna()
+    censored = conv == 0
+    out["outcome"] = np.where(converged, "converged", np.where(censored, "censored", "unknown"))
+    out["episodes"] = e.where(converged)
+    ran = metric(out, "n_episodes")
+    max_ep = pd.to_numeric(param(out, "train.max_episodes"), errors="coerce")
+    out["censor_at"] = ran.where(ran.notna(), max_ep).where(censored)
+    return out
+
+
+def ratio(imp: VariantStats, base: VariantStats) -> float:
+    """Mean episodes of `imp` over `base`'s (converged runs); NaN when either has none converged."""
+    if imp.summary.converged and base.summary.converged:
+        return imp.summary.mean / base.summary.mean
+    return math.nan
+
+
+def table_runs(ctx: Context, spec: TableSpec) -> pd.DataFrame:
+    """The used runs of a paper table: its experiment, on its map, of its presets."""
+    runs = ctx.experiment(spec.key)
+    return runs[(runs["map"] == spec.map) & runs["preset"].isin(spec.presets)]
 
 
 def converged_text(v: VariantStats) -> str:
@@ -241,10 +181,6 @@ def seeds_text(runs: pd.DataFrame) -> str:
     if seeds == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
         return f"seeds {seeds[0]}-{seeds[-1]}"
     return "seeds " + ", ".join(map(str, seeds[:12])) + (", ..." if len(seeds) > 12 else "")
-
-
-def ci_text(v: VariantStats) -> str:
-    return fmt_ci(v.summary.ci)
 
 
 def differing_text(runs: pd.DataFrame) -> str:

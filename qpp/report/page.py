@@ -1,0 +1,131 @@
+"""The parts of REPORT.md around the sections: the header (command, commit, store, runs per experiment), the
+headline (the paper's four tables in one line each) and the closing "Deviations and readings".
+"""
+
+from __future__ import annotations
+
+from urllib.parse import urlparse, urlunparse
+
+import pandas as pd
+
+from qpp.report.context import Context, Section
+from qpp.report.deviations import READINGS, run_values
+from qpp.report.md import esc, esc_prose, table
+from qpp.report.runs import metric
+from qpp.report.variants import OTHER, REFUSED
+
+__all__ = ["EXPECTED_METRICS", "deviations", "header", "headline", "run_counts", "safe_uri"]
+
+EXPECTED_METRICS = ("converged", "optimal_length", "path_optimal", "train_seconds", "env_steps",
+                    "q_updates", "n_episodes")
+"""Summary metrics every FINISHED run of the current schema has; the others (episodes_to_convergence,
+path_length, path_over_optimal) are absent by design when a run is censored or its greedy path misses the goal."""
+
+
+def safe_uri(uri: str | None) -> str:
+    """`uri` without user, password or query (which may carry a token)."""
+    if not uri:
+        return "(none: built from a runs frame)"
+    parsed = urlparse(uri)
+    if parsed.scheme in ("http", "https", "postgresql", "mysql", "mssql") or "@" in parsed.netloc:
+        host = parsed.hostname or ""
+        if parsed.port:
+            host += f":{parsed.port}"
+        return urlunparse((parsed.scheme, host, parsed.path, "", "", ""))
+    return uri.split("?", 1)[0]
+
+
+def run_counts(runs: pd.DataFrame) -> pd.DataFrame:
+    """Runs per experiment: used, excluded by status, superseded, other variants, and the used runs' presets."""
+    rows = []
+    for name, part in runs.groupby("experiment", sort=True):
+        ex = part["excluded"]
+        used = part[part["used"]]
+        rows.append({
+            "experiment": name, "mlflow": ", ".join(sorted(part["mlflow_experiment"].astype(str).unique())),
+            "used": int(part["used"].sum()), "FAILED": int((ex == "FAILED").sum()),
+            "KILLED": int((ex == "KILLED").sum()), "RUNNING": int((ex == "RUNNING").sum()),
+            "superseded": int((ex == "superseded").sum()),
+            "variants": int(ex.isin([OTHER, REFUSED]).sum()),
+            "other": int((~ex.isin(["", "FAILED", "KILLED", "RUNNING", "superseded", OTHER, REFUSED])).sum()),
+            "presets": ", ".join(f"{p} ({n})" for p, n in used["preset"].value_counts().sort_index().items()),
+        })
+    return pd.DataFrame(rows)
+
+
+def header(ctx: Context, counts: pd.DataFrame, command: str, uri: str | None, commit: str, date: str,
+            sections: list[Section]) -> list[str]:
+    """The header's lines: command, commit, store, date, runs per experiment (`run_counts`), what is partial."""
+    shown = counts if ctx.selected is None else counts[counts["experiment"].isin(ctx.selected)]
+    rows = [[esc(r.experiment), esc(r.mlflow), str(r.used), str(r.FAILED), str(r.KILLED), str(r.RUNNING),
+             str(r.superseded), str(r.variants), esc(r.presets) or "–"] for r in shown.itertuples()]
+    lines = [
+        "# Reproduction report: Chen & Wang, path planning with improved Q-learning",
+        "",
+        "Generated file; do not edit. Regenerate with the command below.",
+        "",
+        f"- Command: `{command.replace('`', chr(39))}`",
+        f"- Code: commit `{commit}`",
+        f"- MLflow tracking URI: `{safe_uri(uri).replace('`', chr(39))}`",
+        f"- Date: {date}",
+        f"- Experiments: {'all in the store' if ctx.selected is None else esc(', '.join(ctx.selected))}; "
+        f"bootstrap {ctx.n_boot} resamples, seed {ctx.seed}",
+        "",
+        "Runs per experiment: only FINISHED runs are used; FAILED, KILLED and RUNNING runs are excluded and "
+        "counted, and so is a superseded run (tagged qpp.superseded\\_by after a rerun, or an older FINISHED run "
+        "of the same experiment, preset, map, scenario, variant and seed as a newer one). Per experiment, preset "
+        "and map one variant (config but the seed) is used, the experiment's declared one; FINISHED runs of "
+        "other variants are counted under \"other variants\" and shown apart in their section.",
+        "",
+        table(["experiment", "MLflow experiment", "used (FINISHED)", "FAILED", "KILLED", "RUNNING", "superseded",
+               "other variants", "presets (used runs)"], rows, ["l", "l", "r", "r", "r", "r", "r", "r", "l"]),
+        "",
+    ]
+    other = shown["other"].sum() if len(shown) else 0
+    if other:
+        lines += [f"{int(other)} more runs with another status (e.g. SCHEDULED) are excluded.", ""]
+    missing = [s for s in sections if s.status not in ("ok", "not selected")]
+    if missing:
+        lines += ["**Partial report.** Missing or incomplete: " +
+                  "; ".join(f"{esc(s.title)} ({s.status})" for s in missing) + ".", ""]
+    skipped = [s for s in sections if s.status == "not selected"]
+    if skipped:
+        lines += ["Not in this report (report.experiments): " + "; ".join(esc(s.title) for s in skipped) + ".", ""]
+    notes = _data_notes(ctx.used)
+    if notes:
+        lines += ["Data notes: " + " ".join(notes), ""]
+    return lines
+
+
+def _data_notes(used: pd.DataFrame) -> list[str]:
+    notes = []
+    for name in EXPECTED_METRICS:
+        lacking = metric(used, name).isna()
+        if lacking.any():
+            by = ", ".join(f"{esc(e)} ({n})" for e, n in used.loc[lacking, "experiment"].value_counts().items())
+            notes.append(f"{int(lacking.sum())} used runs lack metric {esc(name)} (an older schema?): {by}; counted "
+                         "as missing where it is used.")
+    return notes
+
+
+def headline(sections: list[Section]) -> list[str]:
+    """One line per paper table (and Table 4's family), from the sections' headlines."""
+    lines = ["## Headline: the paper's four tables, paper versus ours", ""]
+    for s in sections:
+        if s.key.startswith("table"):
+            lines.append(f"- {s.headline}" if s.headline else f"- {esc(s.title.split(':')[0])}: {s.status}.")
+    return lines + [""]
+
+
+def deviations(ctx: Context) -> list[str]:
+    """The closing section: every reading of `qpp.report.deviations.READINGS`, and the deciding keys' values."""
+    lines = ["## Deviations and readings", "",
+             "Every choice of SPEC (and of the code) that the numbers above depend on. \"Ours\" marks a choice the "
+             "paper leaves open; the others read an ambiguous or misprinted passage.", ""]
+    for r in READINGS:
+        lines.append(f"- **{esc(r.topic)}**{' (ours)' if r.ours else ''}: {esc_prose(r.text)} ({esc(r.where)})")
+    values = run_values(ctx.used)
+    if values:
+        lines += ["", "Values of the deciding config keys in the runs used:", ""]
+        lines += [f"- {esc(label)}: {esc(text)}" for label, text in values]
+    return lines + [""]

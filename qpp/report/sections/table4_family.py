@@ -1,0 +1,100 @@
+"""Section "Table 4 over a family of env2": the experiment ``table4_family`` repeats Table 4 on env1 with two
+cells changed (``map=env1_perturbed map.perturb.seed=K``); the distribution of the ratio dyna_q / q, and on how
+many maps the direction and the size reproduce.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from qpp.report import figures, stats
+from qpp.report.context import Context, Section
+from qpp.report.md import esc, fmt, fmt_ci, fmt_p, table
+from qpp.report.paper import PAPER_TABLES
+from qpp.report.runs import param, tag_column
+from qpp.report.summary import ratio, variant_stats
+from qpp.tracking import schema
+
+__all__ = ["table4_family_section"]
+
+TABLE4_FAMILY = "table4_family"
+PERTURB_SEED = "map.perturb.seed"
+BLOCKS_ROUTE = ("map.perturb.blocks_route", "map.blocks_route")
+"""Params that tell whether a perturbation blocks env1's optimal route (the first one present is used)."""
+
+
+def _blocks(runs: pd.DataFrame) -> pd.Series:
+    for key in BLOCKS_ROUTE:
+        values = param(runs, key)
+        if values.notna().any():
+            return values.astype(str).str.lower().map({"true": "blocks env1's route", "false": "keeps env1's route"})
+    tagged = runs.get(tag_column(schema.BLOCKS_ROUTE))
+    if tagged is not None:
+        return tagged.astype(str).str.lower().map({"true": "blocks env1's route", "false": "keeps env1's route"})
+    return pd.Series("unknown", index=runs.index)
+
+
+def table4_family_section(ctx: Context) -> Section:
+    """Table 4's ratio dyna_q / q over 20 seeded two-cell changes of env1: median, IQR, how many reproduce."""
+    title = "Table 4 over a family of env2"
+    gate = ctx.gate(TABLE4_FAMILY, title, [TABLE4_FAMILY])
+    if gate is not None:
+        return gate
+    spec = PAPER_TABLES["table4"]
+    runs = ctx.experiment(TABLE4_FAMILY).copy()
+    runs["_k"] = pd.to_numeric(param(runs, PERTURB_SEED), errors="coerce")
+    runs["_blocks"] = _blocks(runs)
+    records = []
+    for k, part in runs.dropna(subset=["_k"]).groupby("_k"):
+        per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{TABLE4_FAMILY}/{k}") for p in spec.presets}
+        imp, base = per[spec.improved], per[spec.baseline]
+        r = ratio(imp, base)
+        ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(TABLE4_FAMILY, k))
+        _, p = stats.mann_whitney(imp.values, base.values)
+        records.append({"perturbation": int(k), "blocks": part["_blocks"].iloc[0], "q_mean": base.summary.mean,
+                        "dyna_q_mean": imp.summary.mean, "q_converged": f"{base.summary.converged}/{base.n}",
+                        "dyna_q_converged": f"{imp.summary.converged}/{imp.n}", "ratio": r, "ci_lo": ci[0],
+                        "ci_hi": ci[1], "p": p,
+                        "direction": bool(math.isfinite(r) and r < 1 and p < 0.05),
+                        "size": bool(ci[0] <= spec.paper_ratio <= ci[1])})
+    frame = pd.DataFrame(records)
+    md = [f"## {title}", ""]
+    if frame.empty:
+        md += [f"Experiment {TABLE4_FAMILY} has no runs with `{PERTURB_SEED}`.", ""]
+        return Section(TABLE4_FAMILY, title, "\n".join(md), status="partial")
+    rows = [[str(r.perturbation), esc(r.blocks), r.q_converged, fmt(r.q_mean), r.dyna_q_converged, fmt(r.dyna_q_mean),
+             f"{fmt(r.ratio)}x", fmt_ci((r.ci_lo, r.ci_hi)), fmt_p(r.p), "yes" if r.direction else "no",
+             "yes" if r.size else "no"] for r in frame.itertuples()]
+    summary_rows = []
+    for label, part in [("all", frame), *list(frame.groupby("blocks"))]:
+        ratios = part["ratio"].dropna()
+        q1, med, q3 = (np.percentile(ratios, [25, 50, 75]) if len(ratios) else (math.nan,) * 3)
+        summary_rows.append([esc(label), str(len(part)), f"{fmt(med)}x", f"[{fmt(q1)}, {fmt(q3)}]",
+                             f"{int(part['direction'].sum())}/{len(part)}", f"{int(part['size'].sum())}/{len(part)}"])
+    md += [f"Experiment {TABLE4_FAMILY}: Table 4 (train on env1 to convergence, keep Q, train on the changed map; "
+           f"{esc(spec.improved)} vs {esc(spec.baseline)}, episodes of phase 2) on {frame['perturbation'].nunique()} "
+           "maps made from env1 by changing two cells at random (seeded; the start must still reach the goal and "
+           "the optimal path must change: `map=env1_perturbed map.perturb.seed=K map.perturb.cells=2`). Our "
+           "single env2 cannot carry a verdict; this family shows how much Table 4 depends on the guess.", "",
+           table(["changes", "perturbations", "median ratio", "IQR", "direction reproduces (ratio < 1, p < 0.05)",
+                  f"paper's {spec.paper_ratio:.2f}x inside the 95% CI"], summary_rows, ["l", "r", "r", "r", "r", "r"]),
+           "",
+           table(["K", "change", "q converged", "q mean", "dyna_q converged", "dyna_q mean", "ratio", "95% CI", "p",
+                  "direction", "size"], rows, ["r", "l", "r", "r", "r", "r", "r", "r", "r", "l", "l"]), ""]
+    figs = {"table4_family.png": figures.ratio_family(frame, spec.paper_ratio,
+                                                      f"Table 4 over {len(frame)} perturbations of env1: "
+                                                      f"{spec.improved} / {spec.baseline}")}
+    md += ["![Table 4 over a family of env2](figures/table4_family.png)", "",
+           "Each point is one perturbation's ratio of means with its bootstrap 95% interval; the dashed line is the "
+           f"paper's {spec.paper_ratio:.2f}x; colour: whether the change blocks env1's optimal route.", ""]
+    ratios = frame["ratio"].dropna()
+    headline = (f"Table 4 over {len(frame)} env2 made from env1 by changing two cells ({esc(spec.improved)} vs "
+                f"{esc(spec.baseline)}): median ratio {fmt(float(ratios.median()) if len(ratios) else math.nan)}x "
+                f"(paper {spec.paper_ratio:.2f}x); direction reproduces on {int(frame['direction'].sum())}/{len(frame)}, "
+                f"the paper's size inside the 95% CI on {int(frame['size'].sum())}/{len(frame)}.")
+    return Section(TABLE4_FAMILY, title, "\n".join(md), figures=figs, tables={"table4_family": frame},
+                   headline=headline)
+
