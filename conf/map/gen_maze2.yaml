@@ -1,0 +1,9 @@
+# A generated map (conf/map/generated.yaml, qpp.mapgen.generate) of kind maze with corridor: 2, one of the five
+# kinds of the held-out generalisation experiment (conf/experiment/generalisation.yaml):
+#   python -m pipelines.train map=gen_maze2 map.seed=100 map.pair=2
+defaults:
+  - generated
+  - _self_
+
+kind: maze
+corridor: 2
