@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import all_runs, compose_config, free_port, run_pipeline, start_mlflow_server, stop_mlflow_server
+from conftest import CONF_DIR, all_runs, compose_config, free_port, run_pipeline, start_mlflow_server, stop_mlflow_server
 from pipelines.train import check_job, prepare
 from qpp import tracking
 from qpp.config import ConfigError
@@ -97,9 +97,14 @@ def _sweep_dir(overrides=()) -> str:
     return str(compose_config(list(overrides), return_hydra_config=True).hydra.sweep.dir)
 
 
-@pytest.mark.parametrize("overrides", [[], ["experiment=table1"]], ids=["plain", "experiment"])
-def test_sweeps_started_in_the_same_second_get_different_folders(overrides):
-    """Time to the microsecond plus pid and a random part: two sweeps never share a folder."""
+EXPERIMENTS = sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("experiment", [None, *EXPERIMENTS])
+def test_sweeps_started_in_the_same_second_get_different_folders(experiment):
+    """Time to the microsecond plus pid and a random part, for a plain sweep and every experiment's: two sweeps
+    never share a folder."""
+    overrides = [f"experiment={experiment}"] if experiment else []
     first, second = _sweep_dir(overrides), _sweep_dir(overrides)
     assert first != second
     pattern = r"outputs/sweeps/\d{4}-\d\d-\d\d_\d\d-\d\d-\d\d-\d{6}_p(\d+)-[0-9a-f]{4}"

@@ -14,8 +14,6 @@ experiment:
   name: ablation_loo
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: dyna_sspfq

@@ -11,8 +11,6 @@ experiment:
   name: baselines
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,dyna_sspfq,dynaq_classic,prioritized_sweeping,watkins_q_lambda

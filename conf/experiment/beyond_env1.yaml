@@ -10,8 +10,6 @@ experiment:
   name: beyond_env1
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       algorithm: q,sspfq,dyna_sspfq,sspfq_geo,dyna_sspfq_geo,dynaq_classic,prioritized_sweeping,watkins_q_lambda

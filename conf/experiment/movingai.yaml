@@ -21,8 +21,6 @@ train:
   max_total_steps: 2000000
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,sspfq,dyna_sspfq,dynaq_classic,prioritized_sweeping,watkins_q_lambda

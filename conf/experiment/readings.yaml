@@ -13,8 +13,6 @@ experiment:
   name: readings
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       algorithm: q_pathnum,sspfq,dyna_sspfq

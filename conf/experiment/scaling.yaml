@@ -16,8 +16,6 @@ train:
   max_total_steps: 20000000
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,sspfq,dyna_sspfq,dynaq_classic,prioritized_sweeping

@@ -10,8 +10,6 @@ experiment:
   name: table1
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: q,q_pathnum

@@ -10,8 +10,6 @@ experiment:
   name: table3
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S-%f}_${qpp.unique:}
   sweeper:
     params:
       algorithm: sspfq,dyna_sspfq

@@ -13,8 +13,6 @@ experiment:
   name: table4_family
 
 hydra:
-  sweep:
-    dir: outputs/sweeps/${experiment.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       algorithm: q,dyna_q
