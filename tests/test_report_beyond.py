@@ -83,3 +83,47 @@ def test_beyond_section_from_a_tiny_real_store(tmp_path):
     assert [r["preset"] for r in tables[0]] == ["q", "dyna_sspfq_geo"]
     assert "### Verdicts" in text and text.count("Target **") == 3
     assert (report.out / "figures" / "beyond.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def generalisation_frame() -> pd.DataFrame:
+    """Held-out maps: a maze (corridor 2, 4 moves) and random 30 % maps (8 moves), two pairs each; on the tuned
+    Moving AI maps (experiment beyond) sspfq_geo converged everywhere."""
+    maze = synthetic("generalisation", {"q": [200, None], "sspfq_geo": [None, 60], "dyna_sspfq_geo": [20, 30]},
+                     cap=500)
+    maze["params.map.kind"], maze["params.map.corridor"] = "maze", "2"
+    maze["params.map.seed"], maze["params.map.pair"] = "100", maze["tags.qpp.seed"]
+    maze["tags.qpp.seed"] = "0"
+    rnd = synthetic("generalisation", {"q": [90, 100], "sspfq_geo": [40, 50], "dyna_sspfq_geo": [10, 12]})
+    rnd["params.map.kind"], rnd["params.map.density"], rnd["params.map.moves"] = "random", "0.3", "8"
+    rnd["params.map.seed"], rnd["params.map.pair"] = "101", rnd["tags.qpp.seed"]
+    rnd["tags.qpp.seed"] = "0"
+    tuned = synthetic("beyond", {"q": [70, 80], "sspfq_geo": [30, 35], "dyna_sspfq_geo": [10, 11]})
+    tuned["tags.qpp.map"], tuned["params.map.scen_sample"] = "maze-32-32-2", tuned["tags.qpp.seed"]
+    frame = pd.concat([maze, rnd, tuned], ignore_index=True)
+    frame["run_id"] = [f"g{i}" for i in range(len(frame))]
+    return frame
+
+
+def test_generalisation_section_pools_each_kind_and_compares_with_the_tuned_maps(tmp_path):
+    """One table per kind and moves; sspfq_geo misses one of the two maze instances where q converged (pair 0):
+    the held-out target is missed, and the comparison line sets 75 % held out (3 of 4) beside 100 % tuned."""
+    report = build_report(generalisation_frame(), tmp_path / "r", bootstrap=50)
+    text = section(report.path.read_text(), "## Generalisation: held-out maps")
+    tables = md_tables(text)
+    assert len(tables) == 2
+    maze = next(t for t in tables if row_of(t, "preset", "q")["mean episodes"] == "200.00")
+    assert row_of(maze, "preset", "sspfq_geo")["converged"] == "1/2 converged; 1 censored at 500"
+    assert "**maze, corridor 2 (4 moves)**" in text and "**random 30 % (8 moves)**" in text
+    one = next(line for line in text.splitlines() if line.startswith("1. "))
+    assert "sspfq_geo converges on 3 of the 4 instances" in one and one.endswith("Target **missed**.")
+    two = next(line for line in text.splitlines() if line.startswith("2. "))
+    assert "sspfq_geo: converged on 75 % of the held-out instances" in two and "chosen on: 100 %" in two
+    assert "dyna\\_sspfq\\_geo on 2 of 2 problems" in text
+    assert "the held-out target is **missed**" in text
+    assert (report.out / "figures" / "generalisation.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_generalisation_section_without_runs_says_how_to_run_it(tmp_path):
+    report = build_report(synthetic("table1", {"q": [10, 12], "q_pathnum": [8, 9]}), tmp_path / "r", bootstrap=50)
+    text = section(report.path.read_text(), "## Generalisation: held-out maps")
+    assert "**Not run:**" in text and "experiment=generalisation" in text

@@ -21,7 +21,7 @@ from qpp.report.core import Context, Section, converged_text, optimal_text, seed
 from qpp.report.load import metric, param
 from qpp.report.md import esc, fmt, fmt_ci, table
 
-__all__ = ["BEYOND", "beyond_section"]
+__all__ = ["BEYOND", "beyond_section", "coverage", "episodes_figure", "presets_of", "problem_table", "verdict"]
 
 BEYOND = "beyond"
 EXPERIMENTS = (BEYOND, "beyond_env1", "beyond_random")
@@ -53,14 +53,14 @@ def _label(runs: pd.DataFrame) -> pd.DataFrame:
     return runs
 
 
-def _presets(runs: pd.DataFrame) -> list[str]:
+def presets_of(runs: pd.DataFrame) -> list[str]:
     found = set(runs["preset"])
     return [p for p in ORDER if p in found] + sorted(found - set(ORDER))
 
 
-def _problem_table(ctx: Context, part: pd.DataFrame, problem: str) -> tuple[list[str], list[dict]]:
-    """Markdown lines of one problem's table, and its records."""
-    per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{BEYOND}/{problem}") for p in _presets(part)}
+def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str = BEYOND) -> tuple[list[str], list[dict]]:
+    """Markdown lines of one problem's table, and its records (`section` seeds the bootstrap)."""
+    per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{section}/{problem}") for p in presets_of(part)}
     q = per.get("q")
     header = ["preset", "runs", "converged", "mean episodes", "median", "95% CI of mean", "q / preset (means)",
               "optimal path", "mean env steps"]
@@ -83,7 +83,7 @@ def _optimal_share(runs: pd.DataFrame) -> tuple[int, int]:
     return int(((opt == 1) & (runs["outcome"] == "converged")).sum()), len(runs)
 
 
-def _verdict(ok: bool | None) -> str:
+def verdict(ok: bool | None) -> str:
     return "not measured" if ok is None else ("**met**" if ok else "**missed**")
 
 
@@ -100,17 +100,19 @@ def _target_env1(ctx: Context, runs: pd.DataFrame) -> tuple[str, bool | None]:
     return (f"env1 ({seeds_text(geo)}): dyna_sspfq_geo needs {fmt(vg.summary.mean)} episodes on average "
             f"({converged_text(vg)}), q {fmt(vq.summary.mean)} ({converged_text(vq)}): {fmt(ratio, 1)}x fewer "
             f"(target >= {SPEEDUP:g}x), and {k}/{n} of its runs end on an optimal path (target >= "
-            f"{OPTIMAL_SHARE:.0%}). Target {_verdict(ok)}.", ok)
+            f"{OPTIMAL_SHARE:.0%}). Target {verdict(ok)}.", ok)
 
 
-def _target_movingai(runs: pd.DataFrame) -> tuple[str, bool | None]:
-    mai = runs[runs["_kind"] == "movingai"]
-    if mai.empty:
-        return "Moving AI: no run: not measured.", None
-    conv = mai.assign(_c=mai["outcome"] == "converged")
+def coverage(runs: pd.DataFrame, what: str) -> tuple[str, bool | None, dict[str, tuple[float, float]]]:
+    """The Moving AI target on `runs` (instances in column _instance): each _geo preset converges on every instance
+    where any preset converges, and ends on an optimal path in >= 95 % of its runs. Returns the verdict line, met
+    (None: no run) and per _geo preset (share of those instances converged, share of runs optimal)."""
+    if runs.empty:
+        return f"{what}: no run: not measured.", None, {}
+    conv = runs.assign(_c=runs["outcome"] == "converged")
     anyone = conv.groupby("_instance")["_c"].any()
     needed = set(anyone[anyone].index)
-    parts, oks = [], []
+    parts, oks, per = [], [], {}
     for p in GEO:
         mine = conv[conv["preset"] == p]
         if mine.empty:
@@ -122,12 +124,13 @@ def _target_movingai(runs: pd.DataFrame) -> tuple[str, bool | None]:
         k, n = _optimal_share(mine)
         ok = met == len(needed) and k >= OPTIMAL_SHARE * n
         oks.append(ok)
+        per[p] = (met / len(needed) if needed else math.nan, k / n if n else math.nan)
         parts.append(f"{p} converges on {met} of the {len(needed)} instances where any preset converges and ends on "
                      f"an optimal path in {k}/{n} runs ({fmt(100 * k / n if n else math.nan, 0)}%)")
     ok = all(oks)
-    return (f"Moving AI ({mai['_instance'].nunique()} instances: map, moves, sampled scenario and seed): "
+    return (f"{what} ({runs['_instance'].nunique()} instances: map, moves, sampled scenario and seed): "
             + "; ".join(parts) + f" (targets: every such instance, >= {OPTIMAL_SHARE:.0%} optimal). Target "
-            f"{_verdict(ok)}.", ok)
+            f"{verdict(ok)}.", ok, per)
 
 
 def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.DataFrame]:
@@ -144,7 +147,7 @@ def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.
     ok = all(oks)
     slopes, rows = [], []
     cells = metric(rnd, "free_cells")
-    for p in _presets(rnd):
+    for p in presets_of(rnd):
         mine = rnd[(rnd["preset"] == p) & (rnd["outcome"] == "converged")]
         e = stats.loglog_slope(cells[mine.index], mine["episodes"])
         s = stats.loglog_slope(cells[mine.index], metric(mine, "env_steps"))
@@ -154,11 +157,12 @@ def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.
              table(["preset", "converged runs", "slope: episodes", "slope: environment steps"], rows,
                    ["l", "r", "r", "r"]), ""]
     text = (f"Random maps ({', '.join(sorted(rnd['_problem'].unique()))}): " + "; ".join(parts)
-            + f" (target: every map and seed). Target {_verdict(ok)}.")
+            + f" (target: every map and seed). Target {verdict(ok)}.")
     return text, lines, ok, pd.DataFrame(slopes)
 
 
-def episodes_figure(points: pd.DataFrame, order: list[str]):
+def episodes_figure(points: pd.DataFrame, order: list[str],
+                    title: str = "Beyond the paper: episodes to convergence per map and preset (log scale)"):
     """Median episodes to convergence (bars, log scale) per problem and preset, converged runs only."""
     with figures.style():
         problems = list(dict.fromkeys(points["problem"]))
@@ -173,7 +177,7 @@ def episodes_figure(points: pd.DataFrame, order: list[str]):
         ax.set_xticks(np.arange(len(problems)))
         ax.set_xticklabels(problems, rotation=20, ha="right")
         ax.set_ylabel("median episodes to convergence (converged runs)")
-        ax.set_title("Beyond the paper: episodes to convergence per map and preset (log scale)")
+        ax.set_title(title)
         ax.legend(fontsize=7, ncol=2)
     return fig
 
@@ -196,11 +200,11 @@ def beyond_section(ctx: Context) -> Section:
     kinds = {"env1": 0, "movingai": 1, "random": 2, "other": 3}
     problems = runs.drop_duplicates("_problem").assign(_k=lambda d: d["_kind"].map(kinds))
     for problem in problems.sort_values(["_k", "_size", "_problem"])["_problem"]:
-        lines, recs = _problem_table(ctx, runs[runs["_problem"] == problem], problem)
+        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem)
         md += lines
         records += recs
     t1, ok1 = _target_env1(ctx, runs)
-    t2, ok2 = _target_movingai(runs)
+    t2, ok2, _ = coverage(runs[runs["_kind"] == "movingai"], "Moving AI")
     t3, slope_lines, ok3, slopes = _target_random(runs)
     md += slope_lines
     md += ["### Verdicts", "", f"1. {t1}", f"2. {t2}", f"3. {t3}", ""]
@@ -212,7 +216,7 @@ def beyond_section(ctx: Context) -> Section:
     points = pd.DataFrame({"problem": conv["_problem"], "preset": conv["preset"], "episodes": conv["episodes"]})
     figs = {}
     if not points.empty:
-        figs["beyond.png"] = episodes_figure(points, _presets(conv))
+        figs["beyond.png"] = episodes_figure(points, presets_of(conv))
         md += ["![Beyond the paper: episodes to convergence per map and preset](figures/beyond.png)", ""]
     status = "ok" if len(measured) == 3 else "partial"
     return Section(BEYOND, title, "\n".join(md), figures=figs,

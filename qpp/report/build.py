@@ -30,6 +30,7 @@ from qpp.report.md import esc, esc_prose, slug, table
 from qpp.report.owner import MARKER, check_owner, going, marker_text
 from qpp.report.readings import READINGS, run_values
 from qpp.report.beyond import beyond_section
+from qpp.report.generalisation import generalisation_section
 from qpp.report.robust import criteria_section, design_breaks_section, readings_section, table4_family_section
 from qpp.report.studies import movingai_section, scaling_section
 from qpp.report.tables import ablation_section, baselines_section, maps_section, paper_sections
@@ -42,7 +43,7 @@ log = logging.getLogger("qpp.report")
 SECTIONS: list[Callable[[Context], Section]] = [
     maps_section, *paper_sections(), criteria_section, table4_family_section, readings_section, ablation_section,
     baselines_section, movingai_section, scaling_section, design_breaks_section,
-    beyond_section,
+    beyond_section, generalisation_section,
 ]
 """The report's sections, in order."""
 
