@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from conftest import CONF_DIR, all_runs, compose_config, free_port, run_pipeline, start_mlflow_server, stop_mlflow_server
+from conftest import (CONF_DIR, all_runs, compose_config, free_port, run_pipeline, start_mlflow_server,
+                      stop_mlflow_server, sweep_done)
 from pipelines.train import check_job, prepare
 from qpp import tracking
 from qpp.config import ConfigError
@@ -351,8 +352,8 @@ def test_two_identical_sweeps_started_at_once_run_each_job_once(tmp_path):
     assert first.returncode == 0 and second.returncode == 0, errs
     _one_finished_per_key(uri, 3)
     assert len(list((tmp_path / "outputs" / "sweeps").iterdir())) == 2
-    skipped = sum(int(re.search(r"(\d+) skipped", e).group(1)) for e in errs)
-    assert skipped == 3, errs
+    done = [sweep_done(e) for e in errs]
+    assert sum(d["skipped"] for d in done) == 3 and sum(d["run"] for d in done) == 3, errs
 
 
 @pytest.mark.slow
@@ -361,7 +362,7 @@ def test_the_same_job_twice_in_one_joblib_sweep_runs_once(tmp_path):
     proc = run_pipeline(["-m", "seed=0,0", *LONG, "train.max_episodes=500", f"tracking.uri={uri}",
                          "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"], cwd=tmp_path, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "1 run, 1 skipped" in proc.stderr
+    assert sweep_done(proc.stderr) == {"jobs": 2, "run": 1, "skipped": 1, "failed": 0}
     _one_finished_per_key(uri, 1)
 
 
