@@ -9,6 +9,7 @@ Paper parameters (Chen & Wang, section 7.1) are the defaults; SPEC sections 3-4 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -465,9 +466,11 @@ def register_configs() -> None:
     cs.store(group="map", name="map_schema", node=MapConfig)
 
 
+@functools.lru_cache(maxsize=1)
 def schema_keys() -> tuple[frozenset[str], frozenset[str]]:
     """(every dotted key of the `Config` schema, nodes and leaves; the keys of nodes typed Any, under which any
-    key is allowed): what `check_keys` accepts."""
+    key is allowed): what `check_keys` accepts. Computed once (typing.get_type_hints over the schema costs ~1 ms,
+    and `check_keys` asks for every key of every job)."""
     import dataclasses
     import typing
 
