@@ -30,6 +30,7 @@ from qpp.report.sections.baselines import baselines_section
 from qpp.report.sections.beyond import beyond_section
 from qpp.report.sections.criteria import criteria_section
 from qpp.report.sections.design_breaks import design_breaks_section
+from qpp.report.sections.generalisation import generalisation_section
 from qpp.report.sections.maps import maps_section
 from qpp.report.sections.movingai import movingai_section
 from qpp.report.sections.paper_tables import paper_table_section
@@ -45,10 +46,10 @@ log = logging.getLogger("qpp.report")
 SECTIONS: list[Callable[[Context], Section]] = [
     maps_section, *[lambda ctx, spec=spec: paper_table_section(ctx, spec) for spec in TABLES], criteria_section,
     table4_family_section, readings_section, ablation_section, baselines_section, movingai_section, scaling_section,
-    design_breaks_section, beyond_section,
+    design_breaks_section, beyond_section, generalisation_section,
 ]
 """The report's sections, in order: the build order (Figure 1, Tables 1-4, then the robustness sections, the
-ablations, the baselines, the extra studies and the map-aware variants)."""
+ablations, the baselines, the extra studies, the map-aware variants and their held-out maps)."""
 
 
 @dataclass

@@ -123,7 +123,8 @@ def ratio_family(frame: pd.DataFrame, paper_ratio: float, title: str) -> Any:
     return fig
 
 
-def beyond_episodes(points: pd.DataFrame, order: list[str], hatched: Sequence[str] = ()) -> Any:
+def beyond_episodes(points: pd.DataFrame, order: list[str], hatched: Sequence[str] = (),
+                    title: str = "Beyond the paper: episodes to convergence per map and preset (log scale)") -> Any:
     """Median episodes to convergence (bars, log scale) per problem and preset, converged runs only; the
     presets in `hatched` (the map-aware ones) hatched."""
     with style():
@@ -139,6 +140,6 @@ def beyond_episodes(points: pd.DataFrame, order: list[str], hatched: Sequence[st
         ax.set_xticks(np.arange(len(problems)))
         ax.set_xticklabels(problems, rotation=20, ha="right")
         ax.set_ylabel("median episodes to convergence (converged runs)")
-        ax.set_title("Beyond the paper: episodes to convergence per map and preset (log scale)")
+        ax.set_title(title)
         ax.legend(fontsize=7, ncol=2)
     return fig
