@@ -193,7 +193,7 @@ class RandomMapConfig:
 @dataclass
 class PerturbConfig:
     seed: int = 0
-    """Seed of the cell draw (qpp.mapgen.perturb; independent of the run seed)."""
+    """Seed of the cell draw (qpp.maps.perturb; independent of the run seed)."""
     cells: int = 2
     """Cells flipped (blocked <-> free; never start or goal), redrawn until the optimal path changes."""
 
@@ -237,7 +237,7 @@ class MapConfig:
     seed: Optional[int] = None
     """Seed of a generated map (independent of the run seed)."""
     pair: Optional[int] = None
-    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.mapgen.PAIR_RULE)."""
+    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.maps.generated.PAIR_RULE)."""
     corridor: Optional[int] = None
     """Corridor width of a generated maze: 1 or 2."""
     room: Optional[int] = None

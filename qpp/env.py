@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qpp.config import algorithm_config
 from qpp.maps import Grid, actions_of
+from qpp.planning import distance_field
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,16 +47,10 @@ class EnvTables:
 
 
 def transition_tables(grid: Grid) -> tuple[np.ndarray, np.ndarray]:
-    """Successor and collision flag of every (state, action): the map's deterministic dynamics."""
-    n_actions = len(actions_of(grid.moves))
-    next_state = np.empty((grid.n_cells, n_actions), dtype=np.int64)
-    collide = np.zeros((grid.n_cells, n_actions), dtype=np.bool_)
-    for s in range(grid.n_cells):
-        cell = grid.cell(s)
-        for a in range(n_actions):
-            nxt = grid.step(cell, a)
-            next_state[s, a] = grid.index(nxt)
-            collide[s, a] = nxt == cell
+    """Successor and collision flag of every (state, action): the map's deterministic dynamics (the move rule,
+    `Grid.successors`, as a writable copy; a collision leaves the agent in place)."""
+    next_state = np.array(grid.successors, dtype=np.int64)
+    collide = next_state == np.arange(grid.n_cells)[:, None]
     return next_state, collide
 
 
@@ -90,8 +86,6 @@ def distances_by(grid: Grid, cell: tuple[int, int], metric: str = "euclidean") -
         return distances_to(grid, cell)
     if metric != "geodesic":
         raise ValueError(f"unknown distance metric {metric!r}: must be one of {', '.join(METRICS)}")
-    from qpp.planning import distance_field
-
     d = distance_field(grid, cell, diagonal_cost=float(move_lengths(grid).max()))
     far = ~np.isfinite(d)
     d[far] = 1.0 + float(d[~far].max())
@@ -151,8 +145,6 @@ def make_gym_env(grid: Grid, algo=None, max_steps: int | None = None):
     """A gymnasium.Env over the same tables (observation: state index; action: move index)."""
     import gymnasium as gym
     from gymnasium import spaces
-
-    from qpp.config import algorithm_config
 
     tables = build_env(grid, algo if algo is not None else algorithm_config())
     limit = int(max_steps) if max_steps is not None else 10 * grid.n_free

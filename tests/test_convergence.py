@@ -16,8 +16,7 @@ from qpp.learn import convergence, train, warmup
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
 from qpp.learn.core import greedy_path
 from qpp.learn.reference import convergence_python
-from qpp.maps import load_map, parse_layout
-from qpp.planning import path_length
+from qpp.maps import load_map, parse_layout, path_length
 
 ENV1 = OmegaConf.load("conf/map/env1.yaml")
 

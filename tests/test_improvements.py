@@ -284,7 +284,7 @@ def planning_profile(name, n, seeds=range(8)):
 
 def test_dyna_maze_is_the_book_maze():
     """The maze is Sutton & Barto's (6 x 9, start (2,0), goal (0,8)) with its shortest path of 14 steps."""
-    from qpp.planning import shortest_path
+    from qpp.maps import shortest_path
 
     grid = parse_layout(DYNA_MAZE, name="dyna_maze")
     assert (grid.H, grid.W, grid.start, grid.goal) == (6, 9, (2, 0), (0, 8))

@@ -92,8 +92,7 @@ def test_perturbed_and_generated_maps_log_their_metadata(tmp_store):
     """A perturbed map's run logs which cells changed and whether env1's route is blocked (params map.perturb.*,
     tag qpp.map.perturb.blocks_route); a generated map's run logs its family (tag qpp.map_family)."""
     from pipelines.train import run_job
-    from qpp.mapgen import perturb
-    from qpp.maps import load_map
+    from qpp.maps import load_map, perturb
 
     base = ["train.max_episodes=20", f"tracking.uri={tmp_store}"]
     run_job(compose_config(["map=env1_perturbed", "map.perturb.seed=2", *base]), show_progress=False)

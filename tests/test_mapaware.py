@@ -23,7 +23,9 @@ from qpp.learn import train
 from qpp.learn.potential_field import initial_q, obstacle_distance, potential
 from qpp.learn.subtargets import subtarget_field
 from qpp.maps import load_map, parse_layout, random_map
-from qpp.planning import SQRT2, astar_octile, bfs, distance_field, policy_path, value_iteration
+from qpp.maps import SQRT2, astar_octile, bfs
+from qpp.mdp import policy_path, value_iteration
+from qpp.planning import distance_field
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

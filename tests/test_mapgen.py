@@ -1,4 +1,4 @@
-"""Tests of qpp.mapgen and the map families built on it: perturbations of env1 (a family of env2 for Table 4),
+"""Tests of qpp.maps.generated and qpp.maps.perturb and the map families built on it: perturbations of env1 (a family of env2 for Table 4),
 generated maps of the Moving AI kinds with bucketed start-goal pairs, and a folder of the user's own Moving AI
 files swept by ``maps.dir``."""
 
@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 from omegaconf import OmegaConf
 
 from conftest import CONF_DIR, compose_config, run_pipeline
-from qpp.mapgen import (BUCKET_WIDTH, N_PAIRS, generate, generated_blocked, largest_component, octile_distances,
-                        pair_buckets, perturb)
+from qpp.maps.generated import (BUCKET_WIDTH, N_PAIRS, generate, generated_blocked, largest_component,
+                                octile_distances, pair_buckets)
 from qpp.maps import PACKAGED_MAPS, Grid, MapError, load_map
-from qpp.planning import astar_octile, bfs
+from qpp.maps import astar_octile, bfs, perturb
 
 ENV1 = load_map(OmegaConf.load(CONF_DIR / "map" / "env1.yaml"))
 ENV1_BFS = bfs(ENV1)

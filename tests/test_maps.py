@@ -20,11 +20,11 @@ from qpp.maps import (
     actions_of,
     load_map,
     parse_layout,
+    bfs,
     random_map,
     read_movingai_map,
     read_scen,
 )
-from qpp.planning import bfs
 
 ROOT = Path(__file__).resolve().parents[1]
 MAP_CONF = ROOT / "conf" / "map"
@@ -631,10 +631,10 @@ def test_packaged_name_wins_over_a_local_file_and_says_so(tmp_path, monkeypatch,
     about; ./NAME uses the local file."""
     import logging
 
-    from qpp import maps
+    from qpp.maps import movingai as reader
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(maps, "_WARNED", set())
+    monkeypatch.setattr(reader, "_WARNED", set())
     write(tmp_path, "maze-32-32-2.map", (PACKAGED_MAPS / "empty-8-8.map").read_text())
     with caplog.at_level(logging.WARNING, logger="qpp.maps"):
         packaged = load_map({"file": "maze-32-32-2.map", "start": [1, 1], "goal": [1, 2]})
@@ -650,9 +650,9 @@ def test_scen_length_is_recomputed_and_a_wrong_line_warned(tmp_path, monkeypatch
     import logging
     import math
 
-    from qpp import maps
+    from qpp.maps import movingai as reader
 
-    monkeypatch.setattr(maps, "_WARNED", set())
+    monkeypatch.setattr(reader, "_WARNED", set())
     write(tmp_path, "e.map", (PACKAGED_MAPS / "empty-8-8.map").read_text())
     good, bad = 7 * math.sqrt(2), 3.0
     write(tmp_path, "e.scen", f"version 1\n0\te.map\t8\t8\t0\t0\t7\t7\t{good:.8f}\n0\te.map\t8\t8\t0\t0\t7\t7\t{bad}\n")

@@ -322,7 +322,7 @@ def test_save_path_png_leaves_the_matplotlib_backend_alone(tmp_path):
     """path.png is written with a private Agg canvas; pyplot's backend is not switched."""
     import matplotlib
 
-    from qpp.planning import shortest_path
+    from qpp.maps import shortest_path
     from qpp.plots import save_path_png
 
     before = matplotlib.rcParams["backend"]

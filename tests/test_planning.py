@@ -1,4 +1,4 @@
-"""Tests of qpp.planning: the BFS and octile A* references against the Moving AI scenarios and by hand."""
+"""Tests of the reference planners (qpp.maps.search): the BFS and octile A* references against the Moving AI scenarios and by hand."""
 
 from __future__ import annotations
 
@@ -15,14 +15,20 @@ from qpp.maps import (
     ACTIONS4,
     ACTIONS8,
     PACKAGED_MAPS,
+    SQRT2,
     Grid,
     MapError,
     parse_layout,
+    Route,
+    astar_octile,
+    bfs,
+    path_length,
     random_map,
     read_movingai_map,
     read_scen,
+    shortest_path,
+    successor_table,
 )
-from qpp.planning import SQRT2, Plan, astar_octile, bfs, path_length, shortest_path
 
 BENCHMARKS = ("empty-8-8", "maze-32-32-2", "room-32-32-4")
 
@@ -58,7 +64,7 @@ def dijkstra_octile(blocked: np.ndarray, start, goal, deltas=ACTIONS8) -> float:
     return math.inf
 
 
-def assert_valid_plan(grid: Grid, plan: Plan, moves: int) -> None:
+def assert_valid_plan(grid: Grid, plan: Route, moves: int) -> None:
     """The plan starts and ends right, and each step is a legal move of the given move set."""
     assert plan.path[0] == grid.start and plan.path[-1] == grid.goal
     assert plan.steps == len(plan.path) - 1
@@ -206,7 +212,9 @@ def test_planners_return_none_without_a_path():
     with pytest.raises(MapError):
         parse_layout("S#G", name="x")
     grid = parse_layout("S.G", name="x")
-    object.__setattr__(grid, "blocked", np.array([[False, True, False]]))  # bypass validation on purpose
+    blocked = np.array([[False, True, False]])
+    object.__setattr__(grid, "blocked", blocked)  # bypass validation on purpose: the cells and their move rule
+    object.__setattr__(grid, "successors", successor_table(blocked, grid.actions))
     assert bfs(grid) is None and astar_octile(grid) is None
 
 

@@ -180,7 +180,7 @@ def test_design_breaks_section_solves_each_maps_eq910_optimum(tmp_path):
     from qpp.config import algorithm_config
     from qpp.env import build_env
     from qpp.maps import random_map
-    from qpp.planning import policy_path, value_iteration
+    from qpp.mdp import policy_path, value_iteration
     from qpp.tracking import flatten_params
 
     algo = algorithm_config({"distance_reward": {"enabled": True}, "name": "sspfq"})

@@ -19,7 +19,8 @@ from qpp.learn import loop, train
 from qpp.learn.pathnum import path_number_update
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
 from qpp.maps import PACKAGED_MAPS, MapError, load_map, parse_layout, read_scen
-from qpp.planning import SQRT2, astar_octile, fewest_moves, path_length, scored_plan
+from qpp.maps import SQRT2, astar_octile, fewest_moves, path_length
+from qpp.planning import scored_plan
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ENV1_CFG = OmegaConf.to_container(OmegaConf.load(CONF / "map" / "env1.yaml"))

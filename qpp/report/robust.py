@@ -488,12 +488,12 @@ def eq910_optimum(row: pd.Series) -> tuple[bool | None, str]:
     """Does the optimal policy of the run's reward and discount reach the goal? (None, why) when unknown.
 
     The map and the algorithm are rebuilt from the run's params (`qpp.maps.load_map`, `qpp.env.build_env`),
-    solved by value iteration (`qpp.planning.value_iteration`) and followed from the start.
+    solved by value iteration (`qpp.mdp.value_iteration`) and followed from the start.
     """
     from qpp.config import algorithm_config
     from qpp.env import build_env
     from qpp.maps import load_map
-    from qpp.planning import policy_path, value_iteration
+    from qpp.mdp import policy_path, value_iteration
 
     map_cfg = _unflatten(row, "map.")
     if str(map_cfg.get("layout") or "").startswith("sha256:"):
@@ -540,7 +540,7 @@ def design_breaks_section(ctx: Context) -> Section:
     fine = known[known["optimum_reaches_goal"] == True]  # noqa: E712
     md += [f"For every map (and scenario) of the experiments {', '.join(BREAK_EXPERIMENTS)} on which {BREAK_PRESET} "
            "ran, the MDP that Eq. 9-10 define (the run's own reward and discount, rebuilt from its params) is solved "
-           "exactly by value iteration (`qpp.planning.value_iteration`), and its optimal policy is followed from the "
+           "exactly by value iteration (`qpp.mdp.value_iteration`), and its optimal policy is followed from the "
            "start (lowest action index on ties, stopped at a revisit): does the *optimum* reach the goal? Beside it, "
            f"how many {BREAK_PRESET} runs converged there. `python -m qpp.maps solve MAP --algorithm sspfq` answers "
            "the same for one map.", "",

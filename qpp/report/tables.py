@@ -397,7 +397,7 @@ def _learned(ctx: Context, name: str) -> tuple[Any | None, list | None, str]:
 
 def maps_section(ctx: Context) -> Section:
     """Figure 1: env1 and env2 with obstacles, start, goal, the optimal path and one learned path."""
-    from qpp.planning import shortest_path
+    from qpp.maps import shortest_path
 
     title = "Figure 1: the maps"
     panels, lines = [], []

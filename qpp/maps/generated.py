@@ -1,11 +1,10 @@
-"""Seeded map families: perturbations of a map (a family of env2, issue 11) and generated maps of the
-Moving AI kinds with scenario-like start-goal pairs (held-out maps, issue 15).
+"""Generated maps: seeded random maps (the scaling study, `random_map`) and maps of the Moving AI kinds with
+scenario-like start-goal pairs (held-out maps, issue 15, `generate`).
 
 Everything here is deterministic: the same arguments give the same cells, bit for bit, on every machine
 (`numpy.random.default_rng` seeded with the arguments, cells visited in a fixed order).
 
-* `perturb`: flip ``cells`` cells of a map (free <-> blocked, never its start or goal), redrawn until the
-  start still reaches the goal and the planner's optimal path changes (`PERTURB_RULE`).
+* `random_map`: ``round(density * size^2)`` obstacles, start at the top left, goal at the bottom right.
 * `generate`: a ``maze`` (corridors of width 1 or 2), ``rooms`` (square rooms with one-cell doors) or
   ``random`` (an exact fraction of blocked cells) map, and its start-goal pair ``pair`` drawn like a Moving
   AI scenario bucket (`PAIR_RULE`) inside the map's largest connected component.
@@ -17,23 +16,10 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections import deque
 
 import numpy as np
 
-from qpp.maps import ACTIONS4, ACTIONS8, Grid, MapError, _reachable
-
-__all__ = ["BUCKET_WIDTH", "KINDS", "N_PAIRS", "PAIR_RULE", "PERTURB_RULE", "generate", "generated_blocked",
-           "largest_component", "octile_distances", "pair_buckets", "perturb"]
-
-PERTURB_TRIES = 10_000
-"""Draws `perturb` makes before giving up (env1 needs a few dozen at most)."""
-
-PERTURB_RULE = (
-    "a draw is kept when the start still reaches the goal and the optimal path changes: the base map's "
-    "planner path (BFS, or octile A* with 8 moves) crosses a newly blocked cell, or the optimal length differs"
-)
-"""The acceptance rule of `perturb`, in words (logged with every perturbed map)."""
+from qpp.maps.grid import ACTIONS4, ACTIONS8, Grid, MapError, breadth_first, reachable, successor_table
 
 KINDS = ("maze", "rooms", "random")
 """Generated map kinds (`map.kind`)."""
@@ -54,62 +40,30 @@ PAIR_RULE = (
 """How `generate` draws its start-goal pairs, in words."""
 
 
-# --------------------------------------------------------------------------------------------------
-# Perturbations
+def random_map(size: int, density: float, seed: int, moves: int = 4) -> Grid:
+    """A solvable size x size map with round(density * size^2) obstacles, start (0,0), goal at the corner.
 
-
-def perturb(grid: Grid, seed: int, cells: int = 2) -> Grid:
-    """`grid` with `cells` distinct cells flipped (blocked <-> free; never start or goal), by PERTURB_RULE.
-
-    Draw t uses ``default_rng([seed, t])``: `cells` distinct cells among all cells but start and goal. The
-    first draw that keeps the start-goal reachability and changes the optimal path is returned; its
-    ``meta`` holds ``perturb.changed`` ("r,c:+" opened, "r,c:-" blocked), ``perturb.blocks_route``
-    (every optimal route of `grid` crosses a newly blocked cell, so an agent that learnt any of them must
-    change its route), ``perturb.base_length``, ``perturb.length`` and ``perturb.draws``.
+    Obstacles are drawn by np.random.default_rng(seed) among the cells other than start and goal;
+    layouts whose goal is unreachable are redrawn (same generator), at most 200 times.
     """
-    from qpp.planning import shortest_path
-
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise MapError(f"map.perturb.seed: must be an integer >= 0, got {seed!r}")
-    others = grid.n_cells - 2
-    if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or not 1 <= cells <= others:
-        raise MapError(f"map.perturb.cells: must be an integer in 1..{others} for {grid.name}, got {cells!r}")
-    base = shortest_path(grid)
-    assert base is not None  # a Grid is always solvable
-    keep = np.array([i for i in range(grid.n_cells) if i not in (grid.index(grid.start), grid.index(grid.goal))])
-    base_cells = set(base.path)
-    for t in range(PERTURB_TRIES):
-        rng = np.random.default_rng([int(seed), t])
-        flip = np.sort(rng.choice(keep, size=int(cells), replace=False))
-        blocked = grid.blocked.copy().reshape(-1)
-        blocked[flip] = ~blocked[flip]
-        blocked = blocked.reshape(grid.blocked.shape)
-        if not _reachable(blocked, grid.start, grid.goal):
-            continue
-        changed = [grid.cell(i) for i in flip.tolist()]
-        new = Grid(name=grid.name, blocked=blocked, start=grid.start, goal=grid.goal, moves=grid.moves,
-                   source=grid.source)
-        plan = shortest_path(new)
-        crosses = any(blocked[c] for c in changed if c in base_cells)
-        if not crosses and abs(plan.length - base.length) < 1e-9:
-            continue
-        # every optimal route of the base map is blocked iff, without the opened cells, the best is longer
-        closed_only = blocked | grid.blocked
-        rest = (Grid(name=grid.name, blocked=closed_only, start=grid.start, goal=grid.goal, moves=grid.moves,
-                     source=grid.source) if _reachable(closed_only, grid.start, grid.goal) else None)
-        blocks_route = rest is None or shortest_path(rest).length > base.length + 1e-9
-        meta = {
-            "perturb.changed": ";".join(f"{r},{c}:{'-' if blocked[r, c] else '+'}" for r, c in changed),
-            "perturb.blocks_route": bool(blocks_route),
-            "perturb.base_length": float(base.length),
-            "perturb.length": float(plan.length),
-            "perturb.draws": t + 1,
-        }
-        return Grid(name=f"{grid.name}-c{cells}-s{seed}", blocked=blocked, start=grid.start, goal=grid.goal,
-                    moves=grid.moves, source=f"{grid.source} perturbed (map.perturb.seed={seed}, cells={cells})",
-                    meta={**grid.meta, **meta})
-    raise MapError(f"{grid.name}: map.perturb.seed={seed} cells={cells}: no draw in {PERTURB_TRIES} keeps the goal "
-                   "reachable and changes the optimal path")
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
+        raise MapError(f"map.random.size: must be an integer >= 2, got {size!r}")
+    if not 0.0 <= float(density) < 1.0:
+        raise MapError(f"map.random.density: must be in [0, 1), got {density!r}")
+    size = int(size)
+    n = size * size
+    k = min(int(round(float(density) * n)), n - 2)
+    start, goal = (0, 0), (size - 1, size - 1)
+    candidates = np.arange(1, n - 1)  # all cells but start (index 0) and goal (index n - 1)
+    rng = np.random.default_rng(seed)
+    name = f"random-{size}-{density}-{seed}"
+    for _ in range(200):
+        blocked = np.zeros(n, dtype=bool)
+        blocked[rng.choice(candidates, size=k, replace=False)] = True
+        blocked = blocked.reshape(size, size)
+        if reachable(blocked, start, goal):
+            return Grid(name=name, blocked=blocked, start=start, goal=goal, moves=moves, source=name)
+    raise MapError(f"{name}: no solvable map in 200 draws; density {density} is too high")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -218,56 +172,43 @@ def generated_blocked(kind: str, size: int, seed: int, *, corridor: int = 1, roo
 def largest_component(blocked: np.ndarray) -> np.ndarray:
     """Bool mask of the largest 4-connected set of free cells (ties: the one holding the first such cell in
     row-major order). Without corner cutting 8 moves connect exactly the same cells."""
-    h, w = blocked.shape
-    label = np.full((h, w), -1, dtype=np.int64)
+    label = np.full(blocked.size, -1, dtype=np.int64)
     sizes: list[int] = []
-    free = ~blocked
-    for r0, c0 in zip(*np.nonzero(free)):
-        if label[r0, c0] >= 0:
-            continue
-        k = len(sizes)
-        label[r0, c0] = k
-        queue, n = deque([(int(r0), int(c0))]), 0
-        while queue:
-            r, c = queue.popleft()
-            n += 1
-            for dr, dc in ACTIONS4:
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < h and 0 <= nc < w and free[nr, nc] and label[nr, nc] < 0:
-                    label[nr, nc] = k
-                    queue.append((nr, nc))
-        sizes.append(n)
+    successors = successor_table(blocked, ACTIONS4).tolist()
+    for s in np.flatnonzero(~blocked.ravel()).tolist():
+        if label[s] < 0:
+            component = list(breadth_first(successors, s))
+            label[component] = len(sizes)
+            sizes.append(len(component))
     if not sizes:
-        return np.zeros((h, w), dtype=bool)
-    return label == int(np.argmax(sizes))
+        return np.zeros(blocked.shape, dtype=bool)
+    return (label == int(np.argmax(sizes))).reshape(blocked.shape)
 
 
 def octile_distances(blocked: np.ndarray, source: tuple[int, int]) -> np.ndarray:
     """Octile shortest-path length from `source` to every cell (Dijkstra, 8 moves, no corner cutting; the
     metric of Moving AI's scenario lengths); inf where unreachable or blocked."""
     h, w = blocked.shape
-    free = (~blocked).tolist()
-    dist = np.full((h, w), math.inf)
-    dist[source] = 0.0
-    done = np.zeros((h, w), dtype=bool)
-    heap = [(0.0, source)]
-    sqrt2 = math.sqrt(2.0)
+    table = successor_table(blocked, ACTIONS8).tolist()
+    costs = [math.sqrt(2.0) if dr and dc else 1.0 for dr, dc in ACTIONS8]
+    dist = np.full(h * w, math.inf)
+    first = source[0] * w + source[1]
+    dist[first] = 0.0
+    done = np.zeros(h * w, dtype=bool)
+    heap = [(0.0, first)]  # ties by state r * w + c: the order of (r, c)
     while heap:
-        d, (r, c) = heapq.heappop(heap)
-        if done[r, c]:
+        d, s = heapq.heappop(heap)
+        if done[s]:
             continue
-        done[r, c] = True
-        for dr, dc in ACTIONS8:
-            nr, nc = r + dr, c + dc
-            if not (0 <= nr < h and 0 <= nc < w) or not free[nr][nc] or done[nr, nc]:
+        done[s] = True
+        for nxt, cost in zip(table[s], costs):
+            if nxt == s or done[nxt]:  # the move rule keeps the agent in place: no move
                 continue
-            if dr and dc and not (free[nr][c] and free[r][nc]):
-                continue
-            nd = d + (sqrt2 if dr and dc else 1.0)
-            if nd < dist[nr, nc] - 1e-12:
-                dist[nr, nc] = nd
-                heapq.heappush(heap, (nd, (nr, nc)))
-    return dist
+            nd = d + cost
+            if nd < dist[nxt] - 1e-12:
+                dist[nxt] = nd
+                heapq.heappush(heap, (nd, nxt))
+    return dist.reshape(h, w)
 
 
 def pair_buckets(max_bucket: int, n: int = N_PAIRS) -> list[int]:
