@@ -1,7 +1,7 @@
 # qpp primary config. One run:   python -m pipelines.train algorithm=sspfq map=env1 seed=3
 # A paper table (multirun):      python -m pipelines.train -m experiment=table2
 defaults:
-  - base_config         # the typed schema (qpp/config.py): wrong types are refused
+  - base_config         # the typed schema (qpp/config/): wrong types are refused; every default is its own
   - algorithm: q        # the variant: a preset of conf/algorithm/ (q, sspfq, dyna_sspfq, ...)
   - ablation: none      # an optional delta on the preset (ladder_*, loo_*), see conf/ablation/
   - reading: none       # an alternative reading of an ambiguous formula (SPEC 8), see conf/reading/
@@ -12,15 +12,8 @@ defaults:
   - override hydra/sweeper: qpp     # the basic sweeper, checking a sweep's configs in a few composes
   - _self_
 
-seed: 0
-train:
-  max_episodes: 2000
-  max_steps: null       # null: 10 x free cells
-convergence:
-  criterion: length     # headline: length | identical | optimal (all three are logged; SPEC 2)
-  patience: 10
-  stop: true
-rerun: false
+# seed, train (max_episodes 2000, ...), convergence (criterion length, patience 10, ...) and rerun: the schema's
+# defaults (qpp/config/schema.py); `python -m pipelines.train --cfg job` shows them.
 
 hydra:
   job:

@@ -157,3 +157,30 @@ def test_check_ranges_refuses_bad_perturbation(override, key):
     cfg = compose_config(["map=env1_perturbed", override])
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map)
+
+
+def test_defaults_live_in_the_schema_alone():
+    """conf/config.yaml sets no default the schema has (seed, train, convergence, rerun); the composed config still
+    has them, from the dataclasses: max_episodes 2000 and patience 10."""
+    import yaml
+
+    from qpp.config import Config
+
+    primary = yaml.safe_load((Path(CONF) / "config.yaml").read_text())
+    assert not {"seed", "train", "convergence", "rerun"} & set(primary)
+    cfg = composed()
+    schema = Config()
+    assert cfg.train.max_episodes == schema.train.max_episodes
+    assert cfg.convergence.patience == schema.convergence.patience
+    assert (cfg.train.max_episodes, cfg.convergence.patience, cfg.seed, cfg.rerun) == (2000, 10, 0, False)
+
+
+def test_importing_qpp_config_registers_nothing():
+    """Registration is explicit: a fresh interpreter that imports qpp.config has no qpp schema in Hydra's store."""
+    import subprocess
+    import sys
+
+    code = ("import qpp.config\nfrom hydra.core.config_store import ConfigStore\n"
+            "print(sorted(k for k in ConfigStore.instance().repo if k not in ('hydra', '_dummy_empty_config_.yaml')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    assert out.strip() == "[]"

@@ -1,4 +1,4 @@
-"""Tests of the reference planners (qpp.maps.search): the BFS and octile A* references against the Moving AI scenarios and by hand."""
+"""Tests of the reference planners (qpp.maps.search): BFS and octile A* against the Moving AI scenarios and by hand."""
 
 from __future__ import annotations
 

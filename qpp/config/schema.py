@@ -1,0 +1,138 @@
+"""The primary config's schema (`Config`, composed by conf/config.yaml): the map, training, convergence and
+tracking nodes and the algorithm's (`qpp.config.algorithm`), one dataclass per node, each field with a one-line
+docstring. These dataclasses are the one place of every default (conf/config.yaml sets none of them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from qpp.config.algorithm import AlgorithmConfig
+
+@dataclass
+class RandomMapConfig:
+    size: int = 16
+    """Side of the square map."""
+    density: float = 0.2
+    """Fraction of blocked cells."""
+    seed: int = 0
+    """Seed of the obstacle draw (independent of the run seed)."""
+
+
+@dataclass
+class PerturbConfig:
+    seed: int = 0
+    """Seed of the cell draw (qpp.maps.perturb; independent of the run seed)."""
+    cells: int = 2
+    """Cells flipped (blocked <-> free; never start or goal), redrawn until the optimal path changes."""
+
+
+@dataclass
+class MapsConfig:
+    dir: Optional[str] = None
+    """A folder of Moving AI .map files (each with its .map.scen): the sweeper runs the sweep's maps over them."""
+
+
+@dataclass
+class MapConfig:
+    name: Optional[str] = None
+    """Map name (defaults to the file stem)."""
+    layout: Optional[str] = None
+    """ASCII layout: '.' free, '#' blocked, 'S' start, 'G' goal."""
+    file: Optional[str] = None
+    """Moving AI .map file; a bare name is looked up among the packaged maps."""
+    start: Optional[list[int]] = None
+    """[row, col] of the start for a .map file."""
+    goal: Optional[list[int]] = None
+    """[row, col] of the goal for a .map file."""
+    scen: Optional[str] = None
+    """Moving AI .scen file giving start, goal and optimal length."""
+    scen_index: Optional[int] = None
+    """Scenario line of `scen`, counted from 0."""
+    scen_sample: Optional[int] = None
+    """Instead of scen_index: the k-th line of a fixed seeded sample of the scenario file (qpp.maps.scenario_sample)."""
+    moves: int = 4
+    """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting)."""
+    diagonal_cost: str = "1"
+    """8 moves: '1' (Eq. 11's reward per move; scored against the fewest moves) or 'sqrt2' (move reward times the move's length; scored against the octile optimum). No effect with 4 moves."""
+    random: Optional[RandomMapConfig] = None
+    """A random square map for the scaling study (instead of layout or file)."""
+    perturb: Optional[PerturbConfig] = None
+    """Flip cells of the map, seeded (map=env1_perturbed: a family of env2 for Table 4); null: none."""
+    kind: Optional[str] = None
+    """A generated map (map=generated): maze, rooms or random (instead of layout, file or random)."""
+    size: Optional[int] = None
+    """Side of a generated map (>= 4; a maze or rooms map needs 2 corridors or rooms per side)."""
+    seed: Optional[int] = None
+    """Seed of a generated map (independent of the run seed)."""
+    pair: Optional[int] = None
+    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.maps.generated.PAIR_RULE)."""
+    corridor: Optional[int] = None
+    """Corridor width of a generated maze: 1 or 2."""
+    room: Optional[int] = None
+    """Side (free cells) of a generated rooms map's rooms, >= 1 (3 as in room-32-32-4)."""
+    density: Optional[float] = None
+    """Blocked fraction of a generated random map (exact to one cell), in [0, 0.5]."""
+
+
+@dataclass
+class TrainConfig:
+    max_episodes: int = 2000
+    """Episodes before a run that has not converged stops (censored)."""
+    max_steps: Optional[int] = None
+    """Steps before an episode is truncated; null means 10 x free cells."""
+    max_total_steps: Optional[int] = None
+    """Budget of environment steps for the whole run (the episode that crosses it is the last); null: none.
+    A run stopped by the budget before converging is censored, like one that reaches max_episodes."""
+
+
+@dataclass
+class ConvergenceConfig:
+    criterion: str = "length"
+    """Headline criterion (SPEC 2): 'length' (K goal-reaching greedy paths of equal length), 'identical' (the same path) or 'optimal' (oracle: the optimal length); all three are always reported."""
+    patience: int = 10
+    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (SPEC 2)."""
+    stop: bool = True
+    """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
+
+
+
+@dataclass
+class TrackingConfig:
+    uri: Optional[str] = None
+    """MLflow tracking URI; null means the embedded SQLite store at the project root (absolute sqlite:/// URI)."""
+    experiment: Optional[str] = None
+    """MLflow experiment name; null means the experiment config's name (or 'default' for a single run)."""
+    artifacts: Optional[str] = None
+    """Artifact root for a new experiment on the embedded store; null means <project root>/mlartifacts."""
+    figures: str = "none"
+    """Per-run figure artifacts: none (default; the report draws what it shows from q_table.npy) | all (path.png)."""
+    series: str = "charted"
+    """MLflow metric series: charted (train/steps, train/greedy_path_length; default) | all (every record)."""
+
+
+FIGURES = ("none", "all")
+"""Choices of tracking.figures."""
+
+SERIES_CHOICES = ("charted", "all")
+"""Choices of tracking.series (every record is in the episodes.csv.gz artifact either way)."""
+
+
+@dataclass
+class Config:
+    """The primary config composed by `conf/config.yaml`."""
+
+    seed: int = 0
+    """Seed of the run's own np.random.Generator."""
+    algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
+    map: MapConfig = field(default_factory=MapConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    convergence: ConvergenceConfig = field(default_factory=ConvergenceConfig)
+    maps: MapsConfig = field(default_factory=MapsConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    experiment: Any = None
+    """The experiment config (a sweep declaration); see conf/experiment/."""
+    rerun: bool = False
+    """Run even when a FINISHED run with the same run key exists in the experiment."""
+
