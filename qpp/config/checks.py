@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import typing
 from collections.abc import Mapping, Sequence
@@ -151,9 +152,11 @@ def _check_map_ranges(m: Any, bad: Any) -> None:
 
 
 
+@functools.lru_cache(maxsize=1)
 def schema_keys() -> tuple[frozenset[str], frozenset[str]]:
     """(every dotted key of the `Config` schema, nodes and leaves; the keys of nodes typed Any, under which any
-    key is allowed): what `check_keys` accepts."""
+    key is allowed): what `check_keys` accepts. Computed once (typing.get_type_hints over the schema costs ~1 ms,
+    and `check_keys` asks for every key of every job)."""
     keys: set[str] = set()
     free: set[str] = {"hydra"}
 
