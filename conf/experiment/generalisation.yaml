@@ -4,7 +4,7 @@
 # The held-out test of the presets (issue 15): every preset of experiment beyond, its settings fixed before
 # this experiment ran, on generated maps of the Moving AI kinds that no preset was tuned on: mazes of corridor
 # width 1 and 2, rooms with one-cell doors, random obstacles at 10 % and 30 % (conf/map/gen_*.yaml), 32 x 32,
-# map seeds 100 and 101 (held out: the mapgen tests and every other experiment use seeds below 100), 5 start-goal
+# map seeds 100 and 101 (held out: the map tests and every other experiment use seeds below 100), 5 start-goal
 # pairs each drawn like a Moving AI scenario bucket (map.pair), 4 and 8 moves, one run seed.
 # 8 presets x 5 kinds x 2 map seeds x 5 pairs x 2 move sets = 800 runs, each capped at 2 M environment steps
 # (a capped run is censored). With maps.dir=DIR the maps are instead every DIR/*.map with its .scen (the sweep's

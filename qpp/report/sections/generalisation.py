@@ -1,7 +1,7 @@
 """Section "Generalisation: held-out maps" (issue 15): every preset of "Beyond the paper" on maps none was tuned on.
 
 It reads experiment ``generalisation`` (conf/experiment/generalisation.yaml): the eight presets, their settings
-fixed beforehand, on generated maps of the Moving AI kinds (`qpp.mapgen.generate`: mazes of corridor width 1 and
+fixed beforehand, on generated maps of the Moving AI kinds (`qpp.maps.generate`: mazes of corridor width 1 and
 2, rooms with doors, random obstacles at 10 % and 30 %; map seeds 100 and up; 5 bucketed start-goal pairs; 4 and 8
 moves), or, with ``maps.dir``, on a folder of the user's own Moving AI maps (each map is then its own kind). A
 problem is a kind with its move set; an instance is one map, pair (or scenario) and run seed. Per problem the
