@@ -292,8 +292,8 @@ def test_open_experiment_ensures_once_per_process_and_store_file(tmp_path, monke
     from qpp.tracking import experiments
 
     calls = []
-    real = experiments.ensure_experiment
-    monkeypatch.setattr(experiments, "ensure_experiment", lambda *a: calls.append(a) or real(*a))
+    real = experiments._ensure
+    monkeypatch.setattr(experiments, "_ensure", lambda *a: calls.append(a) or real(*a))
     t = tracking.target({"tracking": {"uri": f"sqlite:///{tmp_path}/s.db"}, "experiment": {"name": "once"}})
     first = tracking.open_experiment(t)
     assert tracking.open_experiment(t) == first and len(calls) == 1

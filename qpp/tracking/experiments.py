@@ -117,8 +117,12 @@ def ensure_experiment(uri: str, name: str, artifact_location: str | None = None)
     A store that cannot be written (a read-only or full folder) is a one-line TrackingError naming it, and a
     database file this call created but could not fill with the schema is removed again.
     """
+    return _ensure(resolve_uri(uri), name, artifact_location)
+
+
+def _ensure(uri: str, name: str, artifact_location: str | None) -> str:
+    """`ensure_experiment` on a resolved URI."""
     configure_environment()
-    uri = resolve_uri(uri)
     if is_server(uri):
         check_server(uri)
     if artifact_location is None:
@@ -187,7 +191,7 @@ def open_experiment(t: Target) -> str:
     known = _OPENED.get(t)
     if known is not None and known[1] == _file_identity(t.db) and (known[1] is not None or t.db is None):
         return known[0]
-    experiment_id = ensure_experiment(t.uri, t.experiment, t.artifact_location)
+    experiment_id = _ensure(t.uri, t.experiment, t.artifact_location)
     _OPENED[t] = (experiment_id, _file_identity(t.db))
     return experiment_id
 
