@@ -245,8 +245,9 @@ def test_headless_chromium_opens_the_runs_table_grouped_by_preset(ui_server, tmp
              "--virtual-time-budget=30000"]
     dom = subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", urls["table1"]],
                          capture_output=True, text=True, timeout=300).stdout
-    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: q_pathnum", ui.VIEW_NAME, "Model training",
-                 "Table 1: q vs q_pathnum on env1"):
+    # grouped by preset, then variant (the runs carry qpp.variant): MLflow labels a group by both keys
+    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: qpp.preset: q_pathnum, qpp.variant: ", ui.VIEW_NAME,
+                 "Model training", "Table 1: q vs q_pathnum on env1"):
         assert text in dom, text
     assert "Send your first trace" not in dom  # not the GenAI view
     shot = tmp_path / "runs.png"
