@@ -305,3 +305,18 @@ def test_open_experiment_ensures_once_per_process_and_store_file(tmp_path, monke
     assert tracking.open_experiment(t) == first and len(calls) == 2
     tracking.forget()
     assert tracking.open_experiment(t) == first and len(calls) == 3
+
+
+def test_open_experiment_asks_a_server_again_each_time(monkeypatch):
+    """The experiment of a server is opened once, but every later job still checks the server: a server gone
+    since is the one-line TrackingError, not MLflow's retries."""
+    from qpp.tracking import experiments
+
+    monkeypatch.setattr(experiments, "_ensure", lambda *a: "7")  # as if the server had answered the first time
+    t = tracking.target({"tracking": {"uri": "http://127.0.0.1:9"}})
+    try:
+        assert tracking.open_experiment(t) == "7"
+        with pytest.raises(tracking.TrackingError, match="cannot reach the MLflow tracking server at http://127.0.0.1:9"):
+            tracking.open_experiment(t)
+    finally:
+        tracking.forget()

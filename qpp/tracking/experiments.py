@@ -187,9 +187,12 @@ def _file_identity(db: Path | None) -> tuple[int, int] | None:
 
 def open_experiment(t: Target) -> str:
     """`ensure_experiment` of the target, once per process: the id again while the store's file is the same
-    one (a store replaced or removed since is opened anew)."""
+    one (a store replaced or removed since is opened anew), or while the server answers (`check_server`: a dead
+    server is one line for every job, not MLflow's retries and traceback)."""
     known = _OPENED.get(t)
     if known is not None and known[1] == _file_identity(t.db) and (known[1] is not None or t.db is None):
+        if t.server:
+            check_server(t.uri)
         return known[0]
     experiment_id = _ensure(t.uri, t.experiment, t.artifact_location)
     _OPENED[t] = (experiment_id, _file_identity(t.db))
