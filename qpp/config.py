@@ -160,6 +160,14 @@ class TracesConfig:
 
 
 @dataclass
+class CountBonusConfig:
+    enabled: bool = False
+    """X: count-based exploration bonus beta / sqrt(n(s, a)) on each real step's reward (beyond the paper; MBIE-EB)."""
+    beta: float = 0.1
+    """X: gain of the bonus (>= 0)."""
+
+
+@dataclass
 class AlgorithmConfig:
     name: str = "q"
     """Preset name, as typed on the command line (conf/algorithm/<name>.yaml)."""
@@ -178,6 +186,7 @@ class AlgorithmConfig:
     dyna2: Dyna2Config = field(default_factory=Dyna2Config)
     model: ModelConfig = field(default_factory=ModelConfig)
     traces: TracesConfig = field(default_factory=TracesConfig)
+    count_bonus: CountBonusConfig = field(default_factory=CountBonusConfig)
 
 
 @dataclass
@@ -344,6 +353,8 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
             bad(key, value, ">= 0")
     if a.model.theta < 0:
         bad("algorithm.model.theta", a.model.theta, ">= 0")
+    if a.count_bonus.beta < 0:
+        bad("algorithm.count_bonus.beta", a.count_bonus.beta, ">= 0")
     if not 0.0 <= a.traces.lam <= 1.0:
         bad("algorithm.traces.lam", a.traces.lam, "in [0, 1]")
     if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):

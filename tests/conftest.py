@@ -19,6 +19,14 @@ import pytest  # noqa: E402
 
 from qpp import tracking  # noqa: E402
 
+@pytest.fixture(scope="session", autouse=True)
+def _fresh_kernel_cache() -> None:
+    """numba's cache of qpp.learn refreshed for today's sources before any test calls a kernel directly."""
+    from qpp.learn import cache
+
+    cache.refresh()
+
+
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder."""
 

@@ -40,6 +40,9 @@ SWEEPS = {
                  "convergence.criterion=identical", "seed=2"],
 }
 IGNORED_PARAMS = ("qpp.version", "tracking.uri", "tracking.artifacts")  # where the store is, not what ran
+ADDED_PARAMS = {"algorithm.count_bonus.enabled": "false", "algorithm.count_bonus.beta": "0.1"}
+"""Config keys added since the record, with their default (a switch off): a run that has one at this value and
+is otherwise identical is the recorded run (at any other value, or missing, it is a difference)."""
 
 
 def _run_sweeps(folder: Path, names: list[str] | None = None) -> Path:
@@ -106,6 +109,8 @@ def differences(expected: dict[str, Any], actual: dict[str, Any], limit: int = 2
             continue
         e, a = expected[name], actual[name]
         for key in sorted(set(e["params"]) | set(a["params"])):
+            if key not in e["params"] and key in ADDED_PARAMS and a["params"].get(key) == ADDED_PARAMS[key]:
+                continue
             if e["params"].get(key) != a["params"].get(key):
                 lines.append(f"{name}: param {key}: {e['params'].get(key)!r} -> {a['params'].get(key)!r}")
         for key in sorted(set(e["metrics"]) | set(a["metrics"])):

@@ -1,4 +1,4 @@
-"""Tests for qpp.chains, the single-chain set of paper section 3.1 (SPEC 4, switch C)."""
+"""Tests for qpp.learn.chains, the single-chain set of paper section 3.1 (SPEC 4, switch C)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qpp.chains import ChainSetBuilder, drop_self_loops, loop_erase, single_chain_set
+from qpp.learn.chains.reference import ChainSetBuilder, drop_self_loops, loop_erase, single_chain_set
 
 G = "G"
 
@@ -42,7 +42,7 @@ def _reference(states, fix=True):
             tail = lm[index:]
             del lm[index - 1:]
             new = l + [s] + tail
-            if fix:  # loop erasure, written independently of qpp.chains.loop_erase
+            if fix:  # loop erasure, written independently of qpp.learn.chains.reference.loop_erase
                 while True:
                     seen, rep = {}, None
                     for i, x in enumerate(new):
@@ -308,7 +308,7 @@ def test_builder_step_invariants(traj):
 
 
 # --------------------------------------------------------------------------------------
-# The numba kernel used by the training loop (qpp.learn.chainset) equals this module
+# The numba kernel used by the training loop (qpp.learn.chains.kernel) equals this module
 # --------------------------------------------------------------------------------------
 def _as_ints(traj):
     labels: dict = {}
@@ -316,7 +316,7 @@ def _as_ints(traj):
 
 
 def _kernel_chains(traj):
-    from qpp.learn.chainset import chain_set
+    from qpp.learn.chains.kernel import chain_set
 
     return [tuple(c.tolist()) for c in chain_set(np.asarray(traj, dtype=np.int64))]
 
@@ -355,7 +355,7 @@ def test_numba_chain_set_on_long_random_walks(seed):
 
 
 def test_numba_chain_set_refuses_negative_states():
-    from qpp.learn.chainset import chain_set
+    from qpp.learn.chains.kernel import chain_set
 
     with pytest.raises(ValueError, match=">= 0"):
         chain_set([0, -1, 2])

@@ -12,8 +12,9 @@ from qpp.config import algorithm_config
 from qpp.env import build_env
 from qpp.learn import episode as ep
 from qpp.learn import train
-from qpp.learn.backtracking import backtrack_sweep
-from qpp.learn.prioritized import make_queue
+from qpp.learn.loop import plain
+from qpp.learn.pieces.backtracking import backtrack_sweep
+from qpp.learn.baselines.prioritized import make_queue
 from qpp.maps import parse_layout
 
 ROOM = "\n".join([
@@ -78,7 +79,7 @@ def test_backtracking_sweeps_from_the_newest_step_back():
 def test_dyna2_rollout_ends_at_the_goal():
     """D (6.1): a rollout stops at the goal: from the cell next to it, greedy, depth 3, each of 2 rollouts makes
     one update, Q(1, right) = 1 + 0.5 (10 - 1) = 5.5, then 5.5 + 0.5 (10 - 5.5) = 7.75."""
-    from qpp.learn.dyna2 import search
+    from qpp.learn.pieces.dyna2 import search
 
     grid = parse_layout("S.G", name="corridor3")
     t = build_env(grid, algorithm_config())
@@ -94,7 +95,7 @@ def test_prioritized_sweeping_hand_worked():
     Q = 5, and queues its predecessor (0, right) with priority |-1 + 0.95 * 5 - 0| = 3.75; the next real
     pair is (0, right) itself, already queued as high: its sweep updates it, Q = 0.5 * 3.75, and the queue
     is empty."""
-    from qpp.learn.prioritized import learn_predecessor, sweep
+    from qpp.learn.baselines.prioritized import learn_predecessor, sweep
 
     grid = parse_layout("S.G", name="corridor3")
     t = build_env(grid, algorithm_config())
@@ -137,22 +138,14 @@ def test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain(m
     assert seen == np.maximum.accumulate(reached).astype(int).tolist()
 
 
-def episode_workspace(tables, max_steps):
-    """The arguments of ``episode.run_episode`` after `lr` and `rng`, for a plain one-step Q-learning episode."""
-    S, A = tables.n_states, tables.n_actions
-    heap_p, heap_i, heap_size, queued = make_queue(S * A)
-    return dict(
-        bt_mode=0, d2_rollouts=0, d2_depth=0, model_kind=ep.MODEL_NONE, model_n=0, theta=0.0,
-        m_next=np.full((S, A), -1, dtype=np.int64), m_reward=np.zeros((S, A)),
-        obs_list=np.zeros(S * A, dtype=np.int64), obs_count=np.zeros(1, dtype=np.int64),
-        pred=np.zeros((S, 2 * A), dtype=np.int64), pred_count=np.zeros(S, dtype=np.int64),
-        heap_p=heap_p, heap_i=heap_i, heap_size=heap_size, queued=queued,
-        lam=-1.0, tr_idx=np.zeros(S * A, dtype=np.int64), tr_val=np.zeros(S * A),
-        tr_pos=np.full(S * A, -1, dtype=np.int64), tr_count=np.zeros(1, dtype=np.int64),
-        traj_s=np.zeros(max_steps + 1, dtype=np.int64), traj_a=np.zeros(max_steps, dtype=np.int64),
-        traj_r=np.zeros(max_steps), obs_reward=np.array(tables.reward, copy=True),
-        stats=np.zeros(4, dtype=np.int64),
-    )
+def episode_groups(tables, max_steps, bonus):
+    """``episode.run_episode``'s env, pieces and memory for plain one-step Q-learning (every other switch off)
+    with the sub-target bonus table `bonus` in force."""
+    algo = plain(algorithm_config({"subtargets": {"enabled": True}}))
+    pieces = ep.alloc_pieces(tables, algo, max_steps)
+    pieces.subtargets.table[:] = bonus
+    pieces.subtargets.live[0] = True
+    return ep.alloc_env(tables, max_steps, 0), pieces, ep.alloc_memory(tables, max_steps, 1)
 
 
 def test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode():
@@ -165,10 +158,10 @@ def test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode():
     rng = np.random.default_rng(1)
     Q = np.zeros((t.n_states, t.n_actions))
     max_steps = 200
+    env, pieces, mem = episode_groups(t, max_steps, bonus)
     for _ in range(2):
-        w = episode_workspace(t, max_steps)
-        ret = ep.run_episode(Q, t.next_state, t.reward, t.gamma, t.start, t.goal, max_steps, 1.0, 0.1, rng,
-                             bonus, True, **w)
+        ret = ep.run_episode(Q, rng, env, 1.0, 0.1, pieces, mem)
+        w = mem._asdict()
         steps = int(w["stats"][ep.STEPS])
         assert w["stats"][ep.REACHED] == 1
         s, a, r = w["traj_s"][: steps + 1], w["traj_a"][:steps], w["traj_r"][:steps]

@@ -28,3 +28,13 @@ def test_the_comparison_names_a_changed_metric_value_and_a_changed_q_table() -> 
         "golden_env1/q/env1/0: metric episodes_to_convergence differs",
         "golden_env1/q/env1/0: file q_table.npy differs",
         "golden_env1/sq/env1/0: missing"]
+
+
+def test_a_config_key_added_since_the_record_counts_only_away_from_its_default() -> None:
+    """A key of golden.ADDED_PARAMS missing from the record is no difference at its default (the new switch off),
+    and a difference at any other value."""
+    key, default = next(iter(golden.ADDED_PARAMS.items()))
+    expected = {"run": {"params": {}, "metrics": {}, "files": {}}}
+    assert golden.differences(expected, {"run": {"params": {key: default}, "metrics": {}, "files": {}}}) == []
+    assert golden.differences(expected, {"run": {"params": {key: "other"}, "metrics": {}, "files": {}}}) == [
+        f"run: param {key}: None -> 'other'"]

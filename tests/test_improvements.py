@@ -13,13 +13,13 @@ from omegaconf import OmegaConf
 from qpp.config import algorithm_config, register_configs
 from qpp.env import build_env
 from qpp.learn import train
-from qpp.learn.backtracking import backtrack_sweep
-from qpp.learn.dyna2 import search
-from qpp.learn.learning_rate import learning_rate
-from qpp.learn.pathnum import epsilon_for
-from qpp.learn.potential_field import initial_q, potential
-from qpp.learn.share_set import ChainStore, sq_update
-from qpp.learn.subtargets import bonus_table, find_subtargets, subtarget_field
+from qpp.learn.pieces.backtracking import backtrack_sweep
+from qpp.learn.pieces.dyna2 import search
+from qpp.learn.pieces.learning_rate import learning_rate
+from qpp.learn.pieces.pathnum import epsilon_for
+from qpp.learn.pieces.potential_field import initial_q, potential
+from qpp.learn.pieces.share_set import ChainStore, sq_update
+from qpp.learn.pieces.subtargets import bonus_table, find_subtargets, subtarget_field
 from qpp.maps import load_map, parse_layout
 
 CONF = str(Path(__file__).resolve().parents[1] / "conf")

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -126,21 +128,53 @@ def test_step_budget_stops_a_run_censored(overrides):
 
 
 def test_kernel_cache_is_marked_warm_only_for_these_sources(tmp_path, monkeypatch):
-    """warmup marks the cache warm for these sources; other sources (a digest change) are not warm, and
-    refreshing for them drops the compiled kernels and the mark."""
-    import qpp.learn as learn
+    """warmup marks the cache warm for these sources; an edit of any source, one in a subfolder too, unmarks
+    it, and refreshing for the new sources drops the compiled kernels of every folder and the mark."""
     import qpp.learn.loop as loop
+    from qpp.learn import cache
 
-    monkeypatch.setattr(learn, "_CACHE", tmp_path)
-    monkeypatch.setattr(learn, "_WARM_MARK", tmp_path / "qpp-kernels.warm")
-    assert not learn.kernels_cached()
+    (tmp_path / "pieces").mkdir()
+    (tmp_path / "core.py").write_text("x = 1\n")
+    (tmp_path / "pieces" / "dyna2.py").write_text("y = 1\n")
+    monkeypatch.setattr(cache, "HERE", tmp_path)
+    monkeypatch.setattr(cache, "_REFRESHED", False)
+    assert not cache.kernels_cached()
     monkeypatch.setattr(loop, "_WARM", False)
     loop.warmup()
-    assert learn.kernels_cached()
-    (tmp_path / "qpp-kernels.sha256").write_text(learn._DIGEST)
-    (tmp_path / "kernel.nbi").write_text("compiled")
-    monkeypatch.setattr(learn, "_DIGEST", "0" * 64)
-    assert not learn.kernels_cached()
-    learn._refresh_kernel_cache()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["qpp-kernels.sha256"]
-    assert (tmp_path / "qpp-kernels.sha256").read_text() == "0" * 64
+    assert cache.kernels_cached()
+    for folder in (tmp_path, tmp_path / "pieces"):
+        (folder / "__pycache__").mkdir(exist_ok=True)
+        (folder / "__pycache__" / "kernel.nbi").write_text("compiled")
+    (tmp_path / "pieces" / "dyna2.py").write_text("y = 2\n")
+    assert not cache.kernels_cached()
+    monkeypatch.setattr(cache, "_REFRESHED", False)
+    cache.refresh()
+    assert [p.name for p in tmp_path.rglob("__pycache__/*")] == [cache.STAMP]
+    assert (tmp_path / "__pycache__" / cache.STAMP).read_text() == cache.digest()
+
+
+def test_importing_qpp_learn_changes_no_file():
+    """Importing qpp.learn and every module under it hashes, deletes and writes nothing: with numba's cache
+    stamp made stale, a fresh interpreter's imports leave every file under qpp/learn/ as it was."""
+    from qpp.learn import cache
+
+    stamp = cache.HERE / "__pycache__" / cache.STAMP
+    original = stamp.read_bytes() if stamp.exists() else None
+
+    def files():
+        return {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in cache.HERE.rglob("*") if p.is_file()}
+
+    stamp.parent.mkdir(exist_ok=True)
+    stamp.write_text("stale")
+    try:
+        before = files()
+        code = ("import importlib, pkgutil, qpp.learn\n"
+                "for m in pkgutil.walk_packages(qpp.learn.__path__, 'qpp.learn.'):\n"
+                "    importlib.import_module(m.name)\n")
+        subprocess.run([sys.executable, "-B", "-c", code], check=True, timeout=120)
+        assert files() == before
+    finally:
+        if original is None:
+            stamp.unlink()
+        else:
+            stamp.write_bytes(original)

@@ -20,8 +20,8 @@ from omegaconf import OmegaConf
 from qpp.config import ConfigError, algorithm_config, check_ranges
 from qpp.env import build_env, distances_by, distances_to
 from qpp.learn import train
-from qpp.learn.potential_field import initial_q, obstacle_distance, potential
-from qpp.learn.subtargets import subtarget_field
+from qpp.learn.pieces.potential_field import initial_q, obstacle_distance, potential
+from qpp.learn.pieces.subtargets import subtarget_field
 from qpp.maps import load_map, parse_layout, random_map
 from qpp.planning import SQRT2, astar_octile, bfs, distance_field, policy_path, value_iteration
 

@@ -184,8 +184,8 @@ def test_the_real_mutant_list_is_in_step_with_the_sources():
     assert runner.check(runner.MUTANTS, runner.TESTS, runner.ROOT) == []
     assert len([m for m in runner.MUTANTS if not m.equivalent]) >= 30
     files = {m.file for m in runner.MUTANTS}
-    for needed in ("qpp/env.py", "qpp/planning.py", "qpp/maps.py", "qpp/chains.py", "qpp/report/stats.py",
-                   "qpp/tracking/__init__.py"):
+    for needed in ("qpp/env.py", "qpp/planning.py", "qpp/maps.py", "qpp/learn/chains/reference.py",
+                   "qpp/report/stats.py", "qpp/tracking/__init__.py"):
         assert needed in files
     assert any(f.startswith("qpp/learn/") for f in files)
     for test_files in runner.TESTS.values():

@@ -16,7 +16,7 @@ from omegaconf import OmegaConf
 from qpp.config import ConfigError, algorithm_config, check_ranges, register_configs
 from qpp.env import build_env, distances_to
 from qpp.learn import loop, train
-from qpp.learn.pathnum import path_number_update
+from qpp.learn.pieces.pathnum import path_number_update
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
 from qpp.maps import PACKAGED_MAPS, MapError, load_map, parse_layout, read_scen
 from qpp.planning import SQRT2, astar_octile, fewest_moves, path_length, scored_plan

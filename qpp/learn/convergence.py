@@ -27,6 +27,7 @@ Training stops (``convergence.stop: true``) when ``length`` and ``identical`` ha
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -49,6 +50,17 @@ SQRT2 = math.sqrt(2.0)
 # then the previous greedy path's number of states (0 after a miss) and its straight and diagonal moves
 STREAK_START, STREAK, E_STAR = 0, 1, 2
 PREV_N, PREV_STRAIGHT, PREV_DIAGONAL = 9, 10, 11
+
+
+Judge = namedtuple("Judge", "patience stop width metric optimal path_buf prev_path state")
+"""The kernels' convergence: K, the stop rule's switch, the path-cost arguments (grid width, metric, optimum),
+the greedy path's buffer, the previous greedy path and the state array (`new_state`)."""
+
+
+def alloc(patience: int, stop: bool, width: int, metric: int, optimal: float, path_len: int) -> Judge:
+    """Convergence of a run whose greedy paths hold at most `path_len` states: no streaks yet."""
+    return Judge(int(patience), bool(stop), int(width), int(metric), float(optimal),
+                 np.zeros(path_len, dtype=np.int64), np.zeros(path_len, dtype=np.int64), new_state())
 
 
 def new_state() -> np.ndarray:
@@ -153,3 +165,10 @@ def after_episode(Q, next_state, start, goal, max_steps, path_buf, prev_path, co
     """Take the greedy path after `episode` and advance every criterion; returns its cost (NaN if it misses)."""
     n, ok = greedy_path(Q, next_state, start, goal, max_steps, path_buf)
     return observe(path_buf, n, ok, prev_path, conv, episode, patience, width, metric, optimal)
+
+
+@njit(cache=True)
+def judge(cv, Q, next_state, start, goal, max_steps, episode):
+    """`after_episode` with the run's convergence `cv`: the greedy path's cost after `episode` (NaN if it misses)."""
+    return after_episode(Q, next_state, start, goal, max_steps, cv.path_buf, cv.prev_path, cv.state, episode,
+                         cv.patience, cv.width, cv.metric, cv.optimal)

@@ -1,55 +1,98 @@
 """One real episode in a single numba kernel: the training loop every variant shares.
 
-A variant differs from its baseline only in the pieces it switches on; each piece is a small kernel in its
-own module (backtracking, dyna2, dynaq, prioritized, watkins) called from here, and the episode-level
-pieces (chains, sub-targets, path-number epsilon) run between episodes in ``qpp.learn.loop``.
+A variant differs from its baseline only in the pieces it switches on. Each piece with state in the kernels is
+a module of `PIECES` with ``alloc(tables, algo, max_steps)``, which returns its group (a namedtuple: the
+switch, its "off" encoding and its workspaces), and the kernels called from here; `run_episode` and
+`run_block` take the env tables, the pieces' groups (`Pieces`), the episode's memory and the convergence
+state. The episode-level pieces (chains, sub-targets, Eq. 8's epsilon) run between episodes in
+``qpp.learn.loop``.
 
 Per step: [D: Search(s)] -> epsilon-greedy action -> table lookup of successor and reward [T: + sub-target
-bonus on the first entry of a sub-target in this episode] -> the variant's update -> [B: backtracking
-sweep] -> [Dyna-Q: model + n planning updates]. The episode ends at the goal (terminated) or after
-`max_steps` steps (truncated, never treated as terminal).
+bonus on the first entry of a sub-target in this episode] [X: + count bonus] -> the variant's update ->
+[B: backtracking sweep] -> [Dyna-Q: model + n planning updates]. The episode ends at the goal (terminated)
+or after `max_steps` steps (truncated, never treated as terminal).
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
-from qpp.learn import backtracking, convergence, dyna2, dynaq, learning_rate, pathnum, prioritized, watkins
+from qpp.learn import convergence
+from qpp.learn.baselines import dynaq, prioritized, watkins
 from qpp.learn.core import break_tie, epsilon_greedy, q_update
+from qpp.learn.pieces import backtracking, count_bonus, dyna2, learning_rate, pathnum, subtargets
 
-MODEL_NONE = 0
-MODEL_DYNAQ = 1
-MODEL_PRIORITIZED = 2
+PIECES = (learning_rate, pathnum, backtracking, dyna2, subtargets, count_bonus, dynaq, prioritized, watkins)
+"""The modules whose state the kernels carry; `Pieces` holds their groups under the module's name."""
+
+Pieces = namedtuple("Pieces", [piece.__name__.rsplit(".", 1)[-1] for piece in PIECES])
+"""One group per piece of `PIECES` (``pieces.dyna2`` is ``dyna2.alloc``'s Dyna2)."""
+
+Env = namedtuple("Env", "next_state reward gamma start goal max_steps budget")
+"""The env tables (``qpp.env.EnvTables``) and the run's limits: steps an episode, environment steps a run (0: none)."""
+
+Memory = namedtuple("Memory", "traj_s traj_a traj_r obs_reward stats rec")
+"""The episode's trajectory (traj_s[T] = last state), the last reward seen for each (s, a), the episode's
+`stats` and the run's records (rows R_*, one column per episode)."""
 
 # stats array written by run_episode
 STEPS, REACHED, Q_UPDATES, PLANNING_UPDATES = 0, 1, 2, 3
 
+# record rows written by run_block (the order of qpp.learn.loop.RECORD_FIELDS)
+(R_EPISODE, R_STEPS, R_RETURN, R_EPSILON, R_LR, R_Q_UPDATES, R_PLANNING, R_GREEDY, R_REACHED,
+ R_SHARE_SIZE, R_SHARE_LENGTH, R_SUBTARGETS) = range(12)
+
+
+def alloc_pieces(tables, algo, max_steps: int) -> Pieces:
+    """Every piece's group for the variant `algo` (a plain config) on `tables`."""
+    return Pieces(*(piece.alloc(tables, algo, max_steps) for piece in PIECES))
+
+
+def alloc_env(tables, max_steps: int, budget: int) -> Env:
+    """The kernels' view of `tables` with the run's limits."""
+    return Env(tables.next_state, tables.reward, tables.gamma, int(tables.start), int(tables.goal), int(max_steps),
+               int(budget))
+
+
+def alloc_memory(tables, max_steps: int, max_episodes: int) -> Memory:
+    """An empty memory for episodes of at most `max_steps` steps and records of `max_episodes` episodes."""
+    return Memory(np.zeros(max_steps + 1, dtype=np.int64), np.zeros(max_steps, dtype=np.int64),
+                  np.zeros(max_steps, dtype=np.float64), np.array(tables.reward, copy=True),
+                  np.zeros(4, dtype=np.int64), np.zeros((R_SUBTARGETS + 1, max_episodes), dtype=np.float64))
+
 
 @njit(cache=True)
-def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, rng,
-                bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
-                model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
-                pred, pred_count, heap_p, heap_i, heap_size, queued,
-                lam, tr_idx, tr_val, tr_pos, tr_count,
-                traj_s, traj_a, traj_r, obs_reward, stats):
-    """Run one episode in place on Q; returns its return. traj_* receive the trajectory (traj_s[T] = last state)."""
-    s = start
+def run_episode(Q, rng, env, eps, lr, p, mem):
+    """Run one episode in place on Q; returns its return. mem's trajectory and `stats` receive the episode."""
+    next_state, reward, gamma, goal = env.next_state, env.reward, env.gamma, env.goal
+    traj_s, traj_a, traj_r, obs_reward = mem.traj_s, mem.traj_a, mem.traj_r, mem.obs_reward
+    # the hot pieces' arrays, taken out of their groups once an episode (an array read from a tuple in the loop
+    # costs a reference count update at every use)
+    d2, dq, ps, tr = p.dyna2, p.dynaq, p.prioritized, p.watkins
+    m_next, m_reward, obs_list, obs_count = dq.m_next, dq.m_reward, dq.obs_list, dq.obs_count
+    ps_next, ps_reward, pred, pred_count = ps.m_next, ps.m_reward, ps.pred, ps.pred_count
+    heap_p, heap_i, heap_size, queued = ps.heap_p, ps.heap_i, ps.heap_size, ps.queued
+    tr_idx, tr_val, tr_pos, tr_count = tr.idx, tr.val, tr.pos, tr.count
+    s = env.start
     ret = 0.0
     q_up = 0
     plan_up = 0
     reached = False
-    seen = np.zeros(bonus.shape[0] if has_bonus else 1, dtype=np.bool_)
+    if p.subtargets.on:
+        subtargets.begin_episode(p.subtargets)
     pending = -1
-    if lam >= 0.0:
-        watkins.clear(tr_idx, tr_pos, tr_count)
+    if p.watkins.on:
+        watkins.clear(p.watkins.idx, p.watkins.pos, p.watkins.count)
         pending, ties = epsilon_greedy(Q, s, eps, rng.random())
         if ties > 1:
             pending = break_tie(Q, s, rng.random())
     t = 0
-    while t < max_steps:
-        if d2_rollouts > 0:
-            plan_up += dyna2.search(Q, next_state, reward, gamma, goal, s, d2_rollouts, d2_depth, eps, lr, rng)
+    while t < env.max_steps:
+        if p.dyna2.on:
+            plan_up += dyna2.search(Q, next_state, reward, gamma, goal, s, d2.rollouts, d2.depth, eps, lr, rng)
         if pending >= 0:
             a = pending
         else:
@@ -58,83 +101,68 @@ def run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, r
                 a = break_tie(Q, s, rng.random())
         s2 = next_state[s, a]
         r = reward[s, a]
-        if has_bonus and bonus[s2] > 0.0 and not seen[s2]:
-            r += bonus[s2]
-            seen[s2] = True
+        if p.subtargets.on:
+            r = subtargets.paid(p.subtargets, s2, r)
+        if p.count_bonus.on:
+            r = count_bonus.reward(p.count_bonus, s, a, r)
         traj_s[t] = s
         traj_a[t] = a
         traj_r[t] = r
         obs_reward[s, a] = r
         ret += r
-        if lam >= 0.0:
+        if p.watkins.on:
             pending = 0
             if s2 != goal:
                 pending, ties = epsilon_greedy(Q, s2, eps, rng.random())
                 if ties > 1:
                     pending = break_tie(Q, s2, rng.random())
-            q_up += watkins.trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, pending, r,
-                                       gamma, goal, lr, lam)
-        elif model_kind == MODEL_PRIORITIZED:
-            prioritized.learn_predecessor(m_next, pred, pred_count, s, a, s2)
-            m_next[s, a] = s2
-            m_reward[s, a] = r
-            plan_up += prioritized.sweep(Q, m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size,
-                                         queued, s, a, model_n, theta, gamma, goal, lr)
+            q_up += watkins.trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, pending, r, gamma, goal, lr,
+                                       tr.lam)
+        elif p.prioritized.on:
+            prioritized.learn_predecessor(ps_next, pred, pred_count, s, a, s2)
+            ps_next[s, a] = s2
+            ps_reward[s, a] = r
+            plan_up += prioritized.sweep(Q, ps_next, ps_reward, pred, pred_count, heap_p, heap_i, heap_size, queued,
+                                         s, a, ps.n, ps.theta, gamma, goal, lr)
         else:
             q_update(Q, s, a, s2, r, gamma, goal, lr)
             q_up += 1
-            if bt_mode == backtracking.STEP:
+            if p.backtracking.every_step:
                 q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
-            if model_kind == MODEL_DYNAQ:
+            if p.dynaq.on:
                 dynaq.observe(m_next, m_reward, obs_list, obs_count, s, a, s2, r)
-                plan_up += dynaq.plan(Q, m_next, m_reward, obs_list, obs_count, model_n, gamma, goal, lr, rng)
+                plan_up += dynaq.plan(Q, m_next, m_reward, obs_list, obs_count, dq.n, gamma, goal, lr, rng)
         t += 1
         s = s2
         if s2 == goal:
             reached = True
             break
     traj_s[t] = s
-    if bt_mode == backtracking.EPISODE:
+    if p.backtracking.at_end:
         q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
-    stats[STEPS] = t
-    stats[REACHED] = 1 if reached else 0
-    stats[Q_UPDATES] = q_up
-    stats[PLANNING_UPDATES] = plan_up
+    mem.stats[STEPS] = t
+    mem.stats[REACHED] = 1 if reached else 0
+    mem.stats[Q_UPDATES] = q_up
+    mem.stats[PLANNING_UPDATES] = plan_up
     return ret
 
 
-# record rows written by run_block (the order of qpp.learn.loop.RECORD_FIELDS)
-(R_EPISODE, R_STEPS, R_RETURN, R_EPSILON, R_LR, R_Q_UPDATES, R_PLANNING, R_GREEDY, R_REACHED,
- R_SHARE_SIZE, R_SHARE_LENGTH, R_SUBTARGETS) = range(12)
-
-
 @njit(cache=True)
-def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, eps_given, patience, stop,
-              judge, budget, steps_before, width, metric, optimal, Q, next_state, reward, gamma, start, goal, max_steps, rng,
-              bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
-              model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
-              pred, pred_count, heap_p, heap_i, heap_size, queued,
-              lam, tr_idx, tr_val, tr_pos, tr_count,
-              traj_s, traj_a, traj_r, obs_reward, stats, rec, path_buf, prev_path, conv):
+def run_block(e_first, e_last, judging, steps_before, Q, rng, env, p, mem, cv):
     """Episodes e_first..e_last with their schedules and records; returns the last episode run.
 
-    With `judge` the greedy path and convergence follow each episode here (variants without episode-level
-    Python pieces run whole in one call, stopping when `stop` and ``convergence.stopped``); without it the
-    caller does its share-set work first and then calls ``convergence.after_episode`` itself (`width`,
-    `metric` and `optimal` are its path-cost arguments). `budget` > 0 stops after
-    the episode at which the run's environment steps (`steps_before` of the episodes before e_first,
-    plus these) reach it.
+    With `judging` the greedy path and convergence (`cv`, ``convergence.Judge``) follow each episode here
+    (variants without episode-level Python pieces run whole in one call, stopping when ``cv.stop`` and
+    ``convergence.stopped``); without it the caller does its share-set work first and then calls
+    ``convergence.judge`` itself. ``env.budget`` > 0 stops after the episode at which the run's environment
+    steps (`steps_before` of the episodes before e_first, plus these) reach it.
     """
     total = steps_before
+    rec, stats = mem.rec, mem.stats
     for e in range(e_first, e_last + 1):
-        lr = learning_rate.rate(lr_mode, alpha, lambda_a, e)
-        eps = pathnum.scheduled(eps_mode, eps_initial, e, eps_given)
-        ret = run_episode(Q, next_state, reward, gamma, start, goal, max_steps, eps, lr, rng,
-                          bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
-                          model_kind, model_n, theta, m_next, m_reward, obs_list, obs_count,
-                          pred, pred_count, heap_p, heap_i, heap_size, queued,
-                          lam, tr_idx, tr_val, tr_pos, tr_count,
-                          traj_s, traj_a, traj_r, obs_reward, stats)
+        lr = learning_rate.rate(p.learning_rate, e)
+        eps = pathnum.scheduled(p.pathnum, e)
+        ret = run_episode(Q, rng, env, eps, lr, p, mem)
         i = e - 1
         rec[R_EPISODE, i] = e
         rec[R_STEPS, i] = stats[STEPS]
@@ -144,12 +172,11 @@ def run_block(e_first, e_last, lr_mode, alpha, lambda_a, eps_mode, eps_initial, 
         rec[R_Q_UPDATES, i] = stats[Q_UPDATES]
         rec[R_PLANNING, i] = stats[PLANNING_UPDATES]
         rec[R_REACHED, i] = stats[REACHED]
-        if judge:
-            rec[R_GREEDY, i] = convergence.after_episode(Q, next_state, start, goal, max_steps, path_buf,
-                                                         prev_path, conv, e, patience, width, metric, optimal)
-            if stop and convergence.stopped(conv):
+        if judging:
+            rec[R_GREEDY, i] = convergence.judge(cv, Q, env.next_state, env.start, env.goal, env.max_steps, e)
+            if cv.stop and convergence.stopped(cv.state):
                 return e
         total += stats[STEPS]
-        if budget > 0 and total >= budget:
+        if env.budget > 0 and total >= env.budget:
             return e
     return e_last

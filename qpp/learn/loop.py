@@ -20,19 +20,21 @@ from typing import Any, Callable
 
 import numpy as np
 
+from qpp.config import ConvergenceConfig, TrainConfig
 from qpp.env import EnvTables, build_env
-from qpp.learn import backtracking, convergence, episode as ep
-from qpp.learn import learning_rate as lr_schedule
-from qpp.learn import pathnum
-from qpp.learn.chainset import chain_set
+from qpp.learn import cache, convergence, episode as ep
+from qpp.learn.chains import chain_set
 from qpp.learn.core import greedy_path
-from qpp.learn.pathnum import path_number_update
-from qpp.learn.potential_field import initial_q
-from qpp.learn.prioritized import make_queue
-from qpp.learn.share_set import ChainStore, sq_update
-from qpp.learn.subtargets import bonus_table, find_subtargets, subtarget_field
+from qpp.learn.pieces import subtargets
+from qpp.learn.pieces.pathnum import path_number_update
+from qpp.learn.pieces.potential_field import initial_q
+from qpp.learn.pieces.share_set import ChainStore, sq_update
+from qpp.learn.pieces.subtargets import find_subtargets, subtarget_field
 from qpp.maps import Grid
 from qpp.planning import octile_scored, scored_plan
+
+_TRAIN, _CONVERGENCE = TrainConfig(), ConvergenceConfig()
+"""The schema's defaults: a run given no train or convergence config (or a key of them) takes these."""
 
 RECORD_FIELDS = (
     "episode", "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates",
@@ -111,6 +113,7 @@ def warmup() -> None:
     if _WARM:
         return
     _WARM = True
+    cache.refresh()
     from qpp.config import algorithm_config
     from qpp.maps import parse_layout
 
@@ -120,15 +123,13 @@ def warmup() -> None:
     for overrides in (
         {"backtrack": {"enabled": True}, "chains": {"enabled": True, "share": True},
          "subtargets": {"enabled": True, "start_episode": 1, "potential": True}, "apf": {"enabled": True},
-         "dyna2": {"enabled": True}, "epsilon": {"schedule": "pathnum"}},
+         "dyna2": {"enabled": True}, "epsilon": {"schedule": "pathnum"}, "count_bonus": {"enabled": True}},
         {"backtrack": {"enabled": True, "when": "episode"}, "model": {"kind": "dynaq"}},
         {"model": {"kind": "prioritized"}},
         {"traces": {"enabled": True}},
     ):
         train(algorithm_config(overrides), grid, seed=0, train_cfg=tiny, convergence_cfg=conv)
-    from qpp.learn import _mark_warm
-
-    _mark_warm()
+    cache.mark_warm()
 
 
 def plain(cfg):
@@ -179,14 +180,15 @@ def train(
     `init_q` starts from a given Q table (the transfer experiment) instead of zeros or the potential
     field; every schedule restarts at episode 1. The same config and seed give the identical result.
     """
+    cache.refresh()
     algo = plain(algo)  # attribute access on OmegaConf nodes costs microseconds: read them once
     tables = tables if tables is not None else build_env(grid, algo)
-    max_episodes = int(_get(train_cfg, "max_episodes", 2000))
+    max_episodes = int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes))
     max_steps = int(_get(train_cfg, "max_steps", 10 * grid.n_free))
     budget = int(_get(train_cfg, "max_total_steps", 0))
-    patience = int(_get(convergence_cfg, "patience", 10))
-    stop = bool(_get(convergence_cfg, "stop", True))
-    criterion = str(_get(convergence_cfg, "criterion", "length"))
+    patience = int(_get(convergence_cfg, "patience", _CONVERGENCE.patience))
+    stop = bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop))
+    criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
     if criterion not in convergence.CRITERIA:
         raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
     metric, optimal = scoring(grid)
@@ -208,50 +210,15 @@ def train(
     need_library = uses_chains or sub_cfg.enabled or eps_cfg.schedule == "pathnum"
     library = ChainStore(tables.next_state, tables.start) if need_library else None
 
-    # kernel workspaces
-    traj_s = np.zeros(max_steps + 1, dtype=np.int64)
-    traj_a = np.zeros(max_steps, dtype=np.int64)
-    traj_r = np.zeros(max_steps, dtype=np.float64)
-    obs_reward = np.array(tables.reward, copy=True)
-    stats = np.zeros(4, dtype=np.int64)
-    bonus = np.zeros(S, dtype=np.float64)
-    has_bonus = False
+    env = ep.alloc_env(tables, max_steps, budget)
+    pieces = ep.alloc_pieces(tables, algo, max_steps)
+    mem = ep.alloc_memory(tables, max_steps, max_episodes)
+    cv = convergence.alloc(patience, stop, grid.W, metric, optimal, min(max_steps, S) + 2)
+    rec, stats = mem.rec, mem.stats
     ever_sub = np.zeros(S, dtype=np.bool_)
-    model_kind = {"none": ep.MODEL_NONE, "dynaq": ep.MODEL_DYNAQ, "prioritized": ep.MODEL_PRIORITIZED}[algo.model.kind]
-    m_next = np.full((S, A), -1, dtype=np.int64)
-    m_reward = np.zeros((S, A), dtype=np.float64)
-    obs_list = np.zeros(S * A, dtype=np.int64)
-    obs_count = np.zeros(1, dtype=np.int64)
-    pred = np.zeros((S, 2 * A), dtype=np.int64)
-    pred_count = np.zeros(S, dtype=np.int64)
-    heap_p, heap_i, heap_size, queued = make_queue(S * A)
-    lam = float(algo.traces.lam) if algo.traces.enabled else -1.0
-    tr_idx = np.zeros(S * A, dtype=np.int64)
-    tr_val = np.zeros(S * A, dtype=np.float64)
-    tr_pos = np.full(S * A, -1, dtype=np.int64)
-    tr_count = np.zeros(1, dtype=np.int64)
-    bt_mode = backtracking.mode_of(algo.backtrack)
-    d2_rollouts = int(algo.dyna2.rollouts) if algo.dyna2.enabled else 0
-    d2_depth = int(algo.dyna2.depth)
-    path_buf = np.zeros(min(max_steps, S) + 2, dtype=np.int64)
 
-    rec = np.zeros((len(RECORD_FIELDS), max_episodes), dtype=np.float64)
-    prev_path = np.zeros_like(path_buf)
-    conv = convergence.new_state()
-    lr_mode, eps_mode = lr_schedule.mode_of(algo.learning_rate), pathnum.mode_of(eps_cfg)
-    eps = float(eps_cfg.initial)
-
-    def block(e_first: int, e_last: int, judge: bool, steps_before: int = 0) -> int:
-        return ep.run_block(
-            e_first, e_last, lr_mode, float(algo.alpha), float(algo.learning_rate.lambda_a), eps_mode,
-            float(eps_cfg.initial), eps, patience, stop, judge, budget, steps_before, grid.W, metric, optimal,
-            Q, tables.next_state, tables.reward, tables.gamma, tables.start, tables.goal, max_steps, rng,
-            bonus, has_bonus, bt_mode, d2_rollouts, d2_depth,
-            model_kind, int(algo.model.n), float(algo.model.theta), m_next, m_reward, obs_list, obs_count,
-            pred, pred_count, heap_p, heap_i, heap_size, queued,
-            lam, tr_idx, tr_val, tr_pos, tr_count,
-            traj_s, traj_a, traj_r, obs_reward, stats, rec, path_buf, prev_path, conv,
-        )
+    def block(e_first: int, e_last: int, judging: bool, steps_before: int = 0) -> int:
+        return ep.run_block(e_first, e_last, judging, steps_before, Q, rng, env, pieces, mem, cv)
 
     t0 = time.perf_counter()
     if library is None and progress is None:
@@ -264,7 +231,7 @@ def train(
         for e in range(1, max_episodes + 1):
             if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
                 n_paths = library.n_joining if eps_cfg.count == "chains" else contributing
-                eps = path_number_update(eps_cfg, eps, n_paths, e - 1)
+                pieces.pathnum.current[0] = path_number_update(eps_cfg, pieces.pathnum.current[0], n_paths, e - 1)
             if library is None:
                 block(e, e, True, total_steps)
             else:
@@ -272,7 +239,7 @@ def train(
                 steps = int(stats[ep.STEPS])
                 q_up = 0
                 if stats[ep.REACHED]:
-                    chains = chain_set(traj_s[: steps + 1])
+                    chains = chain_set(mem.traj_s[: steps + 1])
                     joining = library.n_joining
                     library.add(chains)
                     contributing += library.n_joining > joining
@@ -281,13 +248,12 @@ def train(
                         if store is not library:
                             store.add(chains)
                         states, actions, offsets = store.arrays()
-                        q_up += sq_update(Q, states, actions, offsets, 0, len(store), obs_reward, tables.gamma,
+                        q_up += sq_update(Q, states, actions, offsets, 0, len(store), mem.obs_reward, tables.gamma,
                                           tables.goal, float(rec[ep.R_LR, e - 1]))
                 if sub_cfg.enabled and e >= sub_cfg.start_episode:
                     mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal,
                                            tables.free)
-                    bonus = bonus_table(sub_cfg, mask, tables.dist_goal)
-                    has_bonus = bool(mask.any())
+                    subtargets.set_bonus(pieces.subtargets, sub_cfg, mask, tables.dist_goal)
                     if sub_cfg.potential:
                         for sub in np.flatnonzero(mask & ~ever_sub):
                             q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc), algo.apf.metric)
@@ -297,23 +263,24 @@ def train(
                 rec[ep.R_SHARE_SIZE, e - 1] = len(library)
                 rec[ep.R_SHARE_LENGTH, e - 1] = library.total_length
                 rec[ep.R_GREEDY, e - 1] = convergence.after_episode(
-                    Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf, prev_path, conv, e,
+                    Q, tables.next_state, tables.start, tables.goal, max_steps, cv.path_buf, cv.prev_path, cv.state, e,
                     patience, grid.W, metric, optimal)
             n_done = e
             if progress is not None:
                 progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
-            if stop and convergence.stopped(conv):
+            if stop and convergence.stopped(cv.state):
                 break
             total_steps += int(stats[ep.STEPS])
             if budget > 0 and total_steps >= budget:
                 break
     train_seconds = time.perf_counter() - t0
-    e_stars = {c: convergence.e_star(conv, i) for i, c in enumerate(convergence.CRITERIA)}
+    e_stars = {c: convergence.e_star(cv.state, i) for i, c in enumerate(convergence.CRITERIA)}
     episodes = {k: rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
     env_steps = int(episodes["steps"].sum())
     q_total = int(episodes["q_updates"].sum())
     plan_total = int(episodes["planning_updates"].sum())
 
+    path_buf = cv.path_buf
     n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
     cells = [grid.cell(int(s)) for s in path_buf[:n]]
     length = convergence.path_cost(*convergence.path_moves(path_buf, n, grid.W), metric) if ok else math.nan

@@ -11,19 +11,32 @@ sweeps once at the end of the episode.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 from numba import njit
 
 from qpp.learn.core import q_update
 
+OFF = 0
 STEP = 1
 EPISODE = 2
+
+Backtrack = namedtuple("Backtrack", "every_step at_end")
+"""The kernels' switch B: sweep after every step, or once at the end of the episode (neither: off); the memory
+it sweeps is the episode's trajectory."""
 
 
 def mode_of(cfg) -> int:
     """Kernel code of the backtracking config: 0 off, 1 every step, 2 once per episode."""
     if not cfg.enabled:
-        return 0
+        return OFF
     return STEP if cfg.when == "step" else EPISODE
+
+
+def alloc(tables, algo, max_steps: int) -> Backtrack:
+    """Switch B of the variant `algo` (its ``backtrack`` node)."""
+    mode = mode_of(algo.backtrack)
+    return Backtrack(mode == STEP, mode == EPISODE)
 
 
 @njit(cache=True)
@@ -32,3 +45,4 @@ def backtrack_sweep(Q, traj_s, traj_a, traj_r, last, gamma, goal, lr):
     for k in range(last - 1, -1, -1):
         q_update(Q, traj_s[k], traj_a[k], traj_s[k + 1], traj_r[k], gamma, goal, lr)
     return max(last, 0)
+

@@ -8,10 +8,15 @@ counted from 1.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 from numba import njit
 
 CONSTANT = 0
 PAPER = 1
+
+LearningRate = namedtuple("LearningRate", "mode alpha lambda_a")
+"""The kernels' learning-rate schedule: mode (CONSTANT or PAPER), alpha and Eq. 1's lambda_a."""
 
 
 def mode_of(cfg) -> int:
@@ -19,14 +24,19 @@ def mode_of(cfg) -> int:
     return PAPER if cfg.schedule == "paper" else CONSTANT
 
 
+def alloc(tables, algo, max_steps: int) -> LearningRate:
+    """The schedule of the variant `algo` (its ``learning_rate`` node and ``alpha``)."""
+    return LearningRate(mode_of(algo.learning_rate), float(algo.alpha), float(algo.learning_rate.lambda_a))
+
+
 @njit(cache=True)
-def rate(mode, alpha, lambda_a, episode):
+def rate(lr, episode):
     """The learning rate of `episode` (1-based): Eq. 1 under 'paper', else the constant alpha."""
-    if mode == PAPER:
-        return lambda_a / episode ** 0.2
-    return alpha
+    if lr.mode == PAPER:
+        return lr.lambda_a / episode ** 0.2
+    return lr.alpha
 
 
 def learning_rate(cfg, alpha: float, episode: int) -> float:
     """The learning rate of `episode` for a config node (schedule, lambda_a)."""
-    return float(rate(mode_of(cfg), float(alpha), float(cfg.lambda_a), episode))
+    return float(rate(LearningRate(mode_of(cfg), float(alpha), float(cfg.lambda_a)), episode))

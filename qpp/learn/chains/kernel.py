@@ -1,6 +1,6 @@
 """Switch C's hot path: the single-chain set of one episode (paper 3.1) as a numba kernel on int states.
 
-`chain_set` computes exactly what :func:`qpp.chains.single_chain_set` computes (the readings and the fix
+`chain_set` computes exactly what :func:`qpp.learn.chains.reference.single_chain_set` computes (the readings and the fix
 to case iii documented there; tests compare the two on random and adversarial trajectories), for states
 that are non-negative ints, as int64 arrays instead of tuples. The pure-Python builder stays the
 reference; it spent ~3 us a state in per-element heap and list work (half of an sspfq run on env1). Measured
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.chains import drop_self_loops
+from qpp.learn.chains.reference import drop_self_loops
 
 __all__ = ["chain_set"]
 
@@ -208,7 +208,7 @@ def _chain_set_kernel(path, n_states):
 
 def chain_set(states) -> list[np.ndarray]:
     """The single-chain set of an episode's states (ints >= 0, start first, goal last) as int64 arrays,
-    each chain goal first: `qpp.chains.single_chain_set`'s chains, in its order, without tuples."""
+    each chain goal first: `qpp.learn.chains.reference.single_chain_set`'s chains, in its order, without tuples."""
     path = np.asarray(drop_self_loops(np.asarray(states, dtype=np.int64).tolist())[::-1], dtype=np.int64)
     if path.size == 0:
         return []

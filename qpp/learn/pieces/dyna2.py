@@ -10,9 +10,22 @@ belongs to real visits); simulated steps are counted as planning updates, never 
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 from numba import njit
 
 from qpp.learn.core import break_tie, epsilon_greedy, q_update
+
+Dyna2 = namedtuple("Dyna2", "on rollouts depth")
+"""The kernels' switch D: on (enabled, with at least one rollout), rollouts before each real action, and
+their maximum depth."""
+
+
+def alloc(tables, algo, max_steps: int) -> Dyna2:
+    """Switch D of the variant `algo` (its ``dyna2`` node): the one place that reads ``dyna2.rollouts``."""
+    cfg = algo.dyna2
+    rollouts = int(cfg.rollouts)
+    return Dyna2(bool(cfg.enabled) and rollouts > 0, rollouts, int(cfg.depth))
 
 
 @njit(cache=True)
@@ -32,3 +45,4 @@ def search(Q, next_state, reward, gamma, goal, s, rollouts, depth, eps, lr, rng)
                 break
             x = x2
     return updates
+

@@ -19,11 +19,18 @@ The other schedules: 'inverse' (epsilon = initial / e, the paper's baseline) and
 
 from __future__ import annotations
 
+from collections import namedtuple
+
+import numpy as np
 from numba import njit
 
 INVERSE = 0
 CONSTANT = 1
 PATHNUM = 2
+
+Epsilon = namedtuple("Epsilon", "mode initial current")
+"""The kernels' epsilon schedule: mode (INVERSE, CONSTANT or PATHNUM), epsilon of episode 1, and under
+PATHNUM ``current[0]``, the epsilon of the next episode that the loop writes after each one (Eq. 8)."""
 
 
 def mode_of(cfg) -> int:
@@ -31,14 +38,20 @@ def mode_of(cfg) -> int:
     return {"inverse": INVERSE, "constant": CONSTANT, "pathnum": PATHNUM}[cfg.schedule]
 
 
+def alloc(tables, algo, max_steps: int) -> Epsilon:
+    """The schedule of the variant `algo` (its ``epsilon`` node); Eq. 8 starts from ``initial``."""
+    cfg = algo.epsilon
+    return Epsilon(mode_of(cfg), float(cfg.initial), np.array([float(cfg.initial)]))
+
+
 @njit(cache=True)
-def scheduled(mode, initial, episode, previous):
-    """Epsilon of `episode` for the schedules that need no share-set ('pathnum' keeps `previous`)."""
-    if mode == INVERSE:
-        return initial / episode
-    if mode == CONSTANT:
-        return initial
-    return previous
+def scheduled(eps, episode):
+    """Epsilon of `episode`: initial / episode, initial, or under 'pathnum' the one Eq. 8 set (``current[0]``)."""
+    if eps.mode == INVERSE:
+        return eps.initial / episode
+    if eps.mode == CONSTANT:
+        return eps.initial
+    return eps.current[0]
 
 
 def path_number_update(cfg, previous: float, n_paths: int, episode: int) -> float:
@@ -57,4 +70,4 @@ def epsilon_for(cfg, episode: int, previous: float, n_paths: int, prev_episode: 
     """Epsilon of `episode` (1-based) given the previous episode's epsilon and its path count."""
     if cfg.schedule == "pathnum":
         return path_number_update(cfg, previous, n_paths, prev_episode)
-    return float(scheduled(mode_of(cfg), float(cfg.initial), episode, previous))
+    return float(scheduled(Epsilon(mode_of(cfg), float(cfg.initial), np.array([float(previous)])), episode))

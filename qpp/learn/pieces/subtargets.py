@@ -15,7 +15,10 @@ bonus keeps the straight-line distance to the goal.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
+from numba import njit
 
 from qpp.env import distances_by
 
@@ -57,3 +60,38 @@ def subtarget_field(Q: np.ndarray, tables, sub: int, C_sc: float, metric: str = 
             Q[s, closer] += C_sc + p * d_sub[s]
             changed += int(closer.sum())
     return changed
+
+
+Bonus = namedtuple("Bonus", "on live table seen")
+"""The kernels' Eq. 3 bonus: on (switch T), ``live[0]`` (some state is a sub-target now), ``table[s]`` (the
+bonus of each state, 0 elsewhere) and ``seen[s]`` (entered in this episode); the loop sets `live` and `table`
+after each episode (`set_bonus`)."""
+
+
+def alloc(tables, algo, max_steps: int) -> Bonus:
+    """Switch T's bonus state of the variant `algo`: no sub-target yet."""
+    on = bool(algo.subtargets.enabled)
+    n = tables.n_states if on else 0
+    return Bonus(on, np.zeros(1, dtype=np.bool_), np.zeros(n, dtype=np.float64), np.zeros(n, dtype=np.bool_))
+
+
+def set_bonus(b: Bonus, cfg, mask: np.ndarray, dist_goal: np.ndarray) -> None:
+    """Make the sub-targets of `mask` pay their Eq. 3 bonus from the next episode on."""
+    b.table[:] = bonus_table(cfg, mask, dist_goal)
+    b.live[0] = mask.any()
+
+
+@njit(cache=True)
+def begin_episode(b):
+    """Forget the sub-targets entered in the previous episode."""
+    if b.live[0]:
+        b.seen[:] = False
+
+
+@njit(cache=True)
+def paid(b, s2, r):
+    """The step's reward r, plus the bonus of s2 when the step enters the sub-target s2 first in this episode."""
+    if b.live[0] and b.table[s2] > 0.0 and not b.seen[s2]:
+        b.seen[s2] = True
+        return r + b.table[s2]
+    return r

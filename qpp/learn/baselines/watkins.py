@@ -9,9 +9,24 @@ traced pairs, not the table size.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
+import numpy as np
 from numba import njit
 
 from qpp.learn.core import max_q
+
+Traces = namedtuple("Traces", "on lam idx val pos count")
+"""The kernels' Watkins's Q(lambda) (``traces.enabled``): lambda and the live traces (pairs idx[:count[0]] with
+values val; pos[pair] = its place in the list, -1 when untraced)."""
+
+
+def alloc(tables, algo, max_steps: int) -> Traces:
+    """The traces of the variant `algo`, none live (arrays of size 0 when off)."""
+    on = bool(algo.traces.enabled)
+    n = tables.n_states * tables.n_actions if on else 0
+    return Traces(on, float(algo.traces.lam), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.float64),
+                  np.full(n, -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -48,3 +63,4 @@ def clear(tr_idx, tr_pos, tr_count):
     for k in range(tr_count[0]):
         tr_pos[tr_idx[k]] = -1
     tr_count[0] = 0
+

@@ -7,9 +7,24 @@ uniformly at random, with the same one-step Q-learning update.
 
 from __future__ import annotations
 
+from collections import namedtuple
+
+import numpy as np
 from numba import njit
 
 from qpp.learn.core import q_update
+
+DynaQ = namedtuple("DynaQ", "on n m_next m_reward obs_list obs_count")
+"""The kernels' Dyna-Q (``model.kind: dynaq``): n planning updates a real step, the learned model
+(m_next[s, a] = -1 until observed, m_reward) and the observed pairs, in order of first observation."""
+
+
+def alloc(tables, algo, max_steps: int) -> DynaQ:
+    """Dyna-Q's model of the variant `algo`, empty (arrays of size 0 when off)."""
+    on = algo.model.kind == "dynaq"
+    S, A = (tables.n_states, tables.n_actions) if on else (0, 0)
+    return DynaQ(on, int(algo.model.n), np.full((S, A), -1, dtype=np.int64), np.zeros((S, A), dtype=np.float64),
+                 np.zeros(S * A, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -38,3 +53,4 @@ def plan(Q, m_next, m_reward, obs_list, obs_count, n, gamma, goal, lr, rng):
         a = idx % n_actions
         q_update(Q, s, a, m_next[s, a], m_reward[s, a], gamma, goal, lr)
     return n
+

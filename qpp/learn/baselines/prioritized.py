@@ -11,10 +11,25 @@ with (0 when absent); a re-insert with a higher priority pushes a new entry and 
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
 from qpp.learn.core import q_update, td_target
+
+Sweeping = namedtuple("Sweeping", "on n theta m_next m_reward pred pred_count heap_p heap_i heap_size queued")
+"""The kernels' prioritized sweeping (``model.kind: prioritized``): n updates a real step, the threshold theta,
+the learned model, each state's predecessors and the queue (`make_queue`)."""
+
+
+def alloc(tables, algo, max_steps: int) -> Sweeping:
+    """Prioritized sweeping's model and queue of the variant `algo`, empty (arrays of size 0 when off)."""
+    on = algo.model.kind == "prioritized"
+    S, A = (tables.n_states, tables.n_actions) if on else (0, 0)
+    return Sweeping(on, int(algo.model.n), float(algo.model.theta), np.full((S, A), -1, dtype=np.int64),
+                    np.zeros((S, A), dtype=np.float64), np.zeros((S, 2 * A), dtype=np.int64),
+                    np.zeros(S, dtype=np.int64), *make_queue(S * A))
 
 
 @njit(cache=True)
@@ -122,3 +137,4 @@ def learn_predecessor(m_next, pred, pred_count, s, a, s2):
     if m_next[s, a] < 0:
         pred[s2, pred_count[s2]] = s * m_next.shape[1] + a
         pred_count[s2] += 1
+
