@@ -6,6 +6,7 @@ single-chain set.
     core.py         per-step primitives: action selection, the one-step update, the greedy path
     convergence.py  SPEC 2's three criteria
     cache.py        numba's on-disk cache kept in step with the sources (`refresh`, `kernels_cached`)
+    result.py       RunResult and RECORD_FIELDS, what a run returns
     reference.py    plain-Python references of the loop and of convergence, for tests and the benchmark
     pieces/         the paper's switches, one module each (and the worked example, count_bonus)
     baselines/      Dyna-Q, prioritized sweeping, Watkins's Q(lambda)

@@ -41,7 +41,7 @@ Memory = namedtuple("Memory", "traj_s traj_a traj_r obs_reward stats rec")
 # stats array written by run_episode
 STEPS, REACHED, Q_UPDATES, PLANNING_UPDATES = 0, 1, 2, 3
 
-# record rows written by run_block (the order of qpp.learn.loop.RECORD_FIELDS)
+# record rows written by run_block (the order of qpp.learn.result.RECORD_FIELDS)
 (R_EPISODE, R_STEPS, R_RETURN, R_EPSILON, R_LR, R_Q_UPDATES, R_PLANNING, R_GREEDY, R_REACHED,
  R_SHARE_SIZE, R_SHARE_LENGTH, R_SUBTARGETS) = range(12)
 
