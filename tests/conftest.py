@@ -24,6 +24,14 @@ DEFAULT_STORE = Path(tempfile.mkdtemp(prefix="qpp-tests-")) / "mlflow.db"
 atexit.register(shutil.rmtree, DEFAULT_STORE.parent, True)
 tracking.configure_environment(default_store=DEFAULT_STORE)  # before MLflow is imported: telemetry off
 
+@pytest.fixture(scope="session", autouse=True)
+def _fresh_kernel_cache() -> None:
+    """numba's cache of qpp.learn refreshed for today's sources before any test calls a kernel directly."""
+    from qpp.learn import cache
+
+    cache.refresh()
+
+
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 """The project's conf/ folder."""
 

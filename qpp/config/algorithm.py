@@ -146,6 +146,14 @@ class TracesConfig:
 
 
 @dataclass
+class CountBonusConfig:
+    enabled: bool = False
+    """X: count-based exploration bonus beta / sqrt(n(s, a)) on each real step's reward (beyond the paper; MBIE-EB)."""
+    beta: float = 0.1
+    """X: gain of the bonus (>= 0)."""
+
+
+@dataclass
 class AlgorithmConfig:
     name: str = "q"
     """Preset name, as typed on the command line (conf/algorithm/<name>.yaml)."""
@@ -164,6 +172,7 @@ class AlgorithmConfig:
     dyna2: Dyna2Config = field(default_factory=Dyna2Config)
     model: ModelConfig = field(default_factory=ModelConfig)
     traces: TracesConfig = field(default_factory=TracesConfig)
+    count_bonus: CountBonusConfig = field(default_factory=CountBonusConfig)
 
 
 

@@ -1,6 +1,6 @@
 """Switches C and S: chains as flat arrays, the SQ update (paper 3.2, Algorithm 3.1) and the share-set (3.3).
 
-A chain is a tuple of states, goal first (``qpp.chains.single_chain_set``). For the kernels, chains are
+A chain is a tuple of states, goal first (``qpp.learn.chains.reference.single_chain_set``). For the kernels, chains are
 stored flat: ``states[offsets[c]:offsets[c+1]]`` is chain c, and ``actions[j]`` is the action that led from
 ``states[j]`` (earlier) to ``states[j-1]`` (later); -1 at each chain's goal.
 
