@@ -4,7 +4,7 @@ minus its training time, with where it goes (metric logging, figures, the rest),
     python benchmarks/pipeline.py [--runs 10] [--algorithm q] [--figures none|all] [--series charted|all]
                                   [--compose sweep|full]
 
-Runs `pipelines.train.run_job` in one process into a temporary SQLite store (as a sweep's job does),
+Runs `qpp.run.run_job` in one process into a temporary SQLite store (as a sweep's job does),
 after one warm-up run. Each job's config is composed as a sweep's launcher composes it (``--compose sweep``:
 qpp's sweeper's `CachingConfigLoader` over Hydra's loader, then the hydra node dropped as Hydra's run_job
 does), or by Hydra's compose API in full (``--compose full``, what a single run costs); targets (issue 17): under 0.15 s per run beyond training (median, q on env1), and
@@ -38,8 +38,8 @@ def main() -> None:
     parser.add_argument("--series", default="charted", choices=("charted", "all"))
     parser.add_argument("--compose", default="sweep", choices=("sweep", "full"))
     args = parser.parse_args()
-    import pipelines.train as pt
     from qpp import plots, tracking
+    from qpp.run import run_job
 
     register_configs()
     spent = {"series": 0.0, "png": 0.0}
@@ -71,7 +71,7 @@ def main() -> None:
                     cfg = compose("config", overrides=[*common, f"seed={i}"])
                 composed = time.perf_counter() - t0
                 spent.update(series=0.0, png=0.0)
-                out = pt.run_job(cfg, output_dir=Path(tmp) / f"job{i}", show_progress=False)
+                out = run_job(cfg, output_dir=Path(tmp) / f"job{i}", show_progress=False)
                 wall = time.perf_counter() - t0
             if i == 0:
                 before = store_size(Path(tmp))
@@ -104,17 +104,16 @@ def sweep_composer():
     (as the launcher does), then without the hydra node (as Hydra's run_job hands it to the task)."""
     import copy
 
-    from hydra._internal.config_loader_impl import ConfigLoaderImpl
-    from hydra._internal.utils import create_config_search_path
     from hydra.types import RunMode
     from omegaconf import open_dict, read_write
 
-    import pipelines.train as pt
+    from pipelines.cli import register_configs
 
-    pt._register_sweeper()
+    register_configs()
     from hydra_plugins.qpp_sweeper import CachingConfigLoader
+    from hydra_plugins.qpp_sweeper._hydra_private import config_loader
 
-    inner = ConfigLoaderImpl(config_search_path=create_config_search_path(str(ROOT / "conf")))
+    inner = config_loader(str(ROOT / "conf"))
     master = inner.load_configuration("config", overrides=["hydra/launcher=joblib"], run_mode=RunMode.MULTIRUN)
     loader = CachingConfigLoader(inner)
 

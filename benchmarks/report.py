@@ -3,7 +3,7 @@ then time ``python -m pipelines.report`` on it.
 
     python benchmarks/report.py [--runs 5000] [--store DIR] [--workers 2] [--real N]
 
-Each synthetic run goes through `pipelines.train`'s own run body (`_execute`: params, config, the metric series
+Each synthetic run goes through the run's own body (`qpp.run.train_and_log`: params, config, the metric series
 and summary in one insert, episodes.csv.gz, q_table.npy) with `qpp.learn.train` replaced by a stand-in: the
 real result of seed 0 of the same preset and map (trained once per worker), its episode count and steps
 jittered by the run's seed. So the store holds what real runs log, row for row, without hours of training.
@@ -63,13 +63,13 @@ def _jitter(result, seed: int):
 
 
 def build(uri: str, todo: list[tuple[str, str, int]]) -> None:
-    """Log the runs `todo` into `uri`, each as `pipelines.train._execute` logs a run (training stood in for)."""
+    """Log the runs `todo` into `uri`, each as `qpp.run.train_and_log` logs a run (training stood in for)."""
     from hydra import compose, initialize_config_dir
 
-    import pipelines.train as pt
     import qpp.learn
     from qpp import tracking
     from qpp.config import register_configs
+    from qpp.run import TrackedRun, prepare, train_and_log
 
     real_train = qpp.learn.train
     real: dict[tuple, object] = {}
@@ -93,11 +93,10 @@ def build(uri: str, todo: list[tuple[str, str, int]]) -> None:
         cfg = composed[experiment, preset].copy()
         cfg.seed = seed
         current["seed"] = seed
-        plan = pt.prepare(cfg)
+        plan = prepare(cfg)
         experiment_id = tracking.ensure_experiment(uri, plan.experiment)
         run = c.create_run(experiment_id, run_name=plan.run_name, tags=plan.tags)
-        pt._execute(c, run.info.run_id, cfg, plan, None, [f"seed={seed}"], False, 0,
-                    artifact_uri=run.info.artifact_uri)
+        train_and_log(TrackedRun(c, run.info.run_id, run.info.artifact_uri, None, {}), cfg, plan, [f"seed={seed}"])
         c.set_terminated(run.info.run_id, "FINISHED")
 
 

@@ -35,6 +35,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from pipelines import cli as shell
+from qpp.errors import QppError
+
 DEFAULT_PORT = 5001
 """The MLflow server's port (``make mlflow-server``'s SQLite server keeps 5000)."""
 
@@ -48,7 +51,7 @@ USER = "qpp"
 """The cluster's superuser, owner of the ``mlflow`` database."""
 
 
-class ServerError(RuntimeError):
+class ServerError(QppError, RuntimeError):
     """The server cannot be started or stopped: one line for the user."""
 
 
@@ -277,6 +280,13 @@ def stop(root: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m pipelines.pg_server``: `command`, a ServerError one ``error:`` line and exit status 2
+    (`pipelines.cli.run`)."""
+    return shell.run(lambda: command(argv))
+
+
+def command(argv: list[str] | None = None) -> int:
+    """Start, stop or report the servers of a folder; the exit status."""
     parser = argparse.ArgumentParser(prog="python -m pipelines.pg_server", description=__doc__.splitlines()[0])
     parser.add_argument("command", choices=("start", "stop", "status"))
     parser.add_argument("--dir", type=Path, default=None, help="server folder (default: <project root>/pgserver)")
@@ -289,25 +299,21 @@ def main(argv: list[str] | None = None) -> int:
     from qpp.tracking import project_root
 
     root = args.dir if args.dir is not None else project_root() / "pgserver"
-    try:
-        if args.command == "start":
-            uri = start(root, args.port, args.pg_port, args.workers, args.host)
-            default = args.port == DEFAULT_PORT and args.host == "127.0.0.1"
-            print(f"MLflow tracking server on PostgreSQL: {uri} (folder {root.absolute()}); run with "
-                  f"tracking=postgres{'' if default else f' tracking.uri={uri}'}")
-        elif args.command == "stop":
-            stop(root)
-            print(f"stopped the servers of {root.absolute()}")
-        else:
-            state = Layout(root.absolute()).read_state()
-            up = bool(state) and _healthy(int(state.get("port", -1)), state.get("host", "127.0.0.1"))
-            print(f"http://{state['host']}:{state['port']}" if up else "not running")
-            return 0 if up else 1
-    except ServerError as e:
-        sys.stderr.write(f"error: {' '.join(str(e).split())}\n")
-        return 2
+    if args.command == "start":
+        uri = start(root, args.port, args.pg_port, args.workers, args.host)
+        default = args.port == DEFAULT_PORT and args.host == "127.0.0.1"
+        print(f"MLflow tracking server on PostgreSQL: {uri} (folder {root.absolute()}); run with "
+              f"tracking=postgres{'' if default else f' tracking.uri={uri}'}")
+    elif args.command == "stop":
+        stop(root)
+        print(f"stopped the servers of {root.absolute()}")
+    else:
+        state = Layout(root.absolute()).read_state()
+        up = bool(state) and _healthy(int(state.get("port", -1)), state.get("host", "127.0.0.1"))
+        print(f"http://{state['host']}:{state['port']}" if up else "not running")
+        return 0 if up else 1
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    shell.main_block(main)

@@ -14,28 +14,15 @@ unwritable output folder, a bad override) into one ``error: ...`` line and exit 
 
 from __future__ import annotations
 
-import os
+import shlex
+import shutil
+from pathlib import Path
 
-os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, ListConfig
 
-import shlex  # noqa: E402
-import shutil  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import hydra  # noqa: E402
-from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from omegaconf import DictConfig, ListConfig  # noqa: E402
-from omegaconf.errors import OmegaConfBaseException  # noqa: E402
-
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-"""The project's conf/ folder, absolute (as in pipelines.train: a module-relative "../conf" would be looked up
-as a Python package when the task function is imported as pipelines.report)."""
-
-
-def _say(message: str) -> None:
-    sys.stderr.write(message.rstrip("\n") + "\n")
-    sys.stderr.flush()
+from pipelines import cli as shell
 
 
 def _experiments(value) -> list[str] | None:
@@ -46,10 +33,12 @@ def _experiments(value) -> list[str] | None:
     return [v for v in str(value).replace(",", " ").split() if v]
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="report")
+@hydra.main(version_base="1.3", config_path=shell.config_path(), config_name="report")
 def main(cfg: DictConfig) -> None:
     """Hydra task function: one `build_report` call; a ReportError is one line and exit status 2."""
     from qpp import tracking
+    from qpp.console import say
+    from qpp.errors import QppError
     from qpp.report import ReportError, build_report
 
     hc = HydraConfig.get()
@@ -61,51 +50,23 @@ def main(cfg: DictConfig) -> None:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
                               seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh)
-    except (ReportError, tracking.TrackingError) as e:
-        _say(f"error: {e}")
+    except (ReportError, QppError) as e:
         if fresh:
             shutil.rmtree(out, ignore_errors=True)  # no half-made report folder
-        sys.exit(2)
+        shell.exit_user_error(e)
     for line in report.refusals:
-        _say(f"refused: {line}")
+        say(f"refused: {line}")
     missing = f"; partial, missing or incomplete: {', '.join(report.missing)}" if report.missing else ""
-    _say(f"report: {report.path} ({len(report.figures)} figures, {len(report.tables)} tables{missing})")
+    say(f"report: {report.path} ({len(report.figures)} figures, {len(report.tables)} tables{missing})")
 
 
 def cli() -> int:
     """``python -m pipelines.report``: Hydra's main, with user mistakes as one line and exit status 2."""
-    from hydra.errors import ConfigCompositionException, OverrideParseException
-
-    from qpp import tracking
-
-    sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
-    user_full_error = os.environ.get("HYDRA_FULL_ERROR")
-    if user_full_error is None:
-        os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line
-    try:
-        main()
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    except KeyboardInterrupt:
-        _say("error: interrupted")
-        return 130
-    except (ConfigCompositionException, OverrideParseException, OmegaConfBaseException) as e:
-        if user_full_error is not None:
-            raise
-        lines = [line.strip() for line in str(e).strip().splitlines() if line.strip()]
-        _say("error: " + (" ".join(lines) or type(e).__name__)[:2000])
-        return 2
-    finally:
-        if user_full_error is None:
-            os.environ.pop("HYDRA_FULL_ERROR", None)
-    return 0
+    shell.take_credentials()
+    return shell.run(main, hydra_message=shell.plain_hydra_message)
 
 
 if __name__ == "__main__":
     from pipelines.report import cli as _cli
 
-    code = _cli()
-    import gc
-
-    gc.freeze()  # exiting: the interpreter's shutdown then skips a cyclic-GC walk over every library (~0.5 s)
-    sys.exit(code)
+    shell.main_block(_cli)

@@ -21,7 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from pipelines import cli as shell
+
+ROOT = shell.checkout_root()
+"""The checkout the sweeps run in (its outputs/ and reports/); None for an installed qpp: the current folder."""
 TABLES = ["table1", "table2", "table3", "table4"]
 STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
          "beyond", "beyond_env1", "beyond_random", "generalisation"]
@@ -63,7 +66,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace the report even if it would lose sections")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
     args = parser.parse_args(argv)
-    os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 
     launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     timings: list[tuple[str, float, int]] = []
@@ -72,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.all and args.experiments:
         parser.error("--all and --experiments exclude each other")
     names = STUDY if args.all else (args.experiments or TABLES)
-    names = [n for n in names if (ROOT / "conf" / "experiment" / f"{n}.yaml").is_file() or not args.all]
+    conf = shell.conf_dir()
+    names = [n for n in names if (conf / "experiment" / f"{n}.yaml").is_file() or not args.all]
     for name in names:
         t0 = time.perf_counter()
         code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher, *args.overrides])
@@ -93,4 +96,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    shell.main_block(lambda: shell.run(main))

@@ -42,6 +42,9 @@ from dataclasses import dataclass  # noqa: E402
 from typing import Any  # noqa: E402
 from urllib.parse import quote  # noqa: E402
 
+from pipelines import cli as shell  # noqa: E402
+from qpp.errors import QppError  # noqa: E402
+
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 5000
 
@@ -79,7 +82,7 @@ EXPERIMENT_NOTES = {
 """Headlines of the experiments that are not paper tables (a paper table's comes from qpp.report.paper)."""
 
 
-class UIError(RuntimeError):
+class UIError(QppError, RuntimeError):
     """A user's mistake (busy port, unusable store): one ``error:`` line, exit status 2."""
 
 
@@ -285,11 +288,6 @@ def server_command(uri: str, host: str, port: int, workers: int = 1) -> list[str
             "--workers", str(workers)]
 
 
-def _say(message: str) -> None:
-    sys.stderr.write(message.rstrip("\n") + "\n")
-    sys.stderr.flush()
-
-
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m pipelines.ui", description=__doc__.splitlines()[0])
     p.add_argument("--host", default=DEFAULT_HOST, help=f"address to bind (default {DEFAULT_HOST}, this machine only)")
@@ -301,6 +299,12 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m pipelines.ui``: `serve`, a user's mistake one ``error:`` line and exit status 2
+    (`pipelines.cli.run`)."""
+    return shell.run(lambda: serve(argv))
+
+
+def serve(argv: Sequence[str] | None = None) -> int:
     """Prepare the store, print one URL per experiment, then run the MLflow UI server in this process (exec)."""
     args = parse_args(argv)
     from qpp import tracking
@@ -323,14 +327,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             prepared = []
         else:
             prepared = prepare_store(uri, base)
-    except (UIError, tracking.TrackingError) as e:
-        _say(f"error: {e}")
-        return 2
+    except QppError:
+        raise  # one line, exit 2 (pipelines.cli.run)
     except Exception as e:  # noqa: BLE001 - a store MLflow cannot open (locked, foreign, newer schema)
         from qpp.tracking import _store_message
 
-        _say(f"error: tracking store {uri}: {_store_message(e)}")
-        return 2
+        raise UIError(f"tracking store {uri}: {_store_message(e)}") from None
     if not prepared:
         print(f"no experiments in {uri} yet (make reproduce, or python -m pipelines.train ...); UI at {base}")
     else:
@@ -348,4 +350,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    shell.main_block(main)

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from conftest import all_runs, compose_config, free_port, run_pipeline, start_mlflow_server, stop_mlflow_server
-from pipelines.train import check_job, prepare
+from qpp.run import check_config, prepare
 from qpp import tracking
 from qpp.config import ConfigError
 
@@ -61,7 +61,7 @@ def test_episodes_and_steps_beyond_memory_or_int64_are_refused(override, key):
     # the bounds themselves pass
     from qpp.config import MAX_EPISODES, MAX_STEPS
 
-    check_job(compose_config([f"train.max_episodes={MAX_EPISODES}", f"train.max_steps={MAX_STEPS}"]))
+    check_config(compose_config([f"train.max_episodes={MAX_EPISODES}", f"train.max_steps={MAX_STEPS}"]))
 
 
 def test_absurd_episodes_on_the_command_line_are_one_line_exit_2_and_no_run(tmp_path):
@@ -260,18 +260,18 @@ def test_a_stale_running_run_is_killed_and_a_live_one_on_a_server_is_waited_for(
 
 def test_a_run_ended_by_another_process_is_never_set_back_to_finished(compose, tmp_store, tmp_path, monkeypatch):
     """If another process marks a run KILLED while it trains, the run stays KILLED and the outcome says so."""
-    import pipelines.train as T
+    import qpp.run.job as J
 
-    real = T._execute
+    real = J.train_and_log
 
-    def execute(client, run_id, *a, **k):
-        summary = real(client, run_id, *a, **k)
-        client.set_terminated(run_id, "KILLED")  # what an older qpp's restart did to live runs
+    def execute(run, *a, **k):
+        summary = real(run, *a, **k)
+        run.client.set_terminated(run.run_id, "KILLED")  # what an older qpp's restart did to live runs
         return summary
 
-    monkeypatch.setattr(T, "_execute", execute)
+    monkeypatch.setattr(J, "train_and_log", execute)
     cfg = compose(["train.max_episodes=20", f"tracking.uri={tmp_store}"])
-    outcome = T.run_job(cfg, output_dir=tmp_path / "job")
+    outcome = J.run_job(cfg, output_dir=tmp_path / "job")
     assert outcome["status"] == "KILLED" and "not set FINISHED" in outcome["error"]
     (run,) = all_runs(tmp_store)
     assert run.info.status == "KILLED"
@@ -526,7 +526,7 @@ def test_a_store_locked_by_another_process_for_over_5_s_is_waited_for(compose, t
          "print('locked', flush=True)\ntime.sleep(7)\ncon.execute('COMMIT')\n"], stdout=subprocess.PIPE, text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
-        from pipelines.train import run_job
+        from qpp.run import run_job
 
         t0 = time.monotonic()
         outcome = run_job(compose(["train.max_episodes=20", f"tracking.uri={tmp_store}"]), output_dir=tmp_path / "j")

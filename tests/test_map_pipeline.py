@@ -17,7 +17,7 @@ def _file_map(path, store, *extra):
 def test_an_edited_map_file_is_a_new_run_and_a_moved_one_is_not(tmp_store, tmp_path):
     """Edit a .map file and rerun: a new FINISHED run, not a skip (issue 13 point 5). The same contents under
     another path are the same run (skipped): the key holds the contents, not the path."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     text = (PACKAGED_MAPS / "empty-8-8.map").read_text()
     path = tmp_path / "mine.map"
@@ -36,7 +36,7 @@ def test_an_edited_map_file_is_a_new_run_and_a_moved_one_is_not(tmp_store, tmp_p
 def test_an_edited_scenario_line_is_a_new_run(tmp_store, tmp_path):
     """The scenario line is part of the key: the same start and goal with another stated length is a new run,
     scored (octile, diagonal cost sqrt 2) against the planner's length in both."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     shutil.copyfile(PACKAGED_MAPS / "empty-8-8.map", tmp_path / "e.map")
     scen = tmp_path / "e.map.scen"
@@ -56,7 +56,8 @@ def test_a_copied_map_config_runs_under_its_own_name(tmp_path):
     env1 itself is still env1 (issue 14)."""
     from hydra.core.hydra_config import HydraConfig
 
-    from pipelines.train import _without_hydra, prepare
+    from qpp.run import prepare
+    from qpp.sweep import without_hydra
 
     (tmp_path / "map").mkdir()
     shutil.copyfile(CONF_DIR / "map" / "env1.yaml", tmp_path / "map" / "mine.yaml")
@@ -66,7 +67,7 @@ def test_a_copied_map_config_runs_under_its_own_name(tmp_path):
         full = compose_config([f"map={name}", search], return_hydra_config=True)
         HydraConfig.instance().set_config(full)
         try:
-            return prepare(_without_hydra(full))
+            return prepare(without_hydra(full))
         finally:
             HydraConfig.instance().cfg = None
 
@@ -91,7 +92,7 @@ def test_yaml_mistake_in_a_map_config_is_one_line_exit_2(tmp_path):
 def test_perturbed_and_generated_maps_log_their_metadata(tmp_store):
     """A perturbed map's run logs which cells changed and whether env1's route is blocked (params map.perturb.*,
     tag qpp.map.perturb.blocks_route); a generated map's run logs its family (tag qpp.map_family)."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
     from qpp.mapgen import perturb
     from qpp.maps import load_map
 

@@ -278,10 +278,7 @@ def test_expand_maps_dir_sweeps_the_folder(tmp_path):
     loads the file with its own .scen."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    from pipelines.train import _register_sweeper
-
-    _register_sweeper()
-    from hydra_plugins.qpp_sweeper import expand_maps_dir
+    from qpp.sweep import expand_maps_dir
 
     folder = maps_folder(tmp_path)
     cfg = OmegaConf.create({"maps": {"dir": str(folder)}})
@@ -304,12 +301,8 @@ def test_expand_maps_dir_sweeps_the_folder(tmp_path):
 
 def test_expand_maps_dir_missing_empty_or_without_scen(tmp_path):
     """A missing folder, one without .map files, or a map without its .scen: one line naming maps.dir."""
-    from pipelines.train import _register_sweeper
-
-    _register_sweeper()
-    from hydra_plugins.qpp_sweeper import expand_maps_dir
-
     from qpp.config import ConfigError
+    from qpp.sweep import expand_maps_dir
 
     (tmp_path / "empty").mkdir()
     lonely = tmp_path / "lonely"

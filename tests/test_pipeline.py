@@ -53,7 +53,7 @@ DECLARED_SWEEPS = {
 }
 """What each experiment must sweep (SPEC 6 and the issue), as the lists Hydra expands."""
 
-from pipelines.train import ALWAYS_LOGGED  # noqa: E402
+from qpp.tracking.schema import ALWAYS_LOGGED  # noqa: E402
 
 SERIES = ("steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
           "share_set_size", "share_set_length", "subtargets")
@@ -138,11 +138,11 @@ def declared_sweep(cfg) -> dict:
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_every_experiment_composes_validates_and_declares_its_sweep(name):
     """Each experiment composes, its first job validates, and hydra.sweeper.params is the declared sweep."""
-    from pipelines.train import prepare
+    from qpp.run import prepare
 
     cfg = compose_config([f"experiment={name}"], return_hydra_config=True)
     assert cfg.experiment.name == name
-    assert cfg.hydra.callbacks.qpp._target_ == "pipelines.train.SweepCallback"
+    assert cfg.hydra.callbacks.qpp._target_ == "qpp.sweep.SweepCallback"
     swept = declared_sweep(cfg)
     assert "seed" in swept and "algorithm" in swept
     if name in DECLARED_SWEEPS:
@@ -164,7 +164,7 @@ def test_experiment_file_starts_with_package_then_its_command(name):
 def test_sweep_sizes_count_config_and_command_line():
     """The sweep sizes: 100 runs per paper table, 1100 ladder and 1000 leave-one-out (50 seeds on two maps), 900
     readings, 250 baselines."""
-    from pipelines.train import count_jobs
+    from qpp.sweep import count_jobs
 
     sizes = {n: count_jobs(compose_config([f"experiment={n}"], return_hydra_config=True)) for n in DECLARED_SWEEPS}
     assert sizes == {"table1": 100, "table2": 100, "table3": 100, "table4": 100, "ablation_ladder": 1100,
@@ -193,7 +193,7 @@ def test_run_key_ignores_where_a_run_is_logged():
 
 def test_run_job_logs_one_finished_run_and_job_files(compose, tmp_store, tmp_path):
     """run_job trains, logs one FINISHED run and writes summary.json and episodes.csv in the job folder."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     cfg = compose(["algorithm=q", "seed=4", f"tracking.uri={tmp_store}"])
     outcome = run_job(cfg, output_dir=tmp_path / "job", show_progress=False)
@@ -214,20 +214,21 @@ def test_first_run_of_a_process_freezes_the_heap_once(compose, tmp_store, tmp_pa
     later runs freeze nothing more, so no run's garbage is kept."""
     import gc
 
-    import pipelines.train as pt
+    import qpp.run.job
+    from qpp.run import run_job
 
     gc.unfreeze()
-    monkeypatch.setattr(pt, "_heap_frozen", False)
-    pt.run_job(compose(["seed=8", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
+    monkeypatch.setattr(qpp.run.job, "_heap_frozen", False)
+    run_job(compose(["seed=8", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
     frozen = gc.get_freeze_count()
     assert frozen > 100_000  # Hydra, MLflow, SQLAlchemy, numba: hundreds of thousands of objects
-    pt.run_job(compose(["seed=9", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
+    run_job(compose(["seed=9", "train.max_episodes=20", f"tracking.uri={tmp_store}"]), show_progress=False)
     assert gc.get_freeze_count() <= frozen  # frozen objects still die by reference count
 
 
 def test_second_run_skips_and_rerun_supersedes(compose, tmp_store, tmp_path):
     """The same config again logs nothing (SKIPPED); rerun=true logs a new run and tags the old superseded."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     overrides = ["algorithm=q", "seed=5", "train.max_episodes=30", f"tracking.uri={tmp_store}"]
     first = run_job(compose(overrides), output_dir=tmp_path / "a", show_progress=False)
@@ -243,7 +244,7 @@ def test_second_run_skips_and_rerun_supersedes(compose, tmp_store, tmp_path):
 def test_failing_run_ends_failed_with_its_error(compose, tmp_store, tmp_path, monkeypatch):
     """An exception during training ends the run FAILED with the error as tag qpp.error, and is re-raised."""
     import qpp.learn
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     def boom(*args, **kwargs):
         raise RuntimeError("kernel exploded")
@@ -259,7 +260,7 @@ def test_failing_run_ends_failed_with_its_error(compose, tmp_store, tmp_path, mo
 def test_interrupted_run_ends_killed(compose, tmp_store, tmp_path, monkeypatch):
     """Ctrl-C during training ends the run KILLED (never RUNNING or FINISHED), tagged qpp.error."""
     import qpp.learn
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
@@ -273,7 +274,7 @@ def test_interrupted_run_ends_killed(compose, tmp_store, tmp_path, monkeypatch):
 
 def test_restart_marks_a_leftover_running_run_killed(compose, tmp_store, tmp_path):
     """A RUNNING run left with the same run key (a killed sweep) is marked KILLED when the key starts again."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     cfg = compose(["seed=8", "train.max_episodes=20", f"tracking.uri={tmp_store}"])
     eid = tracking.ensure_experiment(tmp_store, "default")
@@ -286,7 +287,7 @@ def test_restart_marks_a_leftover_running_run_killed(compose, tmp_store, tmp_pat
 
 def test_invalid_config_raises_before_any_run(compose, tmp_store, tmp_path):
     """A range error is a ConfigError raised before the store is touched: no run, no job files."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
     from qpp.config import ConfigError
 
     with pytest.raises(ConfigError, match="algorithm.gamma"):
@@ -296,7 +297,7 @@ def test_invalid_config_raises_before_any_run(compose, tmp_store, tmp_path):
 
 def test_transfer_run_logs_both_phases_and_scores_the_second(compose, tmp_store, tmp_path):
     """table4: the run's episodes_to_convergence is env2's after env1's Q table; phase 1 is logged as source/."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
     from qpp.learn import train
 
     cfg = compose(["experiment=table4", "algorithm=q", "seed=1", f"tracking.uri={tmp_store}", "tracking.figures=all"])
@@ -397,7 +398,7 @@ def test_tiny_sweep_series_are_steps_and_greedy_path_ends(tiny_sweep):
 def test_series_all_logs_every_record_and_figures_all_draws_the_path(compose, tmp_store, tmp_path):
     """tracking.series=all logs every train/ series at every episode, as the episode records have them (a series
     zero throughout is left out unless always logged); tracking.figures=all adds path.png and q_values.png."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     cfg = compose(["algorithm=sspfq", "seed=2", "train.max_episodes=40", f"tracking.uri={tmp_store}",
                    "tracking.series=all", "tracking.figures=all"])
@@ -423,7 +424,7 @@ def test_series_all_logs_every_record_and_figures_all_draws_the_path(compose, tm
 def test_run_ends_keep_what_rebuilds_the_series(values):
     """run_ends keeps the first and last entry of each stretch of equal values (NaN equal to NaN): carrying
     each kept value forward rebuilds the series, and no entry strictly inside a stretch is kept."""
-    from pipelines.train import run_ends
+    from qpp.run import run_ends
 
     keep = run_ends(values)
     assert len(keep) == len(values)
@@ -536,6 +537,65 @@ def test_joblib_sweep_equals_serial(tiny_sweep, tmp_path):
         hp = [(m.step, m.value) for m in c_p.get_metric_history(p.info.run_id, "train/steps")]
         assert sorted(hs) == sorted(hp)
         assert episodes_text(artifact_dir(s)) == episodes_text(artifact_dir(p))
+
+
+# --------------------------------------------------------------------------------------------------
+# checks, store and experiment: once per run
+
+COUNTING = """
+import atexit, collections, sys
+import qpp.config, qpp.tracking
+calls = collections.Counter()
+def counted(name, real, inside=None):
+    def wrapper(*a, **k):
+        caller = sys._getframe(1).f_globals.get("__name__", "")
+        if inside is None or caller.startswith(inside):
+            calls[name] += 1
+        return real(*a, **k)
+    return wrapper
+qpp.config.check_ranges = counted("check_ranges", qpp.config.check_ranges)
+qpp.tracking.ensure_experiment = counted("ensure_experiment", qpp.tracking.ensure_experiment)
+qpp.tracking.resolve_uri = counted("resolve_uri", qpp.tracking.resolve_uri, inside=("qpp.run", "qpp.sweep"))
+atexit.register(lambda: sys.stderr.write(f"calls: {dict(sorted(calls.items()))}\\n"))
+from pipelines.train import cli
+sys.exit(cli())
+"""
+
+
+def _calls(proc) -> dict:
+    import ast
+
+    (line,) = [line for line in proc.stderr.splitlines() if line.startswith("calls: ")]
+    return ast.literal_eval(line.removeprefix("calls: "))
+
+
+def test_a_run_is_checked_and_its_experiment_opened_once(tmp_path):
+    """A single run: its ranges are checked once, its tracking URI resolved once and its experiment ensured once
+    (the callback prepares the run before Hydra makes its folder; the job reuses that)."""
+    proc = run_pipeline(["train.max_episodes=20", f"tracking.uri=sqlite:///{tmp_path}/s.db",
+                         f"hydra.run.dir={tmp_path}/run"], cwd=tmp_path, code=COUNTING)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert _calls(proc) == {"check_ranges": 1, "ensure_experiment": 1, "resolve_uri": 1}
+
+
+def test_each_job_of_a_sweep_is_checked_once(tmp_path):
+    """A sweep of two jobs: qpp's sweeper checks each job once before the first starts, and the jobs do not check
+    again; the sweep resolves its URI and ensures its experiment once, and each job once more for its run."""
+    proc = run_pipeline(["-m", *TINY, "train.max_episodes=20", f"tracking.uri=sqlite:///{tmp_path}/s.db",
+                         f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path, code=COUNTING)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert _calls(proc) == {"check_ranges": 2, "ensure_experiment": 3, "resolve_uri": 3}
+
+
+def test_importing_the_entry_points_registers_nothing():
+    """`import pipelines.train` (and the other entry points) has no side effect: no config schema is registered
+    with Hydra until the command runs."""
+    code = ("import pipelines.train, pipelines.report, pipelines.reproduce, pipelines.ui, pipelines.pg_server\n"
+            "from hydra.core.config_store import ConfigStore\n"
+            "assert not {'base_config.yaml', 'algorithm', 'map'} & set(ConfigStore.instance().repo), "
+            "sorted(ConfigStore.instance().repo)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -707,7 +767,7 @@ def test_sweep_into_a_real_mlflow_server(tmp_path):
 
 def test_an_interrupt_wrapped_by_a_kernel_call_is_still_an_interrupt():
     """SIGTERM inside a numba kernel surfaces as a SystemError whose context is Terminated: it counts as one."""
-    from pipelines.train import Terminated, _interrupted
+    from qpp.run import Terminated, interrupt_behind
 
     try:
         try:
@@ -715,7 +775,7 @@ def test_an_interrupt_wrapped_by_a_kernel_call_is_still_an_interrupt():
         except Terminated:
             raise SystemError("CPUDispatcher(<function k>) returned a result with an exception set")
     except SystemError as wrapped:
-        assert isinstance(_interrupted(wrapped), Terminated)
-    assert _interrupted(RuntimeError("plain failure")) is None
+        assert isinstance(interrupt_behind(wrapped), Terminated)
+    assert interrupt_behind(RuntimeError("plain failure")) is None
     plain = KeyboardInterrupt()
-    assert _interrupted(plain) is plain
+    assert interrupt_behind(plain) is plain

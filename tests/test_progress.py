@@ -10,7 +10,8 @@ import time
 
 import pytest
 
-import pipelines.train as train
+import qpp.run as run
+import qpp.sweep as sweep
 
 
 def test_compiling_line_comes_before_a_cold_compile_only(monkeypatch, capsys):
@@ -21,14 +22,14 @@ def test_compiling_line_comes_before_a_cold_compile_only(monkeypatch, capsys):
     monkeypatch.setattr(loop, "_WARM", False)
     monkeypatch.setattr(qpp.learn, "warmup", lambda: calls.append(capsys.readouterr().err))
     monkeypatch.setattr(qpp.learn, "kernels_cached", lambda: False)
-    train.warm_kernels()
+    run.warm_kernels()
     assert calls == ["compiling kernels (first run only, ~20 s)\n"]  # said before warmup starts
     monkeypatch.setattr(qpp.learn, "kernels_cached", lambda: True)
-    train.warm_kernels()
+    run.warm_kernels()
     assert calls[1] == ""  # a warm cache: loaded, nothing said
     monkeypatch.setattr(qpp.learn, "kernels_cached", lambda: False)
     monkeypatch.setattr(loop, "_WARM", True)  # already compiled in this process
-    train.warm_kernels()
+    run.warm_kernels()
     assert calls[2] == ""
 
 
@@ -40,22 +41,22 @@ def test_compiling_line_comes_before_a_cold_compile_only(monkeypatch, capsys):
     ({"FINISHED": 5}, 5, None, 59.4, "qpp sweep: 5/? jobs done (5 run, 0 skipped, 0 failed), 59 s so far"),
 ])
 def test_progress_line(counts, done, total, elapsed, line):
-    assert train.progress_line(counts, done, total, elapsed) == line
+    assert sweep.progress_line(counts, done, total, elapsed) == line
 
 
 def test_sweep_progress_without_a_terminal_prints_lines_as_jobs_finish(tmp_path, capsys):
     """The poller reads the jobs' markers (what serial and joblib jobs alike leave) and says k/N."""
-    state = train._SweepState()
+    state = sweep.SweepState()
     state.start(tmp_path, 4, show=False)
     try:
         for num, status in enumerate(("FINISHED", "SKIPPED")):
-            train._write_marker(tmp_path, num, {"status": status, "job": num})
+            sweep.write_marker(tmp_path, num, {"status": status, "job": num})
             deadline = time.monotonic() + 20
             while f"{num + 1}/4 jobs done" not in capsys.readouterr().err:
                 assert time.monotonic() < deadline, "no progress line"
                 time.sleep(0.2)
         err = ""
-        train._write_marker(tmp_path, 2, {"status": "FAILED", "job": 2})
+        sweep.write_marker(tmp_path, 2, {"status": "FAILED", "job": 2})
         deadline = time.monotonic() + 20
         while "3/4" not in err:
             err += capsys.readouterr().err
@@ -64,21 +65,21 @@ def test_sweep_progress_without_a_terminal_prints_lines_as_jobs_finish(tmp_path,
         assert "qpp sweep: 3/4 jobs done (1 run, 1 skipped, 1 failed)" in err and "ETA" in err
     finally:
         state.stop()
-    assert json.loads((tmp_path / train.MARKERS / "2.json").read_text())["status"] == "FAILED"
+    assert json.loads((tmp_path / sweep.MARKERS / "2.json").read_text())["status"] == "FAILED"
 
 
 def test_launcher_info_lines_are_hidden_and_warnings_kept(caplog):
-    logger = logging.getLogger(train.LAUNCHER_LOGGERS[0])
+    logger = logging.getLogger(sweep.LAUNCHER_LOGGERS[0])
     try:
-        train._quiet_launchers(True)
+        sweep.quiet_launchers(True)
         with caplog.at_level(logging.INFO, logger=logger.name):
             logger.info("Launching 2 jobs locally")
             logger.warning("a real warning")
         assert [r.getMessage() for r in caplog.records] == ["a real warning"]
         caplog.clear()
-        train._quiet_launchers(False)  # -v
+        sweep.quiet_launchers(False)  # -v
         with caplog.at_level(logging.INFO, logger=logger.name):
             logger.info("Launching 2 jobs locally")
         assert [r.getMessage() for r in caplog.records] == ["Launching 2 jobs locally"]
     finally:
-        train._quiet_launchers(False)
+        sweep.quiet_launchers(False)

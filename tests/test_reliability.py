@@ -198,7 +198,7 @@ def test_sweep_into_a_known_experiment_of_a_store_turned_readonly_stops_before_a
 
 def test_run_job_in_a_readonly_output_folder_raises_output_error_and_logs_no_run(readonly_dir, compose, tmp_store):
     """run_job with its output folder read-only raises OutputError naming it before any MLflow run exists."""
-    from pipelines.train import OutputError, run_job
+    from qpp.run import OutputError, run_job
 
     with pytest.raises(OutputError, match=re.escape(str(readonly_dir / "job"))):
         run_job(compose(["seed=0", "train.max_episodes=20", f"tracking.uri={tmp_store}"]),
@@ -301,7 +301,7 @@ def test_sweep_folder_filling_up_stops_with_one_line_a_summary_and_a_consistent_
                          ids=lambda o: " ".join(o))
 def test_unsafe_name_is_refused_before_any_run(overrides, compose):
     """A map, preset or experiment name that is not a safe file-name part is a ConfigError naming its key."""
-    from pipelines.train import prepare
+    from qpp.run import prepare
     from qpp.config import ConfigError
 
     key = overrides[-1].split("=")[0]
@@ -311,7 +311,7 @@ def test_unsafe_name_is_refused_before_any_run(overrides, compose):
 
 def test_every_shipped_name_is_a_safe_name():
     """Every name in conf/ (presets, ablation members, maps, experiments) passes the folder-name check."""
-    from pipelines.train import check_name
+    from qpp.run import check_name
 
     names = [m.group(1) for p in CONF_DIR.rglob("*.yaml")
              for m in re.finditer(r"^\s*name: *([^\s#]+)", p.read_text(), re.M) if m.group(1) != "null"]
@@ -345,7 +345,7 @@ def test_odd_map_file_name_runs_and_is_escaped_in_the_report(tmp_path, tmp_store
     """A Moving AI file named 'a b|c*<x>.map' runs (the stem is its name) and the report escapes it in its table."""
     from qpp.maps import PACKAGED_MAPS
     from qpp.report import build_report
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     odd = tmp_path / "a b|c*<x>.map"
     shutil.copyfile(PACKAGED_MAPS / "empty-8-8.map", odd)

@@ -1,6 +1,6 @@
 """The report stage: tables equal the logged runs, censored and failed runs handled, figures, clear errors.
 
-A module fixture fills a temporary MLflow store with small real runs (`pipelines.train.run_job` on the
+A module fixture fills a temporary MLflow store with small real runs (`qpp.run.run_job` on the
 paper's experiments, ``train.max_episodes`` small enough that some runs censor), adds a FAILED and a
 RUNNING run, and runs ``python -m pipelines.report`` on it once; the tests read that report and recompute
 its numbers with pandas from ``mlflow.search_runs``. Tests of single behaviours (verdicts, escaping,
@@ -159,7 +159,7 @@ def synthetic(experiment: str, episodes: dict[str, list], cap: int = 100, **metr
 @pytest.fixture(scope="module")
 def filled(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
     """A store of small real runs of Tables 1-4 and the ablations, one FAILED and one RUNNING run, and its report."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
     from qpp import tracking
 
     root = tmp_path_factory.mktemp("report")
@@ -525,7 +525,7 @@ def test_scaling_slopes_are_loglog_least_squares_fits(tmp_path):
 @pytest.mark.slow
 def test_movingai_and_scaling_sections_from_real_runs(tmp_path):
     """Real Moving AI and random-map runs give the movingai table, the scaling slopes and both scaling figures."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     uri = "sqlite:///" + str(tmp_path / "mlflow.db")
     for preset in ("q", "ssq"):

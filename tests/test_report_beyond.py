@@ -65,7 +65,7 @@ def test_beyond_section_without_runs_says_how_to_run_it(tmp_path):
 @pytest.mark.slow
 def test_beyond_section_from_a_tiny_real_store(tmp_path):
     """Real runs (env1, a Moving AI scenario, a random map) in a store give the section, its verdicts and figure."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     uri = "sqlite:///" + str(tmp_path / "mlflow.db")
     jobs = (("beyond_env1", ["map=env1"]),

@@ -77,7 +77,7 @@ def test_the_committed_report_without_a_marker_is_owned_and_kept_from_a_partial_
 
 
 def test_the_cli_writes_a_folder_of_its_own_by_default_and_refuses_report_out_dot(tmp_path):
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     uri = f"sqlite:///{tmp_path}/mlflow.db"
     cfg = compose_config(["experiment=table1", "algorithm=q", "seed=0", "train.max_episodes=20", f"tracking.uri={uri}"])

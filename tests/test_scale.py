@@ -18,7 +18,7 @@ def small_store(tmp_path_factory):
     experiment without runs, and a deleted experiment with a run: what the bulk reader must leave out or keep."""
     from conftest import compose_config
 
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     tmp = tmp_path_factory.mktemp("bulk")
     uri = f"sqlite:///{tmp}/mlflow.db"

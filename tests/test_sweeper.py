@@ -69,7 +69,7 @@ def _counting(loader, calls):
 
 @pytest.mark.parametrize("name", list(BATCHES))
 def test_qpp_check_refuses_what_hydras_refuses_with_the_same_error(hydra_loader, name):
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper
     from hydra_plugins.qpp_sweeper import validate_batch
 
     loader, master = hydra_loader
@@ -160,7 +160,7 @@ def test_unknown_key_message_suggests_the_closest_schema_key():
 ], ids=["range", "map moves", "train", "typo", "map file"])
 def test_qpp_check_refuses_a_range_or_map_error_in_any_job(hydra_loader, batch, job, where):
     """Jobs Hydra's check lets through (types are right) but qpp's checks refuse: the error names the job."""
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper
     from hydra_plugins.qpp_sweeper import job_check, validate_batch
 
     from qpp.config import ConfigError
@@ -245,3 +245,42 @@ def test_caching_loader_pickles_for_workers(hydra_loader):
     assert cfg.seed == 7 and cfg.algorithm.name == "sspfq"
     assert OmegaConf.to_container(cfg) == OmegaConf.to_container(
         loader.load_sweep_config(master_config=master, sweep_overrides=["algorithm=sspfq", "seed=7"]))
+
+
+def test_hydra_private_internals_are_where_qpp_looks():
+    """Every Hydra internal that qpp uses is where `_hydra_private` finds it (this fails when Hydra moves one;
+    the sweeper would then fall back to composing every job in full), and no other module of the project
+    imports Hydra's internals."""
+    import re
+
+    from hydra.plugins.sweeper import Sweeper
+
+    from hydra_plugins.qpp_sweeper import _hydra_private as private
+
+    assert private.apply_overrides is not None and private.overrides_dirname is not None
+    assert issubclass(private.BasicSweeper, Sweeper)
+    loader = private.config_loader(str(CONF_DIR))
+    assert loader.repository.group_exists("algorithm")
+    root = CONF_DIR.parent
+    users = sorted(str(p.relative_to(root)) for d in ("qpp", "pipelines", "benchmarks", "tests")
+                   for p in (root / d).rglob("*.py")
+                   if re.search(r"^\s*(from|import) hydra\._internal", p.read_text(), re.M))
+    assert users == ["pipelines/hydra_plugins/qpp_sweeper/_hydra_private.py"]
+
+
+def test_without_hydras_override_code_every_job_is_composed_in_full(hydra_loader, monkeypatch):
+    """The fallback of `_hydra_private`: with Hydra's override code gone, the check composes every job in full
+    and still refuses exactly what Hydra refuses."""
+    from hydra_plugins import qpp_sweeper
+    from hydra_plugins.qpp_sweeper import validate_batch
+    from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper
+
+    monkeypatch.setattr(qpp_sweeper, "apply_overrides", None)
+    loader, master = hydra_loader
+    calls: list = []
+    validate_batch(_counting(loader, calls), master, GOOD)
+    assert calls == GOOD
+    batch = BATCHES["bad type under a preset"]
+    hydra_sweeper = SimpleNamespace(hydra_context=SimpleNamespace(config_loader=loader), config=master)
+    theirs = _outcome(lambda b: BasicSweeper.validate_batch_is_legal(hydra_sweeper, b), batch)
+    assert theirs is not None and _outcome(lambda b: validate_batch(loader, master, b), batch) == theirs

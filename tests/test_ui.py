@@ -147,7 +147,7 @@ def test_default_host_is_localhost_and_the_makefile_passes_host_and_port():
 def ui_server(tmp_path_factory):
     """`python -m pipelines.ui` on a store with 2 presets x 2 seeds of real training runs; (base, urls, uri)."""
     from conftest import compose_config
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     tmp = tmp_path_factory.mktemp("ui")
     uri = "sqlite:///" + str(tmp / "mlflow.db")

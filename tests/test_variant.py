@@ -73,7 +73,7 @@ def test_declared_variants_are_the_experiments_sweep_composed():
 
 
 def test_every_run_is_tagged_with_its_variant(tmp_store):
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     out = run_job(compose_config(["experiment=table1", "algorithm=q", "seed=0", "train.max_episodes=20",
                                   f"tracking.uri={tmp_store}"]), show_progress=False,
@@ -100,7 +100,7 @@ TABLE1 = {"algorithm": "q,q_pathnum", "map": "env1", "seed": "range(0,50)"}
 
 def _job(uri: str, *overrides: str) -> dict:
     """One job as a sweep of experiment=table1 runs it: the overrides as typed, the experiment's declaration."""
-    from pipelines.train import run_job
+    from qpp.run import run_job
 
     typed = ["experiment=table1", *overrides]
     out = run_job(compose_config([*typed, f"tracking.uri={uri}"]), show_progress=False, overrides=typed,

@@ -8,8 +8,9 @@ it for real). `QppSweeper` keeps that guarantee and Hydra's error messages, and 
 * jobs that share their config-group choices (``algorithm=q map=env1``, whatever their ``seed``) are
   composed in full once, for the first such job;
 * every other job's plain value overrides (``seed=7``, ``algorithm.alpha=0.5``) are then applied to that
-  composed config with Hydra's own override code (`ConfigLoaderImpl._apply_overrides_to_config`, what a
-  full compose does last), which type-checks them against the schema and raises the same errors;
+  composed config with Hydra's own override code (``ConfigLoaderImpl._apply_overrides_to_config``, what a
+  full compose does last; `_hydra_private` holds every use of Hydra's internals), which type-checks them
+  against the schema and raises the same errors;
 * a job with anything else (``+key``, ``~key``, ``hydra.*`` keys, package overrides) is composed in full.
 
 The launcher gets the same shortcut for the jobs it runs (`CachingConfigLoader`): each process composes the
@@ -17,16 +18,16 @@ first job of a combination of config-group choices in full and every later one b
 applying the job's own value overrides with Hydra's code (~0.1 s a job less; tested equal to a full compose).
 
 Then every job's composed config goes through qpp's own checks (`job_check`: unknown keys, ranges, names and
-the map, as `pipelines.train.check_config` does in the job), so that a bad value in any job stops the sweep
-before its first job.
+the map, `qpp.run.check_config`), so that a bad value in any job stops the sweep before its first job; the
+jobs then skip those checks (`qpp.sweep.task.sweep_job`): each job's config is checked once.
 
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
 sweeper's, except that a set ``maps.dir`` turns the sweep's maps into the folder's Moving AI files
-(`expand_maps_dir`). Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
+(`qpp.sweep.expand_maps_dir`). Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
 
 The package is a Hydra plugin (``hydra_plugins.qpp_sweeper``): an installed qpp is discovered by Hydra's
 plugin scan; an editable install maps the package in through setuptools' import hook, which Hydra's scan
-does not walk, so `pipelines.train` registers the class itself (`Plugins.register`, idempotent) after the
+does not walk, so `pipelines.cli.register_sweeper` registers the class itself (`Plugins.register`, idempotent) after the
 scan. Import this module only after that scan: it re-executes plugin modules, and a `QppSweeper` made
 from the `BasicSweeper` of before the scan fails in ``super().__init__``.
 """
@@ -38,13 +39,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from omegaconf import DictConfig
 
-__all__ = ["CachingConfigLoader", "MAPS_DIR_KEPT", "QppSweeper", "expand_maps_dir", "job_check", "validate_batch"]
+from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper, apply_overrides, overrides_dirname
 
-MAPS_DIR_KEPT = ("map.moves", "map.diagonal_cost", "map.scen_sample")
-"""Map keys of a sweep that `expand_maps_dir` keeps (every other ``map``/``map.*`` override is replaced)."""
+__all__ = ["CachingConfigLoader", "QppSweeper", "job_check", "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
@@ -63,6 +62,8 @@ class QppSweeper(BasicSweeper):
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
 
     def sweep(self, arguments: list[str]) -> Any:
+        from qpp.sweep import expand_maps_dir
+
         assert self.config is not None
         self._arguments = expand_maps_dir(self.config, super()._parse_config() + list(arguments))
         return super().sweep([])
@@ -90,10 +91,9 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
     """Raise what composing each job of `batch` would raise (Hydra's exception and message), composing
     in full only the first job of each combination of config-group overrides (see the module doc); then
     ``check(job number, overrides, composed config)`` on each job (`job_check`: qpp's own checks)."""
-    from hydra._internal.config_loader_impl import ConfigLoaderImpl
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
-    apply = getattr(ConfigLoaderImpl, "_apply_overrides_to_config", None)
+    apply = apply_overrides
     parser = OverridesParser.create(config_loader=loader)
     groups: dict[str, bool] = {}
 
@@ -118,12 +118,13 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
 
 
 def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
-    """``check(num, overrides, cfg)``: `pipelines.train.check_config` on a job's composed config (ranges, keys,
-    names, the map), raising its error with the job's number and overrides; maps are loaded once per config."""
+    """``check(num, overrides, cfg)``: `qpp.run.check_config` on a job's composed config (ranges, keys, names,
+    the map), raising its error with the job's number and overrides; maps are loaded once per config."""
     from omegaconf import OmegaConf, open_dict, read_write
 
-    from pipelines.train import USER_ERRORS, check_config
+    from qpp.errors import QppError
     from qpp.maps import load_map
+    from qpp.run import check_config
 
     grids: dict[str, Any] = {}
 
@@ -138,59 +139,12 @@ def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
         with read_write(job), open_dict(job):
             job.pop("hydra", None)
         try:
-            check_config(job, maps=cached_map)
-        except USER_ERRORS as e:
+            check_config(job, maps=cached_map, hydra=cfg.hydra if "hydra" in cfg else None)
+        except QppError as e:
             raise type(e)(f"job {num} ({' '.join(overrides)}): {e} (the sweep stopped before its first job)") from None
 
     return check
 
-
-
-def _quote(text: str) -> str:
-    """A Hydra override value quoted (single quotes; backslashes and quotes escaped)."""
-    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
-
-
-def expand_maps_dir(config: Any, arguments: Sequence[str]) -> list[str]:
-    """The sweep's overrides (``key=value`` strings: params, then the command line) for a set ``maps.dir``.
-
-    ``maps.dir=DIR`` replaces every ``map``/``map.*`` override but `MAPS_DIR_KEPT` by ``map=movingai_dir``
-    (conf/map/movingai_dir.yaml) and a ``map.file`` sweep over DIR's ``*.map`` files (sorted by name), each
-    with its ``<file>.scen``; a ``map.pair`` sweep (the generated maps' start-goal pairs) becomes
-    ``map.scen_sample`` over the same values, and without either the sweep takes scen_sample 0..4. Without
-    ``maps.dir`` the arguments are returned unchanged. A missing or empty folder, or a map without its
-    scenario file, is a one-line ConfigError.
-    """
-    from omegaconf import OmegaConf
-
-    from qpp.config import ConfigError
-
-    folder = OmegaConf.select(config, "maps.dir", default=None) if config is not None else None
-    if not folder:
-        return list(arguments)
-    root = Path(str(folder)).expanduser()
-    if not root.is_dir():
-        raise ConfigError(f"config key maps.dir={folder}: no such folder")
-    files = sorted(p for p in root.glob("*.map") if p.is_file())
-    if not files:
-        raise ConfigError(f"config key maps.dir={folder}: no .map files in the folder")
-    for path in files:
-        if not Path(f"{path}.scen").is_file():
-            raise ConfigError(f"config key maps.dir={folder}: {path.name} has no scenario file {path.name}.scen "
-                              "beside it")
-    kept, pair = [], None
-    for arg in arguments:
-        key = arg.split("=", 1)[0].lstrip("+~")
-        if key == "map.pair":
-            pair = arg.split("=", 1)[1]
-        elif key in MAPS_DIR_KEPT or not (key == "map" or key.startswith("map.")):
-            kept.append(arg)
-    if not any(a.split("=", 1)[0] == "map.scen_sample" for a in kept):
-        kept.append(f"map.scen_sample={pair if pair is not None else 'range(0,5)'}")
-    files_arg = ",".join(_quote(str(p.resolve())) for p in files)
-    # an experiment's own map values (a generated map's kind, ...) are merged after the map group: cleared here
-    cleared = [f"map.{k}=null" for k in ("layout", "random", "kind", "perturb")]
-    return ["map=movingai_dir", f"map.file={files_arg}", *cleared, *kept]
 
 
 _COMPOSED: dict[tuple, DictConfig] = {}
@@ -200,7 +154,7 @@ _COMPOSED: dict[tuple, DictConfig] = {}
 class CachingConfigLoader:
     """A Hydra config loader whose `load_sweep_config` composes in full only the first job of each combination of
     config-group overrides (and of value-override keys) in this process; a later job gets a copy of that config
-    with its own value overrides applied by Hydra's `_apply_overrides_to_config` (what a full compose does last),
+    with its own value overrides applied by Hydra's ``_apply_overrides_to_config`` (what a full compose does last),
     its ``hydra.overrides.task`` and ``hydra.job.override_dirname`` set as a full compose sets them. Jobs with
     ``+``/``~``/package or ``hydra.*`` overrides are part of the combination, so they are composed in full.
     Everything else is delegated to the wrapped loader (`inner`). Picklable: launchers send it to workers."""
@@ -214,11 +168,10 @@ class CachingConfigLoader:
         return getattr(self.inner, name)
 
     def load_sweep_config(self, master_config: DictConfig, sweep_overrides: list[str]) -> DictConfig:
-        from hydra._internal.config_loader_impl import ConfigLoaderImpl, get_overrides_dirname
         from hydra.core.override_parser.overrides_parser import OverridesParser
         from omegaconf import OmegaConf, open_dict
 
-        apply = getattr(ConfigLoaderImpl, "_apply_overrides_to_config", None)
+        apply = apply_overrides if overrides_dirname is not None else None
         parser = OverridesParser.create(config_loader=self.inner)
         parsed = parser.parse_overrides(list(sweep_overrides))
         repo = self.inner.repository
@@ -241,7 +194,7 @@ class CachingConfigLoader:
         with open_dict(cfg.hydra):
             cfg.hydra.overrides.task = [o.input_line for o in task]
             dirname = cfg.hydra.job.config.override_dirname
-            cfg.hydra.job.override_dirname = get_overrides_dirname(
+            cfg.hydra.job.override_dirname = overrides_dirname(
                 overrides=task, kv_sep=dirname.kv_sep, item_sep=dirname.item_sep, exclude_keys=dirname.exclude_keys)
         OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg

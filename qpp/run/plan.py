@@ -1,0 +1,157 @@
+"""Preparing a run: everything known about it before training starts (`RunPlan`), and its description.
+
+`prepare` checks the config once (`qpp.run.checks`), resolves the tracking URI once, and computes the run key,
+params and tags; `open_experiment` then makes sure of the MLflow experiment, once per run. Names of tags are
+those of `qpp.tracking.schema`.
+"""
+
+from __future__ import annotations
+
+import getpass
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import DictConfig
+from omegaconf.errors import OmegaConfBaseException
+
+from qpp import tracking, variant
+from qpp.config import ConfigError
+from qpp.console import error_text
+from qpp.maps import Grid
+from qpp.run.checks import check_artifact_root, check_values, load_maps
+from qpp.tracking import schema as S
+
+
+@dataclass
+class RunPlan:
+    """A validated run: everything known before training starts."""
+
+    grid: Grid
+    source: Grid | None
+    """The transfer experiment's first-phase map (None for ordinary runs)."""
+    uri: str
+    """The tracking URI, resolved (absolute)."""
+    experiment: str
+    artifacts: str | None
+    """``tracking.artifacts``: the artifact root of a new experiment (None: beside the store)."""
+    key: str
+    run_name: str
+    params: dict[str, str]
+    tags: dict[str, str]
+    experiment_id: str | None = None
+    """Set by `open_experiment`."""
+
+
+def prepare(cfg: DictConfig, checked: bool = False, hydra: Any = None) -> RunPlan:
+    """The `RunPlan` of `cfg`: its checks (`check_values`, skipped when `checked`: the caller ran them), its maps,
+    the tracking URI (resolved here, once), run key, params and tags; no MLflow call. Raises a QppError.
+    `hydra` is the job's Hydra config (None: the config's own or Hydra's, if any; `qpp.run.checks.load_maps`)."""
+    if not checked:
+        check_values(cfg)
+    grid, source = load_maps(cfg, hydra=hydra)
+    seed = cfg.seed
+    try:
+        uri = tracking.resolve_uri(cfg.tracking.uri)
+        name = tracking.experiment_name(cfg)
+        key = tracking.run_key(cfg)
+        params = tracking.flatten_params(cfg)
+    except OmegaConfBaseException as e:
+        raise ConfigError(error_text(e)) from None
+    if grid.meta:
+        params.update(tracking.flatten_params({"map": dict(grid.meta)}))
+    preset = str(cfg.algorithm.name)
+    commit = tracking.git_commit()
+    tags = {
+        S.PRESET: preset,
+        S.MAP: grid.name,
+        S.EXPERIMENT: experiment_label(cfg),
+        S.SEED: str(seed),
+        S.GIT_COMMIT: commit,
+        S.RUN_KEY: key,
+        S.VERSION: _version(),
+        S.SOURCE_NAME: "pipelines.train",
+        S.SOURCE_TYPE: "LOCAL",
+        S.USER: _user(),
+    }
+    if commit != "unknown":
+        tags[S.SOURCE_COMMIT] = commit.removesuffix("-dirty")
+    if source is not None:
+        tags[S.SOURCE_MAP] = source.name
+    if "family" in grid.meta:
+        tags[S.MAP_FAMILY] = str(grid.meta["family"])
+    if "perturb.blocks_route" in grid.meta:
+        tags[S.BLOCKS_ROUTE] = str(grid.meta["perturb.blocks_route"]).lower()
+    tags[S.VARIANT] = variant.variant_id(params)
+    return RunPlan(grid=grid, source=source, uri=uri, experiment=name, artifacts=cfg.tracking.get("artifacts"),
+                   key=key, run_name=f"{preset}-{grid.name}-s{seed}", params=params, tags=tags)
+
+
+def open_experiment(plan: RunPlan) -> str:
+    """Create (once) the store's schema and the plan's MLflow experiment, check that its artifact folder can be
+    written, and record its id in the plan; the id. A TrackingError or OutputError otherwise."""
+    tracking.configure_environment()
+    location = tracking.artifact_location_for(plan.uri, plan.experiment, plan.artifacts)
+    experiment_id = tracking.ensure_experiment(plan.uri, plan.experiment, location)
+    check_artifact_root(tracking.client(plan.uri), experiment_id)
+    plan.experiment_id = experiment_id
+    return experiment_id
+
+
+def experiment_label(cfg: Any) -> str:
+    """The experiment config's name (tag qpp.experiment), or ``none`` for a run outside any experiment."""
+    experiment = cfg.get("experiment")
+    name = experiment.get("name") if experiment is not None and hasattr(experiment, "get") else None
+    return str(name) if name else "none"
+
+
+def _version() -> str:
+    import qpp
+
+    version = getattr(qpp, "__version__", None)
+    if version is None:  # qpp imported as a namespace package (a stale editable install)
+        from importlib.metadata import PackageNotFoundError, version as dist_version
+
+        try:
+            version = dist_version("qpp")
+        except PackageNotFoundError:
+            version = "unknown"
+    return str(version)
+
+
+def _user() -> str:
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):
+        return "unknown"
+
+
+def switches_on(algorithm: Any) -> list[str]:
+    """The paper's switches (README letters L, B, C, S, T, P, PT, E, R, D) that `algorithm` turns on, then the
+    classical baselines' pieces (``model=<kind>``, ``traces``)."""
+    a = algorithm
+    on = [("L", a.learning_rate.schedule == "paper"), ("B", a.backtrack.enabled), ("C", a.chains.enabled),
+          ("S", a.chains.enabled and a.chains.share), ("T", a.subtargets.enabled),
+          ("P", a.apf.enabled), ("PT", a.subtargets.enabled and a.subtargets.potential),
+          ("E", a.epsilon.schedule == "pathnum"), ("R", a.distance_reward.enabled), ("D", a.dyna2.enabled),
+          (f"model={a.model.kind}", a.model.kind != "none"), ("traces", a.traces.enabled)]
+    return [name for name, enabled in on if enabled]
+
+
+def run_description(cfg: Any, plan: RunPlan, summary: dict[str, Any] | None = None) -> str:
+    """The run's description (tag ``mlflow.note.content``, the run page's About text): preset, switches on, map,
+    seed and, once trained, the outcome."""
+    switches = switches_on(cfg.algorithm)
+    where = f"on {plan.grid.name}" + (f" after {plan.source.name}" if plan.source is not None else "")
+    text = f"{cfg.algorithm.name} ({' '.join(switches) or 'no switches'}) {where}, seed {cfg.seed}"
+    if summary is None:
+        return text + ": training"
+    e = summary.get("episodes_to_convergence")
+    outcome = (f"converged at episode {e:.0f}" if e is not None and summary.get("converged")
+               else f"not converged in {summary.get('n_episodes', 0):.0f} episodes")
+    path, optimal = summary.get("path_length"), summary.get("optimal_length")
+    if path is not None and math.isfinite(path):
+        outcome += f", greedy path {path:.4g} (optimal {optimal:.4g})"
+    else:
+        outcome += ", greedy path does not reach the goal"
+    return f"{text}: {outcome}, {summary.get('train_seconds', 0.0):.3g} s of training."
