@@ -9,7 +9,9 @@ sections of the one it replaces is refused unless ``report.force=true``.
 
 `qpp.report.build_report` is the pure function (tests call it directly); `main` is the thin ``@hydra.main``
 task function over it; `cli` turns user mistakes (an empty store, an experiment without runs, an
-unwritable output folder, a bad override) into one ``error: ...`` line and exit status 2.
+unwritable output folder, a bad override) into one ``error: ...`` line and exit status 2. The report gets the
+configs' folder as an argument (`build_report`'s `conf_dir`: declared variants, whether an experiment has a
+config), found here (`pipelines.cli.conf_dir`: the checkout's conf/ or the installed copy), never looks for it.
 """
 
 from __future__ import annotations
@@ -49,7 +51,8 @@ def main(cfg: DictConfig) -> None:
     try:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
-                              seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh)
+                              seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh,
+                              conf_dir=shell.conf_dir())
     except (ReportError, QppError) as e:
         if fresh:
             shutil.rmtree(out, ignore_errors=True)  # no half-made report folder
