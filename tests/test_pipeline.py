@@ -120,8 +120,8 @@ def test_every_map_composes_and_loads(name):
         return
     grid = load_map(cfg.map)
     assert grid.n_free > 1
-    if name not in ("random", "generated"):  # a scenario or perturbation adds -scen<i> / -c<cells>-s<seed>
-        assert grid.name == name or grid.name.startswith(f"{name}-")
+    if name not in ("random", "generated") and cfg.map.get("kind") is None:  # generated maps: named by family
+        assert grid.name == name or grid.name.startswith(f"{name}-")  # a scenario or perturbation adds a suffix
 
 
 def declared_sweep(cfg) -> dict:
@@ -144,12 +144,12 @@ def test_every_experiment_composes_validates_and_declares_its_sweep(name):
     assert cfg.experiment.name == name
     assert cfg.hydra.callbacks.qpp._target_ == "qpp.sweep.SweepCallback"
     swept = declared_sweep(cfg)
-    assert "seed" in swept and "algorithm" in swept
+    assert ("seed" in swept or "map.seed" in swept) and "algorithm" in swept  # generalisation: map seeds, one run seed
     if name in DECLARED_SWEEPS:
         assert swept == DECLARED_SWEEPS[name]
     first_job = compose_config([f"experiment={name}", *(f"{k}={v[0]}" for k, v in swept.items())])
     plan = prepare(first_job)
-    if "map" in swept:
+    if "map" in swept and first_job.map.get("kind") is None:  # a generated map is named by its family
         assert plan.grid.meta.get("family", plan.grid.name) == swept["map"][0]  # a scenario adds -scen<i>
 
 
