@@ -35,23 +35,19 @@ CHECKOUT_CONF = Path(__file__).resolve().parent.parent / "conf"
 INTERRUPTED = 130
 
 
-def config_path() -> str:
-    """Hydra's ``config_path``: conf/ of the checkout when it is there, else ``pkg://pipelines.conf``."""
-    if (CHECKOUT_CONF / "config.yaml").is_file():
-        return str(CHECKOUT_CONF)
-    return f"pkg://{CONF_PACKAGE}"
-
-
 def checkout_root() -> Path | None:
     """The root of the checkout that holds conf/, or None for an installed qpp."""
     return CHECKOUT_CONF.parent if (CHECKOUT_CONF / "config.yaml").is_file() else None
 
 
+def config_path() -> str:
+    """Hydra's ``config_path``: conf/ of the checkout when it is there, else ``pkg://pipelines.conf``."""
+    return str(CHECKOUT_CONF) if checkout_root() is not None else f"pkg://{CONF_PACKAGE}"
+
+
 def conf_dir() -> Path:
     """The folder of the configs that `config_path` names."""
-    if (CHECKOUT_CONF / "config.yaml").is_file():
-        return CHECKOUT_CONF
-    return Path(str(files(CONF_PACKAGE)))
+    return CHECKOUT_CONF if checkout_root() is not None else Path(str(files(CONF_PACKAGE)))
 
 
 def register_configs() -> None:

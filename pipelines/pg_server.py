@@ -289,16 +289,15 @@ def command(argv: list[str] | None = None) -> int:
     """Start, stop or report the servers of a folder; the exit status."""
     parser = argparse.ArgumentParser(prog="python -m pipelines.pg_server", description=__doc__.splitlines()[0])
     parser.add_argument("command", choices=("start", "stop", "status"))
-    parser.add_argument("--dir", type=Path, default=None, help="server folder (default: <project root>/pgserver)")
+    parser.add_argument("--dir", type=Path, default=None,
+                        help="server folder (default: <project root>/pgserver; an installed qpp: ./pgserver)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="the MLflow server's address (a cluster's head node: its internal address, never public)")
     parser.add_argument("--port", type=int, default=DEFAULT_PORT)
     parser.add_argument("--pg-port", type=int, default=DEFAULT_PG_PORT)
     parser.add_argument("--workers", type=int, default=2, help="the MLflow server's worker processes")
     args = parser.parse_args(argv)
-    from qpp.tracking import project_root
-
-    root = args.dir if args.dir is not None else project_root() / "pgserver"
+    root = args.dir if args.dir is not None else (shell.checkout_root() or Path.cwd()) / "pgserver"
     if args.command == "start":
         uri = start(root, args.port, args.pg_port, args.workers, args.host)
         default = args.port == DEFAULT_PORT and args.host == "127.0.0.1"
