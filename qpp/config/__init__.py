@@ -11,9 +11,9 @@ before any run starts.
 * `register.py`: `register_configs`, explicit (importing qpp.config registers nothing).
 """
 
-from qpp.config.algorithm import (AlgorithmConfig, ApfConfig, BacktrackConfig, ChainsConfig, DistanceRewardConfig,
-                                  Dyna2Config, EpsilonConfig, LearningRateConfig, ModelConfig, RewardsConfig,
-                                  SubtargetsConfig, TracesConfig, algorithm_config)
+from qpp.config.algorithm import (AlgorithmConfig, ApfConfig, BacktrackConfig, ChainsConfig, CountBonusConfig,
+                                  DistanceRewardConfig, Dyna2Config, EpsilonConfig, LearningRateConfig, ModelConfig,
+                                  RewardsConfig, SubtargetsConfig, TracesConfig, algorithm_config)
 from qpp.config.checks import (MAX_EPISODES, MAX_STEPS, MAX_TOTAL_STEPS, ConfigError, check_finite, check_keys,
                                check_ranges, schema_keys, unknown_key_message)
 from qpp.config.register import register_configs, unique_suffix
@@ -22,7 +22,7 @@ from qpp.config.schema import (FIGURES, SERIES_CHOICES, Config, ConvergenceConfi
 
 __all__ = [
     "FIGURES", "MAX_EPISODES", "MAX_STEPS", "MAX_TOTAL_STEPS", "SERIES_CHOICES", "AlgorithmConfig", "ApfConfig",
-    "BacktrackConfig", "ChainsConfig", "Config", "ConfigError", "ConvergenceConfig", "DistanceRewardConfig",
+    "BacktrackConfig", "ChainsConfig", "Config", "CountBonusConfig", "ConfigError", "ConvergenceConfig", "DistanceRewardConfig",
     "Dyna2Config", "EpsilonConfig", "LearningRateConfig", "MapConfig", "MapsConfig", "ModelConfig", "PerturbConfig",
     "RandomMapConfig", "RewardsConfig", "SubtargetsConfig", "TracesConfig", "TrackingConfig", "TrainConfig",
     "algorithm_config", "check_finite", "check_keys", "check_ranges", "register_configs", "schema_keys",

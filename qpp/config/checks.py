@@ -100,6 +100,8 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
             bad(key, value, ">= 0")
     if a.model.theta < 0:
         bad("algorithm.model.theta", a.model.theta, ">= 0")
+    if a.count_bonus.beta < 0:
+        bad("algorithm.count_bonus.beta", a.count_bonus.beta, ">= 0")
     if not 0.0 <= a.traces.lam <= 1.0:
         bad("algorithm.traces.lam", a.traces.lam, "in [0, 1]")
     if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):
