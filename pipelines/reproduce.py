@@ -55,6 +55,17 @@ def report(out: str, force: bool) -> tuple[int, Path | None]:
     return proc.returncode, Path(written[-1]) if written and proc.returncode == 0 else None
 
 
+def stage_table(timings: list[tuple[str, float, int]]) -> str:
+    """The closing table: each stage's wall time and its share of the total (a failed stage names its exit)."""
+    total = sum(t for _, t, _ in timings)
+    lines = ["", "wall time per stage:"]
+    for name, seconds, code in timings:
+        share = 100 * seconds / total if total > 0 else 0.0
+        lines.append(f"  {name:15s} {seconds:8.1f} s {share:5.1f} %{'' if code == 0 else f'  (exit {code})'}")
+    lines.append(f"  {'total':15s} {total:8.1f} s")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
     parser.add_argument("--experiments", nargs="+", default=None, help="experiments to run (default: Tables 1-4)")
@@ -86,10 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         code, written = report(args.report_out, args.force)
         timings.append(("report", time.perf_counter() - t0, code))
         failed += code != 0
-    print("\nwall time per stage:")
-    for name, seconds, code in timings:
-        print(f"  {name:10s} {seconds:8.1f} s{'' if code == 0 else f'  (exit {code})'}")
-    print(f"  {'total':10s} {sum(t for _, t, _ in timings):8.1f} s")
+    print(stage_table(timings))
     if not args.no_report and written is not None:
         print(f"report: {written}")
     return 1 if failed else 0

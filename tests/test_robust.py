@@ -206,3 +206,16 @@ def test_design_breaks_section_solves_each_maps_eq910_optimum(tmp_path):
         cell = next(v for k, v in got.items() if f"random.size={size}" in k)
         assert cell == ("yes" if reached else "**no**")
     assert f"on {sum(not r for r in expected.values())} of 2 maps the optimal policy" in part
+
+
+def test_the_study_prints_each_stages_share_of_its_wall_time():
+    """`make study`'s closing table (issue 17): each experiment's seconds and share of the total, a failed stage's
+    exit status, the total."""
+    from pipelines.reproduce import stage_table
+
+    text = stage_table([("table1", 30.0, 0), ("beyond", 60.0, 1), ("report", 10.0, 0)])
+    lines = text.splitlines()
+    assert lines[1] == "wall time per stage:"
+    assert lines[2].split() == ["table1", "30.0", "s", "30.0", "%"]
+    assert lines[3].split() == ["beyond", "60.0", "s", "60.0", "%", "(exit", "1)"]
+    assert lines[-1].split() == ["total", "100.0", "s"]
