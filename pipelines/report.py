@@ -9,33 +9,22 @@ sections of the one it replaces is refused unless ``report.force=true``.
 
 `qpp.report.build_report` is the pure function (tests call it directly); `main` is the thin ``@hydra.main``
 task function over it; `cli` turns user mistakes (an empty store, an experiment without runs, an
-unwritable output folder, a bad override) into one ``error: ...`` line and exit status 2.
+unwritable output folder, a bad override) into one ``error: ...`` line and exit status 2. The report gets the
+configs' folder as an argument (`build_report`'s `conf_dir`: declared variants, whether an experiment has a
+config), found here (`pipelines.cli.conf_dir`: the checkout's conf/ or the installed copy), never looks for it.
 """
 
 from __future__ import annotations
 
-import os
 import shlex
 import shutil
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, ListConfig
-from omegaconf.errors import OmegaConfBaseException
 
-from pipelines import configure
-
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-"""The project's conf/ folder, absolute (as in pipelines.train: a module-relative "../conf" would be looked up
-as a Python package when the task function is imported as pipelines.report); the report gets it as an argument
-(`build_report`'s `conf_dir`: declared variants, whether an experiment has a config), never looks for it."""
-
-
-def _say(message: str) -> None:
-    sys.stderr.write(message.rstrip("\n") + "\n")
-    sys.stderr.flush()
+from pipelines import cli as shell
 
 
 def _experiments(value) -> list[str] | None:
@@ -46,11 +35,12 @@ def _experiments(value) -> list[str] | None:
     return [v for v in str(value).replace(",", " ").split() if v]
 
 
-@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="report")
+@hydra.main(version_base="1.3", config_path=shell.config_path(), config_name="report")
 def main(cfg: DictConfig) -> None:
     """Hydra task function: one `build_report` call; a ReportError is one line and exit status 2."""
-    configure()
     from qpp import tracking
+    from qpp.console import say
+    from qpp.errors import QppError
     from qpp.report import ReportError, build_report
 
     hc = HydraConfig.get()
@@ -62,53 +52,24 @@ def main(cfg: DictConfig) -> None:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
                               seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh,
-                              conf_dir=CONF_DIR)
-    except (ReportError, tracking.TrackingError) as e:
-        _say(f"error: {e}")
+                              conf_dir=shell.conf_dir())
+    except (ReportError, QppError) as e:
         if fresh:
             shutil.rmtree(out, ignore_errors=True)  # no half-made report folder
-        sys.exit(2)
+        shell.exit_user_error(e)
     for line in report.refusals:
-        _say(f"refused: {line}")
+        say(f"refused: {line}")
     missing = f"; partial, missing or incomplete: {', '.join(report.missing)}" if report.missing else ""
-    _say(f"report: {report.path} ({len(report.figures)} figures, {len(report.tables)} tables{missing})")
+    say(f"report: {report.path} ({len(report.figures)} figures, {len(report.tables)} tables{missing})")
 
 
 def cli() -> int:
     """``python -m pipelines.report``: Hydra's main, with user mistakes as one line and exit status 2."""
-    from hydra.errors import ConfigCompositionException, OverrideParseException
-
-    from qpp import tracking
-
-    configure()  # before MLflow is imported: telemetry off, the project's mlflow.db as the default store
-    sys.argv[1:] = tracking.take_credentials(sys.argv[1:])  # a password never reaches Hydra's config or files
-    user_full_error = os.environ.get("HYDRA_FULL_ERROR")
-    if user_full_error is None:
-        os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises, and this function prints one line
-    try:
-        main()
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
-    except KeyboardInterrupt:
-        _say("error: interrupted")
-        return 130
-    except (ConfigCompositionException, OverrideParseException, OmegaConfBaseException) as e:
-        if user_full_error is not None:
-            raise
-        lines = [line.strip() for line in str(e).strip().splitlines() if line.strip()]
-        _say("error: " + (" ".join(lines) or type(e).__name__)[:2000])
-        return 2
-    finally:
-        if user_full_error is None:
-            os.environ.pop("HYDRA_FULL_ERROR", None)
-    return 0
+    shell.take_credentials()
+    return shell.run(main, hydra_message=shell.plain_hydra_message)
 
 
 if __name__ == "__main__":
     from pipelines.report import cli as _cli
 
-    code = _cli()
-    import gc
-
-    gc.freeze()  # exiting: the interpreter's shutdown then skips a cyclic-GC walk over every library (~0.5 s)
-    sys.exit(code)
+    shell.main_block(_cli)

@@ -21,7 +21,10 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from pipelines import cli as shell
+
+ROOT = shell.checkout_root()
+"""The checkout the sweeps run in (its outputs/ and reports/); None for an installed qpp: the current folder."""
 TABLES = ["table1", "table2", "table3", "table4"]
 STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
          "beyond", "beyond_env1", "beyond_random", "generalisation"]
@@ -52,6 +55,17 @@ def report(out: str, force: bool) -> tuple[int, Path | None]:
     return proc.returncode, Path(written[-1]) if written and proc.returncode == 0 else None
 
 
+def stage_table(timings: list[tuple[str, float, int]]) -> str:
+    """The closing table: each stage's wall time and its share of the total (a failed stage names its exit)."""
+    total = sum(t for _, t, _ in timings)
+    lines = ["", "wall time per stage:"]
+    for name, seconds, code in timings:
+        share = 100 * seconds / total if total > 0 else 0.0
+        lines.append(f"  {name:15s} {seconds:8.1f} s {share:5.1f} %{'' if code == 0 else f'  (exit {code})'}")
+    lines.append(f"  {'total':15s} {total:8.1f} s")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
     parser.add_argument("--experiments", nargs="+", default=None, help="experiments to run (default: Tables 1-4)")
@@ -63,9 +77,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--force", action="store_true", help="replace the report even if it would lose sections")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides passed to every sweep")
     args = parser.parse_args(argv)
-    from pipelines import configure
-
-    configure()  # the sweeps and the report it starts inherit it
 
     launcher = [] if args.serial else ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={args.jobs}"]
     timings: list[tuple[str, float, int]] = []
@@ -74,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.all and args.experiments:
         parser.error("--all and --experiments exclude each other")
     names = STUDY if args.all else (args.experiments or TABLES)
-    names = [n for n in names if (ROOT / "conf" / "experiment" / f"{n}.yaml").is_file() or not args.all]
+    conf = shell.conf_dir()
+    names = [n for n in names if (conf / "experiment" / f"{n}.yaml").is_file() or not args.all]
     for name in names:
         t0 = time.perf_counter()
         code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher, *args.overrides])
@@ -85,14 +97,11 @@ def main(argv: list[str] | None = None) -> int:
         code, written = report(args.report_out, args.force)
         timings.append(("report", time.perf_counter() - t0, code))
         failed += code != 0
-    print("\nwall time per stage:")
-    for name, seconds, code in timings:
-        print(f"  {name:10s} {seconds:8.1f} s{'' if code == 0 else f'  (exit {code})'}")
-    print(f"  {'total':10s} {sum(t for _, t, _ in timings):8.1f} s")
+    print(stage_table(timings))
     if not args.no_report and written is not None:
         print(f"report: {written}")
     return 1 if failed else 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    shell.main_block(lambda: shell.run(main))

@@ -14,7 +14,7 @@ experiment of the store (`qpp.tracking.ui`):
 * a description: what the experiment is (a paper table's means), its presets, maps, seeds and run count; a
   description a user has edited in the UI is kept.
 
-A port already in use is one ``error:`` line and exit status 2. The UI binds to 127.0.0.1 unless
+A port already in use is one ``error:`` line and exit status 2 (`pipelines.cli.run`). The UI binds to 127.0.0.1 unless
 ``--host`` says otherwise (MLflow has no authentication: never bind a public address).
 """
 
@@ -24,14 +24,10 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from pipelines import cli as shell
 from qpp.tracking import ui
 
 DEFAULT_HOST, DEFAULT_PORT = ui.DEFAULT_HOST, ui.DEFAULT_PORT
-
-
-def _say(message: str) -> None:
-    sys.stderr.write(message.rstrip("\n") + "\n")
-    sys.stderr.flush()
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
@@ -45,24 +41,21 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m pipelines.ui``: `serve`, a user's mistake one ``error:`` line and exit status 2
+    (`pipelines.cli.run`)."""
+    return shell.run(lambda: serve(argv))
+
+
+def serve(argv: Sequence[str] | None = None) -> int:
     """Prepare the store, print one URL per experiment, then run the MLflow UI server in this process (exec)."""
     args = parse_args(argv)
-    from pipelines import configure
-    from qpp import tracking
-
-    configure()
-    try:
-        uri, base, prepared = ui.prepare(args.store, args.host, args.port, args.workers, check_port=not args.print_only)
-    except (ui.UIError, tracking.TrackingError) as e:
-        _say(f"error: {e}")
-        return 2
+    uri, base, prepared = ui.prepare(args.store, args.host, args.port, args.workers, check_port=not args.print_only)
     print(ui.listing(uri, base, prepared))
     sys.stdout.flush()
-    if args.print_only:
-        return 0
-    ui.serve(uri, args.host, args.port, args.workers)
-    return 0  # pragma: no cover - serve (execv) does not return
+    if not args.print_only:
+        ui.serve(uri, args.host, args.port, args.workers)
+    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    shell.main_block(main)

@@ -17,13 +17,13 @@ from qpp.tracking import _mlflow
 def test_default_store_is_the_one_the_entry_point_gives(tmp_path, monkeypatch):
     """With no tracking.uri the store is the entry point's default (pipelines: sqlite:///<root>/mlflow.db,
     root being the folder that holds conf/), as an absolute URI; without one, a one-line TrackingError."""
-    import pipelines
+    from pipelines import cli
 
     monkeypatch.delenv(tracking.DEFAULT_STORE_VAR, raising=False)
     with pytest.raises(tracking.TrackingError, match="tracking.uri is not set") as info:
         tracking.resolve_uri(None)
     assert "\n" not in str(info.value)
-    pipelines.configure()
+    cli.configure()
     uri = tracking.resolve_uri(None)
     path = tracking.sqlite_path(uri)
     assert uri.startswith("sqlite:////") and path.is_absolute()

@@ -1,8 +1,8 @@
 """A cluster-grade tracking store: an MLflow tracking server backed by PostgreSQL, in a project folder.
 
 `start` (``python -m pipelines.pg_server start``, ``make mlflow-server-pg``), `stop`, `status`. The first
-start initialises a PostgreSQL database cluster in ``DIR/data`` (``initdb``; as root, as the ``postgres`` user through ``runuser``: PostgreSQL refuses to run as
-root) with a superuser ``qpp`` whose random password is kept in ``DIR/password`` (mode 600), creates the
+start initialises a PostgreSQL database cluster in ``DIR/data`` (``initdb``; as root, as the ``postgres`` user
+through ``runuser``: PostgreSQL refuses to run as root) with a superuser ``qpp`` whose random password is kept in ``DIR/password`` (mode 600), creates the
 database ``mlflow``, and starts PostgreSQL on 127.0.0.1:PG_PORT (its socket in ``DIR/socket``) and the MLflow
 tracking server on 127.0.0.1:PORT (``--host`` to change) with that database as its backend store and
 ``DIR/artifacts`` as the artifact root the server serves. Later starts reuse the cluster. Runs then go there
