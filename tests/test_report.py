@@ -556,3 +556,17 @@ def test_budget_censored_runs_are_shown_where_they_stopped(tmp_path):
     runs.loc[runs["run_id"] == "table2-q-3", "metrics.n_episodes"] = 120.0
     table2 = section(build_report(runs, tmp_path / "r", bootstrap=200).path.read_text(), "## Table 2:")
     assert "2/4 converged; 2 censored at 120, 400" in table2
+
+
+def test_summary_sd_is_the_sample_sd_worked_by_hand():
+    """The paper's SD column: the sample standard deviation (n - 1). Episodes 10, 12, 14, 20: mean 14, squared
+    deviations 16 + 4 + 0 + 36 = 56, SD sqrt(56 / 3) = 4.3205 (the population SD would be sqrt(14) = 3.7417);
+    one converged run has no SD."""
+    import numpy as np
+
+    from qpp.report import stats
+
+    s = stats.summarize([10, 12, 14, 20], censored=1, unknown=0, n_boot=10, gen=np.random.default_rng(0))
+    assert (s.n, s.converged, s.mean, s.min, s.max, s.median) == (5, 4, 14.0, 10.0, 20.0, 13.0)
+    assert s.sd == pytest.approx(math.sqrt(56 / 3), abs=1e-12)
+    assert math.isnan(stats.summarize([7], 0, 0, 10, np.random.default_rng(0)).sd)
