@@ -280,3 +280,21 @@ def test_geodesic_distance_follows_the_maps_diagonal_cost():
     assert distances_by(grid, grid.goal, "geodesic")[0] == 2.0
     octile = dataclasses.replace(grid, diagonal_cost="sqrt2")
     assert distances_by(octile, octile.goal, "geodesic")[0] == pytest.approx(2 * SQRT2)
+
+
+def test_solve_finds_the_installed_configs_from_any_folder_or_a_given_one(tmp_path):
+    """`solve` composes from the app's installed configs (pkg://pipelines.conf), wherever it runs; ``--conf DIR``
+    takes another folder, and a folder without config.yaml is a one-line error, exit 2."""
+    import subprocess
+    import sys
+
+    from conftest import CONF_DIR
+
+    def solve(*args):
+        return subprocess.run([sys.executable, "-m", "qpp.maps", "solve", "env1", *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+
+    for proc in (solve(), solve("--conf", str(CONF_DIR))):
+        assert proc.returncode == 0 and "reaches the goal in 38 moves" in proc.stdout, proc.stderr
+    bad = solve("--conf", str(tmp_path))
+    assert bad.returncode == 2 and bad.stderr.strip() == f"error: --conf {tmp_path}: not a folder of qpp configs (no config.yaml)"

@@ -23,8 +23,10 @@ from qpp.maps.grid import CELLS, Grid, MapError, where
 from qpp.maps.movingai import read_movingai_map, read_scen, resolve
 from qpp.maps.search import shortest_path
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
-"""The project's conf/ folder (the maps and presets that `solve` composes, as pipelines.train does)."""
+CONF_MODULE = "pipelines.conf"
+"""Where `solve` finds the maps and presets it composes, as pipelines.train does: the qpp app's configs, installed
+as a package (Hydra's ``pkg://pipelines.conf``: the checkout's conf/ in an editable install); ``--conf DIR``
+names another folder of configs."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -87,14 +89,17 @@ def add_solve(sub) -> None:
                                          "(value iteration; exit 0 yes, 1 no)")
     solve.add_argument("map", help="a map config name (conf/map/: env1, maze-32-32-2, random, ...) or a .map file")
     solve.add_argument("--algorithm", default="q", help="preset (conf/algorithm/), default q")
+    solve.add_argument("--conf", default=None, metavar="DIR",
+                       help=f"a folder of qpp configs (default: the installed app's, {CONF_MODULE})")
     solve.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                        help="a config override as for pipelines.train (map.moves=8, "
                             "algorithm.distance_reward.metric=geodesic, ...); repeatable")
 
 
-def compose_problem(map_arg: str, algorithm: str, overrides: list[str]):
-    """The composed config of a map and preset with overrides (Hydra's compose API; schemas registered)."""
-    from hydra import compose, initialize_config_dir
+def compose_problem(map_arg: str, algorithm: str, overrides: list[str], conf: str | None = None):
+    """The composed config of a map and preset with overrides (Hydra's compose API; schemas registered), from the
+    configs of `CONF_MODULE` or of the folder `conf`."""
+    from hydra import compose, initialize_config_dir, initialize_config_module
 
     from qpp.config import register_configs
 
@@ -103,7 +108,13 @@ def compose_problem(map_arg: str, algorithm: str, overrides: list[str]):
         head = ["map=movingai", f"map.file={map_arg}"]
     else:
         head = [f"map={map_arg}"]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    if conf is not None:
+        if not (Path(conf) / "config.yaml").is_file():
+            raise MapError(f"--conf {conf}: not a folder of qpp configs (no config.yaml)")
+        init = initialize_config_dir(config_dir=str(Path(conf).resolve()), version_base="1.3")
+    else:
+        init = initialize_config_module(config_module=CONF_MODULE, version_base="1.3")
+    with init:
         return compose("config", overrides=[*head, f"algorithm={algorithm}", *overrides])
 
 
@@ -116,9 +127,12 @@ def run_solve(args: argparse.Namespace) -> int:
     from qpp.config import ConfigError
 
     try:
-        out = mdp.solve(compose_problem(args.map, args.algorithm, args.overrides))
+        out = mdp.solve(compose_problem(args.map, args.algorithm, args.overrides, args.conf))
     except (ConfigError, MapError, HydraException, OmegaConfBaseException, ValueError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
+        return 2
+    except ImportError:
+        print(f"error: the qpp app's configs ({CONF_MODULE}) are not installed here; pass --conf DIR", file=sys.stderr)
         return 2
     head = f"{out['map']} ({out['moves']} moves), preset {out['preset']}: value iteration ({out['iterations']} sweeps)"
     if out["reached"]:
