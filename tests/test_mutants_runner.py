@@ -186,7 +186,7 @@ def test_the_real_mutant_list_is_in_step_with_the_sources():
     files = {m.file for m in runner.MUTANTS}
     for needed in ("qpp/env.py", "qpp/planning.py", "qpp/maps/grid.py", "qpp/maps/search.py",
                    "qpp/learn/chains/reference.py",
-                   "qpp/report/stats.py", "qpp/tracking/__init__.py"):
+                   "qpp/report/stats.py", "qpp/tracking/identity.py"):
         assert needed in files
     assert any(f.startswith("qpp/learn/") for f in files)
     for test_files in runner.TESTS.values():
