@@ -232,8 +232,9 @@ def test_preset_converges_on_env1(name):
 
 R_TRAPPED = pytest.mark.xfail(
     strict=True,
-    reason="measured: with switch R (Eq. 9-10) the greedy policy is trapped in a dead end of the maze that is "
-           "close to the goal; once E has lowered epsilon to 0 every episode is truncated (see the report)",
+    reason="proven: on this scenario the optimal policy of Eq. 9-10's MDP (switch R) does not reach the goal "
+           "(value iteration, `python -m qpp.maps solve maze-32-32-2 --algorithm sspfq`; report section 'Where the "
+           "paper's design breaks'), so no learner of that reward converges",
 )
 MOVINGAI_CASES = [
     pytest.param(name, map_name, marks=R_TRAPPED if (map_name == "maze-32-32-2" and name in ("sspfq", "dyna_sspfq"))
