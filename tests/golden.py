@@ -45,12 +45,10 @@ ADDED_PARAMS = {"algorithm.count_bonus.enabled": "false", "algorithm.count_bonus
 is otherwise identical is the recorded run (at any other value, or missing, it is a difference)."""
 
 
-def _run_sweeps(folder: Path, names: list[str] | None = None) -> Path:
+def _run_sweeps(folder: Path) -> Path:
     store = folder / "mlflow.db"
     env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "QPP_PROGRESS": "0"}
     for name, overrides in SWEEPS.items():
-        if names and name not in names:
-            continue
         algorithms = [] if any(o.startswith("algorithm=") for o in overrides) else ["algorithm=" + ",".join(PRESETS)]
         cmd = [sys.executable, "-m", "pipelines.train", "-m", *algorithms, *overrides,
                (f"experiment.name=golden_{name}" if any(o.startswith("experiment=") for o in overrides)
@@ -92,9 +90,9 @@ def _read(store: Path) -> dict[str, Any]:
     return dict(sorted(out.items()))
 
 
-def record(names: list[str] | None = None) -> dict[str, Any]:
+def record() -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="qpp-golden-") as tmp:
-        return _read(_run_sweeps(Path(tmp), names))
+        return _read(_run_sweeps(Path(tmp)))
 
 
 def differences(expected: dict[str, Any], actual: dict[str, Any], limit: int = 20) -> list[str]:

@@ -74,6 +74,19 @@ def _chart_rows(members: list[Rung], per: dict[str, VariantStats]) -> pd.DataFra
     } for r in members])
 
 
+def _member_cells(r: Rung, v: VariantStats) -> list[str]:
+    """A ladder or leave-one-out member's first table cells: label, switches, runs, converged, mean, SD, median, CI."""
+    return [esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.sd),
+            fmt(v.summary.median, 1), fmt_ci(v.summary.ci)]
+
+
+def _member_record(v: VariantStats, delta: float, ci: tuple[float, float], p: float) -> dict:
+    """A member's numbers at full precision (the CSV's columns after its name): its statistics and its effect."""
+    return {"runs": v.n, "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
+            "sd": v.summary.sd, "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
+            "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p}
+
+
 def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
             ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
     members, missing, per = _member_rows(ctx, runs, LADDER, f"{ABLATION_LADDER}{where}")
@@ -87,13 +100,9 @@ def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
         parent = next((x.label for x in LADDER if x.preset == r.parent), "–") if r.parent else "–"
         if r.parent and ref is None:
             parent += " (not run)"
-        rows.append([esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean),
-                     fmt(v.summary.sd), fmt(v.summary.median, 1), fmt_ci(v.summary.ci), esc(parent),
-                     _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
-        records.append({"preset": r.preset, "parent": r.parent, "runs": v.n, "converged": v.summary.converged,
-                        "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
-                        "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
-                        "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p})
+        rows.append([*_member_cells(r, v), esc(parent), _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p),
+                     _with_subtargets(v)])
+        records.append({"preset": r.preset, "parent": r.parent, **_member_record(v, delta, ci, p)})
     md = [heading, "",
           f"Experiment {esc(ABLATION_LADDER)} ({esc(_map_text(runs))}, {seeds_text(runs)}): the paper's switches added one at a time. "
           "A rung's own effect is its mean minus its parent's (the rung it adds one switch to; B is a side "
@@ -120,13 +129,8 @@ def _loo(ctx: Context, runs: pd.DataFrame, where: str, heading: str
         v = per[r.preset]
         ref = full if r.preset != LOO_FULL else None
         delta, ci, p = _effect(ctx, v, ref, f"{ABLATION_LOO}{where}")
-        rows.append([esc(r.label), esc(r.switches), str(v.n), converged_text(v), fmt(v.summary.mean),
-                     fmt(v.summary.sd), fmt(v.summary.median, 1), fmt_ci(v.summary.ci), _effect_text(delta, v, ref),
-                     fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
-        records.append({"preset": r.preset, "runs": v.n, "converged": v.summary.converged,
-                        "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
-                        "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
-                        "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p})
+        rows.append([*_member_cells(r, v), _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
+        records.append({"preset": r.preset, **_member_record(v, delta, ci, p)})
     md = [heading, "",
           f"Experiment {esc(ABLATION_LOO)} ({esc(_map_text(runs))}, {seeds_text(runs)}): dyna\\_sspfq with one switch removed each. A "
           "switch's effect is the member's mean minus the full algorithm's; positive means removing it costs "
