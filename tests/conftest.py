@@ -152,13 +152,12 @@ def stop_mlflow_server(server: subprocess.Popen) -> None:
 
 
 def sweep_done(stderr: str) -> dict[str, int]:
-    """The counts of a sweep's closing line (``qpp sweep done: N jobs: R run, S skipped (...), F failed``), not of its
-    progress lines (which a loaded machine prints before it, with the same words)."""
+    """The counts of a sweep's closing line (``qpp sweep done: N jobs: R run, S skipped (...), F failed``, or ``qpp
+    sweep stopped: ...``), not of its progress lines (which a loaded machine prints before it, with the same words)."""
     import re
 
-    line = [x for x in stderr.splitlines() if x.startswith("qpp sweep done:")]
+    line = [x for x in stderr.splitlines() if re.match(r"qpp sweep (done|stopped):", x)]
     assert len(line) == 1, stderr[-3000:]
     counts = {k: int(re.search(rf"(\d+) {k}", line[0]).group(1)) for k in ("run", "skipped", "failed")}
     counts["jobs"] = int(re.search(r"(\d+) jobs", line[0]).group(1))
     return counts
-

@@ -23,7 +23,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import (CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, free_port, run_pipeline,
-                      start_mlflow_server, stop_mlflow_server)
+                      start_mlflow_server, stop_mlflow_server, sweep_done)
 from qpp import tracking
 from qpp.config import check_ranges
 from qpp.learn import RECORD_FIELDS
@@ -355,7 +355,7 @@ def test_tiny_sweep_makes_one_finished_run_per_job(tiny_sweep):
     runs = all_runs(uri, "table2")
     assert sorted(r.data.tags["qpp.preset"] for r in runs) == ["q", "sspfq"]
     assert {r.info.status for r in runs} == {"FINISHED"} and {r.data.tags["qpp.seed"] for r in runs} == {"0"}
-    assert "2 run, 0 skipped" in proc.stderr and "0 failed" in proc.stderr
+    assert sweep_done(proc.stderr).items() >= {"run": 2, "skipped": 0, "failed": 0}.items()
 
 
 def test_tiny_sweep_params_and_tags(tiny_sweep):
@@ -515,7 +515,7 @@ def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
     before = {r.info.run_id for r in all_runs(uri)}
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={work / 'again'}", "-v"], cwd=work)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "0 run, 2 skipped" in proc.stderr
+    assert sweep_done(proc.stderr).items() >= {"run": 0, "skipped": 2}.items()
     assert "Launching 2 jobs locally" in proc.stdout + proc.stderr and "#1 : " in proc.stdout + proc.stderr
     assert {r.info.run_id for r in all_runs(uri)} == before
 
@@ -632,7 +632,7 @@ def test_killed_sweep_resumes_to_one_finished_run_per_job(tmp_path):
     assert 1 <= len(done_before) < 3
     again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path / 'b'}"], cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert f"{len(done_before)} skipped" in again.stderr
+    assert sweep_done(again.stderr)["skipped"] == len(done_before)
     runs = all_runs(uri, "table2")
     finished = [r.data.tags["qpp.run_key"] for r in runs if r.info.status == "FINISHED"]
     assert len(finished) == 3 and len(set(finished)) == 3
@@ -656,7 +656,7 @@ def test_failing_job_does_not_stop_the_sweep(tmp_path):
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path,
                         code=code)
     assert proc.returncode == 1, proc.stderr[-3000:]
-    assert "1 run, 0 skipped" in proc.stderr and "1 failed" in proc.stderr
+    assert sweep_done(proc.stderr).items() >= {"run": 1, "skipped": 0, "failed": 1}.items()
     runs = by_preset(all_runs(uri, "table2"))
     assert runs["q"].info.status == "FAILED" and runs["q"].data.tags["qpp.error"] == "RuntimeError: injected failure"
     assert runs["sspfq"].info.status == "FINISHED"
@@ -762,7 +762,7 @@ def test_sweep_into_a_real_mlflow_server(tmp_path):
         assert {a.path for a in c.list_artifacts(runs[0].info.run_id)} == ARTIFACTS
         again = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
                               f"hydra.sweep.dir={tmp_path / 'sw2'}"], cwd=tmp_path, timeout=600)
-        assert again.returncode == 0 and "0 run, 2 skipped" in again.stderr
+        assert again.returncode == 0 and sweep_done(again.stderr).items() >= {"run": 0, "skipped": 2}.items()
     finally:
         stop_mlflow_server(server)
 
