@@ -359,3 +359,94 @@ def test_numba_chain_set_refuses_negative_states():
 
     with pytest.raises(ValueError, match=">= 0"):
         chain_set([0, -1, 2])
+
+
+# --------------------------------------------------------------------------------------
+# The share-set's kernels (qpp.learn.pieces.share_set): an episode's chains straight from its trajectory, and
+# the store's identity check, against single_chain_set and a dict of tuples
+# --------------------------------------------------------------------------------------
+def _walk_tables():
+    from qpp.config import algorithm_config
+    from qpp.env import build_env
+    from qpp.maps import parse_layout
+
+    return build_env(parse_layout("S...\n.#..\n....\n...G", name="walks"), algorithm_config())
+
+
+def _walk(tables, rng, n):
+    s = tables.start
+    traj = [s]
+    for a in rng.integers(0, tables.n_actions, n):
+        s = int(tables.next_state[s, a])
+        traj.append(s)  # a collision repeats the state: a self-loop
+    return traj
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000), st.lists(st.integers(1, 60), min_size=1, max_size=6))
+def test_share_set_from_episode_chains_equals_a_dict_of_single_chain_sets(seed, lengths):
+    """Episodes fed to the share-set through `episode_chains` + `add_flat` leave it holding exactly the distinct
+    chains of 2+ states of their single_chain_sets, first seen first, with each state's chain count, each
+    chain's actions and the start-goal chains counted."""
+    from qpp.learn.pieces.share_set import ChainStore, episode_chains
+
+    t = _walk_tables()
+    rng = np.random.default_rng(seed)
+    store = ChainStore(t.next_state, t.start)
+    expected: dict[tuple, None] = {}
+    for n in lengths:
+        traj = _walk(t, rng, n)
+        before = len(expected)
+        for chain in single_chain_set(traj):
+            if len(chain) >= 2:
+                expected.setdefault(chain, None)
+        flat, offsets = episode_chains(np.asarray(traj + [0] * 3, dtype=np.int64), len(traj))
+        assert store.add_flat(flat, offsets) == len(expected) - before
+    chains = list(expected)
+    states, actions, offsets = store.arrays()
+    assert len(store) == len(chains) and store.total_length == sum(map(len, chains))
+    assert [tuple(states[offsets[c]: offsets[c + 1]].tolist()) for c in range(len(store))] == chains
+    for c, chain in enumerate(chains):
+        acts = actions[offsets[c]: offsets[c + 1]].tolist()
+        assert acts[0] == -1
+        assert all(t.next_state[chain[i], acts[i]] == chain[i - 1] for i in range(1, len(chain)))
+    holding = np.zeros(t.n_states, dtype=np.int64)
+    for chain in chains:
+        holding[list(chain)] += 1
+    assert store.holding.tolist() == holding.tolist()
+    assert store.n_joining == sum(chain[-1] == t.start for chain in chains)
+
+
+def test_share_set_identity_check_compares_states_not_hashes():
+    """A chain whose hash equals a stored chain's (forced here) but whose states differ is not found; an equal one is."""
+    from qpp.learn.pieces.share_set import ChainStore, _chain_hash, _find
+
+    t = _walk_tables()
+    store = ChainStore(t.next_state, t.start)
+    stored = np.array([5, 4, 0], dtype=np.int64)
+    other = np.array([5, 1, 0], dtype=np.int64)
+    assert store.add([stored]) == 1
+    h = _chain_hash(stored, 0, 3)
+    args = (store._slots, store._hashes, store._states, store._offsets)
+    assert _find(*args, stored, 0, 3, h)[0] == 0
+    assert _find(*args, other, 0, 3, h)[0] == -1
+    assert store.add([other, stored, other]) == 1 and len(store) == 2
+
+
+def test_share_set_grows_its_table_and_arrays():
+    """Thousands of distinct chains (the table rehashed and the arrays grown many times) are all kept, once."""
+    from qpp.learn.pieces.share_set import ChainStore
+
+    t = _walk_tables()
+    rng = np.random.default_rng(0)
+    store = ChainStore(t.next_state, t.start)
+    seen: dict[tuple, None] = {}
+    for _ in range(300):
+        traj = _walk(t, rng, 200)
+        chains = [c for c in single_chain_set(traj) if len(c) >= 2]
+        for c in chains:
+            seen.setdefault(c, None)
+        store.add([np.array(c) for c in chains] * 2)
+    assert len(seen) > 1000
+    states, _, offsets = store.arrays()
+    assert [tuple(states[offsets[c]: offsets[c + 1]].tolist()) for c in range(len(store))] == list(seen)

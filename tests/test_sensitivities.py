@@ -98,19 +98,20 @@ LADDER = parse_layout("S....\n.###.\n.....\n.###.\n....G", name="ladder")
 def test_count_is_chains_or_contributing_episodes(monkeypatch, count, grid):
     """n passed to Eq. 8 after each episode equals an independent count over the episodes' chain sets:
     distinct start-goal chains so far, or goal-reaching episodes that brought a new one."""
-    sets, ns = [], []
-    real_chains, real_update = loop.chain_set, loop.path_number_update
+    from qpp.learn.chains import chain_set
 
-    def chains(states):
-        out = real_chains(states)
-        sets.append([tuple(int(s) for s in c) for c in out])
-        return out
+    sets, ns = [], []
+    real_chains, real_update = loop.episode_chains, loop.path_number_update
+
+    def chains(traj, n):  # the loop's chains of each goal-reaching episode, recorded as chain_set gives them
+        sets.append([tuple(int(s) for s in c) for c in chain_set(traj[:n])])
+        return real_chains(traj, n)
 
     def update(cfg, previous, n_paths, episode):
         ns.append((episode, n_paths))
         return real_update(cfg, previous, n_paths, episode)
 
-    monkeypatch.setattr(loop, "chain_set", chains)
+    monkeypatch.setattr(loop, "episode_chains", chains)
     monkeypatch.setattr(loop, "path_number_update", update)
     res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), grid=grid, episodes=120)
     reached = np.flatnonzero(res.episodes["reached_goal"])  # 0-based episodes whose chain sets were recorded

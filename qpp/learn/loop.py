@@ -22,12 +22,11 @@ import numpy as np
 from qpp.config import ConvergenceConfig, TrainConfig
 from qpp.env import EnvTables, build_env
 from qpp.learn import cache, convergence, episode as ep
-from qpp.learn.chains import chain_set
 from qpp.learn.core import greedy_path
 from qpp.learn.pieces import subtargets
 from qpp.learn.pieces.pathnum import path_number_update
 from qpp.learn.pieces.potential_field import initial_q
-from qpp.learn.pieces.share_set import ChainStore, sq_update
+from qpp.learn.pieces.share_set import ChainStore, episode_chains, sq_update
 from qpp.learn.pieces.subtargets import find_subtargets, subtarget_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
 from qpp.maps import Grid
@@ -171,14 +170,14 @@ def train(
                 steps = int(stats[ep.STEPS])
                 q_up = 0
                 if stats[ep.REACHED]:
-                    chains = chain_set(mem.traj_s[: steps + 1])
+                    flat, offsets = episode_chains(mem.traj_s, steps + 1)
                     joining = library.n_joining
-                    library.add(chains)
+                    library.add_flat(flat, offsets)
                     contributing += library.n_joining > joining
                     if uses_chains:
                         store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
                         if store is not library:
-                            store.add(chains)
+                            store.add_flat(flat, offsets)
                         states, actions, offsets = store.arrays()
                         q_up += sq_update(Q, states, actions, offsets, 0, len(store), mem.obs_reward, tables.gamma,
                                           tables.goal, float(rec[ep.R_LR, e - 1]))

@@ -17,11 +17,10 @@ start-goal chains, T counts how many chains hold each state).
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
 from numba import njit
 
+from qpp.learn.chains.kernel import _chain_set_kernel, _grow
 from qpp.learn.core import q_update
 
 
@@ -53,57 +52,160 @@ def sq_update(Q, states, actions, offsets, c0, c1, obs_reward, gamma, goal, lr):
     return updates
 
 
+_EMPTY = -1
+"""A free slot of the share-set's hash table."""
+
+
+@njit(cache=True)
+def _chain_hash(states, a, b):
+    """An int64 FNV-1a style hash of the chain states[a:b] (wraps around; exactness comes from comparing)."""
+    h = -3750763034362895579  # FNV offset basis as a signed int64
+    for j in range(a, b):
+        h = (h ^ states[j]) * 1099511628211
+    return h
+
+
+@njit(cache=True)
+def _find(slots, hashes, st, off, flat, a, b, h):
+    """(index of the stored chain equal to flat[a:b] or -1, the slot where the probe ended)."""
+    mask = slots.shape[0] - 1
+    i = h & mask
+    n = b - a
+    while slots[i] != _EMPTY:
+        k = slots[i]
+        if hashes[k] == h and off[k + 1] - off[k] == n:
+            base = off[k]
+            same = True
+            for j in range(n):
+                if st[base + j] != flat[a + j]:
+                    same = False
+                    break
+            if same:
+                return k, i
+        i = (i + 1) & mask
+    return -1, i
+
+
+@njit(cache=True)
+def _rehash(slots, hashes, n):
+    """A table twice the size of `slots` holding chains 0..n-1."""
+    out = np.full(2 * slots.shape[0], _EMPTY, np.int64)
+    mask = out.shape[0] - 1
+    for k in range(n):
+        i = hashes[k] & mask
+        while out[i] != _EMPTY:
+            i = (i + 1) & mask
+        out[i] = k
+    return out
+
+
+@njit(cache=True)
+def _add_flat(flat, offsets, min_len, unique, next_state, start, st, ac, off, hashes, slots, holding, n):
+    """Append the chains flat[offsets[c]:offsets[c+1]] of at least `min_len` states to the store (st, ac, off,
+    hashes, slots: grown when full) of n chains, with `unique` skipping those it holds already.
+
+    Returns (st, ac, off, hashes, slots, chains now, chains added, added chains whose far end is `start`)."""
+    added = 0
+    joining = 0
+    for c in range(offsets.shape[0] - 1):
+        a, b = offsets[c], offsets[c + 1]
+        length = b - a
+        if length < min_len:
+            continue
+        h = _chain_hash(flat, a, b)
+        slot = -1
+        if unique:
+            k, slot = _find(slots, hashes, st, off, flat, a, b, h)
+            if k >= 0:
+                continue
+        end = off[n]
+        st = _grow(st, end + length)
+        ac = _grow(ac, end + length)
+        st[end: end + length] = flat[a:b]
+        chain_actions(next_state, st[end: end + length], ac[end: end + length])
+        off = _grow(off, n + 2)
+        hashes = _grow(hashes, n + 1)
+        off[n + 1] = end + length
+        hashes[n] = h
+        for j in range(a, b):
+            holding[flat[j]] += 1
+        if flat[b - 1] == start:
+            joining += 1
+        n += 1
+        added += 1
+        if unique:
+            slots[slot] = n - 1
+            if 2 * n > slots.shape[0]:
+                slots = _rehash(slots, hashes, n)
+    return st, ac, off, hashes, slots, n, added, joining
+
+
+@njit(cache=True)
+def episode_chains(traj, n):
+    """The single-chain set of the episode traj[:n] (start first, goal last) as (flat, offsets), each chain goal
+    first, in creation order: `qpp.learn.chains.chain_set` without self-loops' and Python's costs (the chains
+    it drops, those under 2 states and repeats, are the ones `ChainStore.add_flat` skips)."""
+    path = np.empty(max(1, n), np.int64)
+    m = 0
+    top = 0
+    for i in range(n - 1, -1, -1):  # goal first, consecutive repeats (collisions) once
+        s = traj[i]
+        if m == 0 or path[m - 1] != s:
+            path[m] = s
+            m += 1
+            top = max(top, s)
+    return _chain_set_kernel(path[:m], top + 1)
+
+
 class ChainStore:
-    """Chains as flat, growing arrays; with ``unique=True`` it is the share-set (identical chains once)."""
+    """Chains as flat, growing arrays; with ``unique=True`` it is the share-set (identical chains once).
+
+    The arrays and the identity check (a hash table of the stored chains, compared state by state) live in
+    numba kernels: one `add_flat` call a goal-reaching episode.
+    """
 
     def __init__(self, next_state: np.ndarray, start: int, unique: bool = True) -> None:
         self._next_state = next_state
         self._start = start
         self._unique = unique
-        self._seen: set[bytes] = set()
-        """128-bit digests of the stored chains: identity checks without keeping every chain as a tuple."""
         self._states = np.empty(1024, dtype=np.int64)
         self._actions = np.empty(1024, dtype=np.int64)
-        self._offsets = [0]
+        self._offsets = np.zeros(64, dtype=np.int64)
+        self._hashes = np.empty(64, dtype=np.int64)
+        self._slots = np.full(128, _EMPTY, dtype=np.int64)
+        self._n = 0
         self.holding = np.zeros(next_state.shape[0], dtype=np.int64)
         """Number of chains that contain each state (each chain holds a state at most once)."""
         self.n_joining = 0
         """Chains whose far end is the start: distinct start-goal routes."""
 
     def __len__(self) -> int:
-        return len(self._offsets) - 1
+        return self._n
 
     @property
     def total_length(self) -> int:
         """Total number of states over all chains."""
-        return self._offsets[-1]
+        return int(self._offsets[self._n])
+
+    def add_flat(self, flat: np.ndarray, offsets: np.ndarray, min_len: int = 2) -> int:
+        """Add the chains ``flat[offsets[c]:offsets[c+1]]`` (goal first) of at least `min_len` states; returns
+        how many were new."""
+        (self._states, self._actions, self._offsets, self._hashes, self._slots, self._n, added,
+         joining) = _add_flat(flat, offsets, min_len, self._unique, self._next_state, self._start, self._states,
+                              self._actions, self._offsets, self._hashes, self._slots, self.holding, self._n)
+        self.n_joining += joining
+        return added
 
     def add(self, chains) -> int:
-        """Add chains (tuples of ints, goal first); returns how many were new."""
-        added = 0
-        for chain in chains:
-            arr = np.asarray(chain, dtype=np.int64)
-            if self._unique:
-                key = hashlib.blake2b(arr.tobytes(), digest_size=16).digest()
-                if key in self._seen:
-                    continue
-                self._seen.add(key)
-            end = self._offsets[-1]
-            need = end + len(arr)
-            if need > len(self._states):
-                cap = max(need, 2 * len(self._states))
-                self._states = np.resize(self._states, cap)
-                self._actions = np.resize(self._actions, cap)
-            self._states[end:need] = arr
-            chain_actions(self._next_state, arr, self._actions[end:need])
-            self._offsets.append(need)
-            self.holding[arr] += 1
-            if arr[-1] == self._start:
-                self.n_joining += 1
-            added += 1
-        return added
+        """Add chains (sequences of ints, goal first); returns how many were new."""
+        arrays = [np.asarray(chain, dtype=np.int64).ravel() for chain in chains]
+        if not arrays:
+            return 0
+        offsets = np.zeros(len(arrays) + 1, dtype=np.int64)
+        offsets[1:] = np.cumsum([len(a) for a in arrays])
+        return self.add_flat(np.concatenate(arrays), offsets, min_len=1)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, actions, offsets) views for the kernels."""
-        end = self._offsets[-1]
-        return self._states[:end], self._actions[:end], np.asarray(self._offsets, dtype=np.int64)
+        end = self._offsets[self._n]
+        return self._states[:end], self._actions[:end], self._offsets[: self._n + 1]

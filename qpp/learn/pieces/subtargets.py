@@ -50,16 +50,14 @@ def subtarget_field(Q: np.ndarray, tables, sub: int, C_sc: float, metric: str = 
     if D <= 0.0:
         return 0
     p = -C_sc / D
-    changed = 0
-    for r in range(min(r0, r1), max(r0, r1) + 1):
-        for c in range(min(c0, c1), max(c0, c1) + 1):
-            s = grid.index((r, c))
-            if not tables.free[s]:
-                continue
-            closer = d_sub[tables.next_state[s]] < d_sub[s]
-            Q[s, closer] += C_sc + p * d_sub[s]
-            changed += int(closer.sum())
-    return changed
+    rows = np.arange(min(r0, r1), max(r0, r1) + 1)
+    cols = np.arange(min(c0, c1), max(c0, c1) + 1)
+    states = (rows[:, None] * grid.W + cols[None, :]).ravel()
+    states = states[tables.free[states]]
+    closer = d_sub[tables.next_state[states]] < d_sub[states][:, None]
+    s, a = np.nonzero(closer)  # each (state, action) once: the same sums as one at a time
+    Q[states[s], a] += C_sc + p * d_sub[states[s]]
+    return int(s.size)
 
 
 Bonus = namedtuple("Bonus", "on live table seen")
