@@ -83,3 +83,33 @@ def test_launcher_info_lines_are_hidden_and_warnings_kept(caplog):
         assert [r.getMessage() for r in caplog.records] == ["Launching 2 jobs locally"]
     finally:
         sweep.quiet_launchers(False)
+
+
+def test_marker_reader_parses_each_marker_once_and_again_when_it_changes(tmp_path, monkeypatch):
+    """The poll's reader gives what read_markers gives (job order, temp files left out), reading a file only
+    when it is new or changed."""
+    from pathlib import Path
+
+    from qpp.sweep.markers import MarkerReader
+
+    reader = MarkerReader(tmp_path)
+    assert reader.read() == []  # no marker folder yet
+    for num in (10, 2, 1):
+        sweep.write_marker(tmp_path, num, {"status": "FINISHED", "job": num})
+    (tmp_path / sweep.MARKERS / ".3.json.tmp").write_text("{half")
+    reads = []
+    original = Path.read_text
+
+    def counting(self, *a, **k):
+        reads.append(self.name)
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(Path, "read_text", counting)
+    assert [o["job"] for o in reader.read()] == [1, 2, 10] == [o["job"] for o in sweep.read_markers(tmp_path)]
+    reads.clear()
+    assert [o["job"] for o in reader.read()] == [1, 2, 10] and reads == []
+    sweep.write_marker(tmp_path, 2, {"status": "KILLED", "job": 2, "error": "interrupted again"})
+    sweep.write_marker(tmp_path, 5, {"status": "SKIPPED", "job": 5})
+    assert [(o["job"], o["status"]) for o in reader.read()] == [(1, "FINISHED"), (2, "KILLED"), (5, "SKIPPED"),
+                                                                (10, "FINISHED")]
+    assert sorted(reads) == ["2.json", "5.json"]

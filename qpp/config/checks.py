@@ -197,7 +197,8 @@ def unknown_key_message(key: str) -> str | None:
 
 def check_keys(cfg: Any) -> None:
     """ConfigError naming the first key of `cfg` (a composed config) that the schema does not have (added with
-    ``+key=...``, or by a YAML file), with the closest schema key as a suggestion."""
+    ``+key=...``, or by a YAML file), with the closest schema key as a suggestion. A top-level ``hydra`` node
+    (Hydra's own config, in a config composed for a job) is not the schema's and is not walked."""
     keys, free = schema_keys()
 
     def walk(node: Any, prefix: str) -> None:
@@ -205,6 +206,8 @@ def check_keys(cfg: Any) -> None:
             return
         items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else node.items()
         for k, v in items:
+            if not prefix and k == "hydra":
+                continue
             key = f"{prefix}.{k}" if prefix else str(k)
             leaf = v
             while key not in keys and isinstance(leaf, (DictConfig, dict)) and len(leaf):  # name the key as typed

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -37,14 +38,36 @@ def write_marker(sweep_dir: str | Path, num: Any, outcome: dict[str, Any]) -> No
 
 def read_markers(sweep_dir: str | Path) -> list[dict[str, Any]]:
     """The outcomes the jobs of a sweep left (see MARKERS), in job order."""
-    folder = marker_dir(sweep_dir)
-    found = []
-    for path in sorted(folder.glob("*.json"), key=lambda p: int(p.stem) if p.stem.isdigit() else -1):
+    return MarkerReader(sweep_dir).read()
+
+
+class MarkerReader:
+    """`read_markers` again and again (the progress line's poll): a marker is parsed once, and again only when
+    its file changes (size or modification time), so a poll costs a folder listing, not every job's file."""
+
+    def __init__(self, sweep_dir: str | Path) -> None:
+        self.folder = marker_dir(sweep_dir)
+        self._known: dict[str, tuple[tuple[int, int], dict[str, Any]]] = {}
+
+    def read(self) -> list[dict[str, Any]]:
         try:
-            found.append(json.loads(path.read_text()))
-        except (OSError, ValueError):
-            continue
-    return found
+            entries = [e for e in os.scandir(self.folder) if e.name.endswith(".json") and not e.name.startswith(".")]
+        except OSError:
+            return []
+        found = []
+        for entry in entries:
+            try:
+                st = entry.stat()
+                stamp = (st.st_mtime_ns, st.st_size)
+                known = self._known.get(entry.name)
+                if known is None or known[0] != stamp:
+                    known = self._known[entry.name] = (stamp, json.loads(Path(entry.path).read_text()))
+            except (OSError, ValueError):
+                continue
+            stem = entry.name[: -len(".json")]
+            found.append((int(stem) if stem.isdigit() else -1, known[1]))
+        found.sort(key=lambda pair: pair[0])
+        return [outcome for _, outcome in found]
 
 
 def count_outcomes(outcomes: Sequence[dict[str, Any]]) -> dict[str, int]:

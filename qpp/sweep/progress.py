@@ -13,7 +13,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from qpp.console import say
-from qpp.sweep.markers import count_outcomes, read_markers
+from qpp.sweep.markers import MarkerReader, count_outcomes
 
 LAUNCHER_LOGGERS = ("hydra._internal.core_plugins.basic_launcher", "hydra_plugins.hydra_joblib_launcher._core",
                     "hydra_plugins.hydra_joblib_launcher.joblib_launcher",
@@ -79,11 +79,13 @@ class SweepState:
         started = time.monotonic()
         every = max(1, (total or 10) // 10)
 
+        markers = MarkerReader(sweep_dir)
+
         def poll() -> None:
             seen = said = 0
             while True:
                 stopping = self._stop.wait(0.5 if bar is not None else 2.0)
-                outcomes = read_markers(sweep_dir)
+                outcomes = markers.read()
                 if len(outcomes) != seen:
                     c = count_outcomes(outcomes)
                     if bar is not None:

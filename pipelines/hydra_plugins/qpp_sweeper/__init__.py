@@ -120,7 +120,7 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
 def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
     """``check(num, overrides, cfg)``: `qpp.run.check_config` on a job's composed config (ranges, keys, names,
     the map), raising its error with the job's number and overrides; maps are loaded once per config."""
-    from omegaconf import OmegaConf, open_dict, read_write
+    from omegaconf import OmegaConf
 
     from qpp.errors import QppError
     from qpp.maps import load_map
@@ -135,11 +135,9 @@ def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
         return grids[text]
 
     def check(num: int, overrides: Sequence[str], cfg: DictConfig) -> None:
-        job = cfg.copy()
-        with read_write(job), open_dict(job):
-            job.pop("hydra", None)
+        # read-only checks on the composed config itself: its hydra node is Hydra's (check_keys skips it)
         try:
-            check_config(job, maps=cached_map, hydra=cfg.hydra if "hydra" in cfg else None)
+            check_config(cfg, maps=cached_map, hydra=cfg.hydra if "hydra" in cfg else None)
         except QppError as e:
             raise type(e)(f"job {num} ({' '.join(overrides)}): {e} (the sweep stopped before its first job)") from None
 
