@@ -30,7 +30,7 @@ def _tables(db: Path) -> dict[str, set[str]]:
 def test_the_imports_and_attributes_used_exist():
     """Every module, class, method and instance attribute `_mlflow` reaches for, on the installed MLflow."""
     import mlflow.store.db.utils as db_utils
-    from mlflow.store.tracking.dbmodels.models import SqlMetric
+    from mlflow.store.tracking.dbmodels.models import SqlMetric, SqlParam
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 
     for name in ("_get_run", "_check_run_is_active", "_update_latest_metrics_if_necessary", "_engine_map"):
@@ -40,6 +40,8 @@ def test_the_imports_and_attributes_used_exist():
     assert _mlflow._schema_functions() == (db_utils.create_sqlalchemy_engine, db_utils._initialize_tables)
     assert SqlMetric.__tablename__ == "metrics"
     assert {"run_uuid", "key", "value", "timestamp", "step", "is_nan"} <= {c.name for c in SqlMetric.__table__.columns}
+    assert SqlParam.__tablename__ == "params"
+    assert {"run_uuid", "key", "value"} <= {c.name for c in SqlParam.__table__.columns}
 
 
 def test_a_sqlite_client_has_the_sql_store_with_a_session_maker(tmp_store):
@@ -98,6 +100,38 @@ def test_on_a_server_the_bulk_paths_step_aside(tmp_store, monkeypatch):
     assert _mlflow.read_artifact_uris(c) is None
     assert _mlflow.insert_metrics(c, run_id, [("x", 1.0, 0, 0)]) is False
     assert c.get_metric_history(run_id, "x") == []
+    assert _mlflow.insert_params(c, run_id, {"p": "1"}) is False and c.get_run(run_id).data.params == {}
+    assert _mlflow.run_status(c, run_id) == "RUNNING"  # through get_run
+    c.set_terminated(run_id, "KILLED")
+    assert _mlflow.run_status(c, run_id) == "KILLED"
+
+
+def test_bulk_params_and_status_equal_what_the_client_logs_and_reads(tmp_store):
+    """`insert_params` stores what log_batch stores (a run's params as get_run reads them back); a run that has a
+    param already, or a name MLflow would refuse, is left to log_batch (False, nothing written); an ended run is
+    refused as log_batch refuses it. `run_status` reads what get_run reads."""
+    from mlflow.entities import Param
+    from mlflow.exceptions import MlflowException
+
+    c = tracking.client(tmp_store)
+    eid = tracking.ensure_experiment(tmp_store, "params")
+    bulk, batch = (c.create_run(eid).info.run_id for _ in range(2))
+    params = {"algorithm.alpha": "0.5", "map.name": "env1", "seed": "3", "x": "a" * 6000}
+    assert _mlflow.insert_params(c, bulk, params) is True
+    c.log_batch(batch, params=[Param(k, v) for k, v in params.items()])
+    assert c.get_run(bulk).data.params == c.get_run(batch).data.params == params
+    assert _mlflow.insert_params(c, bulk, {"seed": "3", "new": "1"}) is False
+    assert c.get_run(bulk).data.params == params
+    assert _mlflow.insert_params(c, bulk, {"bad//key": "1"}) is False
+    for run_id in (bulk, batch):
+        assert _mlflow.run_status(c, run_id) == c.get_run(run_id).info.status == "RUNNING"
+    c.set_terminated(bulk, "FINISHED")
+    assert _mlflow.run_status(c, bulk) == "FINISHED"
+    c.delete_run(batch)
+    for log in (lambda: _mlflow.insert_params(c, batch, {"late": "1"}),
+                lambda: c.log_batch(batch, params=[Param("late", "1")])):
+        with pytest.raises(MlflowException, match="must be in the 'active' state"):
+            log()
 
 
 def _sources() -> list[Path]:

@@ -53,26 +53,35 @@ def command_text(overrides: Sequence[str] | None) -> str:
     )
 
 
-def _fmt(field: str, value: float) -> str:
-    if math.isnan(value):
-        return ""
+def _column(field: str, values: Any) -> list[str]:
+    """One episodes.csv column as text: an int field as an int, any other as repr of the float; NaN empty."""
+    import numpy as np
+
+    arr = np.asarray(values, dtype=np.float64)
+    nan = np.isnan(arr)
     if field in _INT_FIELDS:
-        return str(int(value))
-    return repr(float(value))
+        out = [str(v) for v in np.where(nan, 0.0, arr).astype(np.int64).tolist()]
+    else:
+        out = [repr(v) for v in arr.tolist()]
+    for i in np.flatnonzero(nan).tolist():
+        out[i] = ""
+    return out
 
 
-def write_episodes_csv(path: Path, episodes: dict[str, Any]) -> Path:
-    """episodes.csv: one row per episode, columns = qpp.learn.RECORD_FIELDS (NaN written empty); a `path`
-    ending in ``.gz`` is gzip-compressed (no time stamp in the header: the same records, the same bytes)."""
-    import gzip
-
+def episodes_csv(episodes: dict[str, Any]) -> str:
+    """episodes.csv's text: one row per episode, columns = qpp.learn.RECORD_FIELDS (NaN written empty)."""
     from qpp.learn import RECORD_FIELDS
 
-    cols = [episodes[f] for f in RECORD_FIELDS]
-    lines = [",".join(RECORD_FIELDS)]
-    for row in zip(*cols):
-        lines.append(",".join(_fmt(f, float(v)) for f, v in zip(RECORD_FIELDS, row)))
-    text = "\n".join(lines) + "\n"
+    cols = [_column(f, episodes[f]) for f in RECORD_FIELDS]
+    return "\n".join([",".join(RECORD_FIELDS), *(",".join(row) for row in zip(*cols))]) + "\n"
+
+
+def write_episodes_csv(path: Path, episodes: dict[str, Any], text: str | None = None) -> Path:
+    """episodes.csv (`episodes_csv`, or its `text` made already) at `path`; a `path` ending in ``.gz`` is
+    gzip-compressed (no time stamp in the header: the same records, the same bytes)."""
+    import gzip
+
+    text = episodes_csv(episodes) if text is None else text
     if path.suffix == ".gz":
         path.write_bytes(gzip.compress(text.encode(), compresslevel=6, mtime=0))
     else:

@@ -134,7 +134,7 @@ def tracked_run(client: Any, run: Any, out: Path | None, outcome: dict[str, Any]
             if getattr(watch, "gone", False):
                 raise KeyboardInterrupt("the launching process died")
             outcome.update(status="FINISHED", **tracked.summary)
-            status = client.get_run(run_id).info.status
+            status = tracking.run_status(client, run_id)
             if status != "RUNNING":  # another process ended it (it thought this one gone): never set back
                 error = f"marked {status} by another process during the run; not set FINISHED"
                 outcome.update(status=status, error=error)

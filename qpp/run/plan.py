@@ -100,7 +100,8 @@ def open_experiment(plan: RunPlan) -> str:
     TrackingError or OutputError otherwise."""
     tracking.configure_environment()
     experiment_id = tracking.open_experiment(plan.target)
-    check_artifact_root(tracking.client(plan.uri), experiment_id)
+    client = tracking.client(plan.uri)
+    check_artifact_root(client, experiment_id, tracking.experiment_artifact_location(plan.target, experiment_id, client))
     plan.experiment_id = experiment_id
     return experiment_id
 

@@ -29,11 +29,11 @@ module                 concern
 
 from __future__ import annotations
 
-from qpp.tracking._mlflow import read_artifact_uris, read_histories, read_runs
+from qpp.tracking._mlflow import read_artifact_uris, read_histories, read_runs, run_status
 from qpp.tracking.environment import configure_environment
-from qpp.tracking.experiments import (CHECKED_TAG, Target, artifact_location_for, ensure_experiment, experiment_name,
-                                      foreign_artifacts, forget, known_experiment, open_experiment, target,
-                                      warn_foreign_artifacts)
+from qpp.tracking.experiments import (CHECKED_TAG, Target, artifact_location_for, ensure_experiment,
+                                      experiment_artifact_location, experiment_name, foreign_artifacts, forget,
+                                      known_experiment, open_experiment, target, warn_foreign_artifacts)
 from qpp.tracking.identity import (PARAM_MAX_CHARS, RUN_KEY_EXCLUDED, find_runs, flatten_params, git_commit,
                                    mark_stale_running, param_value, run_key)
 from qpp.tracking.log import log_metrics, log_params, log_rows, log_series, metric_rows, series_rows
@@ -57,6 +57,7 @@ __all__ = [
     "configure_environment",
     "default_store_uri",
     "ensure_experiment",
+    "experiment_artifact_location",
     "experiment_name",
     "find_runs",
     "flatten_params",
@@ -78,6 +79,7 @@ __all__ = [
     "read_runs",
     "resolve_uri",
     "retry_busy",
+    "run_status",
     "run_key",
     "scrub",
     "series_rows",

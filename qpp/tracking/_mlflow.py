@@ -12,6 +12,9 @@ internal                                               what for                 
 ``SqlAlchemyStore.ManagedSessionMaker``, ``_get_run``,  `insert_metrics`: one bulk    False: the caller logs through
 ``_check_run_is_active``,                              INSERT of a run's metrics     ``log_batch``
 ``_update_latest_metrics_if_necessary``, ``SqlMetric``
+``SqlParam``, and the above                            `insert_params`: one bulk     False: ``log_batch``
+                                                       INSERT of a new run's params
+SQL on ``runs`` (``SqlAlchemyStore.engine``)           `run_status`                  ``get_run``
 SQL on ``runs``, ``params``, ``tags``,                 `read_runs`,                  None: ``search_runs`` pages,
 ``latest_metrics``, ``metrics``                        `read_histories`,             ``get_metric_history``,
 (``SqlAlchemyStore.engine``)                           `read_artifact_uris`          ``download_artifacts``
@@ -82,6 +85,39 @@ def plain_metric_key(key: str) -> bool:
     return bool(METRIC_KEY.match(key)) and norm == key and norm != "." and not norm.startswith(("..", "/"))
 
 
+def _insert(client: Any, run_id: str, model: str, values: list[dict[str, Any]],
+            then: Any = None) -> bool:
+    """One transaction: the run must be active, then an executemany INSERT of `values` into the table of MLflow's
+    ORM class `model` (``SqlMetric``, ``SqlParam``), then ``then(store, session, model class)``. False, having
+    written nothing, on a server, for a row already stored or where MLflow's internals have moved; other store
+    errors (full disk, locked) propagate as MlflowException."""
+    store = sql_store(client)
+    if store is None:
+        return False
+    try:
+        import sqlalchemy
+        from mlflow.exceptions import MlflowException
+        from mlflow.store.tracking.dbmodels import models
+    except ImportError:
+        return False
+    table = getattr(models, model, None)
+    if table is None:
+        return False
+    try:
+        with store.ManagedSessionMaker(read_only=False) as session:
+            store._check_run_is_active(store._get_run(run_uuid=run_id, session=session))
+            session.execute(sqlalchemy.insert(table), values)
+            if then is not None:
+                then(store, session, table)
+    except MlflowException as e:
+        if isinstance(e.__cause__, (sqlalchemy.exc.IntegrityError, AttributeError, TypeError)):
+            return False  # rolled back by the session maker
+        raise
+    except (AttributeError, TypeError):
+        return False
+    return True
+
+
 def insert_metrics(client: Any, run_id: str, rows: list[tuple[str, float, int, int]]) -> bool:
     """Insert finite (key, value, timestamp, step) rows in one transaction; False if this path cannot be taken.
 
@@ -95,36 +131,50 @@ def insert_metrics(client: Any, run_id: str, rows: list[tuple[str, float, int, i
     would."""
     if not all(plain_metric_key(key) for key in {k for k, *_ in rows}):
         return False
-    store = sql_store(client)
-    if store is None:
-        return False
-    try:
-        import sqlalchemy
-        from mlflow.exceptions import MlflowException
-        from mlflow.store.tracking.dbmodels.models import SqlMetric
-    except ImportError:
-        return False
     latest: dict[str, tuple[str, float, int, int]] = {}
     for row in rows:
         best = latest.get(row[0])
         if best is None or (row[3], row[2], row[1]) > (best[3], best[2], best[1]):
             latest[row[0]] = row
+
+    def update_latest(store: Any, session: Any, metric: Any) -> None:
+        store._update_latest_metrics_if_necessary(
+            [metric(run_uuid=run_id, key=k, value=v, timestamp=t, step=s, is_nan=False)
+             for k, v, t, s in latest.values()], session)
+
     values = [{"run_uuid": run_id, "key": k, "value": v, "timestamp": t, "step": s, "is_nan": False}
               for k, v, t, s in rows]
-    try:
-        with store.ManagedSessionMaker(read_only=False) as session:
-            store._check_run_is_active(store._get_run(run_uuid=run_id, session=session))
-            session.execute(sqlalchemy.insert(SqlMetric), values)
-            store._update_latest_metrics_if_necessary(
-                [SqlMetric(run_uuid=run_id, key=k, value=v, timestamp=t, step=s, is_nan=False)
-                 for k, v, t, s in latest.values()], session)
-    except MlflowException as e:
-        if isinstance(e.__cause__, (sqlalchemy.exc.IntegrityError, AttributeError, TypeError)):
-            return False  # rolled back by the session maker
-        raise
-    except (AttributeError, TypeError):
+    return _insert(client, run_id, "SqlMetric", values, update_latest)
+
+
+def insert_params(client: Any, run_id: str, params: dict[str, str]) -> bool:
+    """Insert the params of a run that has none yet in one transaction; False if this path cannot be taken.
+
+    What ``log_batch(params=...)`` does for a new run, without its per-param ORM merge (~12 ms a run of ~100
+    params): the run must be active, then one executemany INSERT into ``params``. False, having written
+    nothing, on a server, for a name MLflow would check (:func:`plain_metric_key`: MLflow's rule is the same),
+    a param already stored, or moved internals; the caller then logs through log_batch."""
+    if not all(plain_metric_key(key) for key in params):
         return False
-    return True
+    return _insert(client, run_id, "SqlParam", [{"run_uuid": run_id, "key": k, "value": v} for k, v in params.items()])
+
+
+def run_status(client: Any, run_id: str) -> str:
+    """The run's status (RUNNING, FINISHED, ...): one SELECT on ``runs`` in a SQL store, ``get_run`` elsewhere
+    (which also loads every param, tag and metric of the run)."""
+    store = sql_store(client)
+    if store is not None:
+        try:
+            import sqlalchemy
+
+            with store.engine.connect() as con:
+                row = con.execute(sqlalchemy.text("SELECT status FROM runs WHERE run_uuid = :id"),
+                                  {"id": run_id}).fetchone()
+            if row is not None:
+                return str(row[0])
+        except (ImportError, AttributeError):
+            pass
+    return client.get_run(run_id).info.status
 
 
 # --------------------------------------------------------------------------------------------------

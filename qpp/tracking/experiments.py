@@ -172,6 +172,8 @@ def _ensure(uri: str, name: str, artifact_location: str | None) -> str:
 
 
 _OPENED: dict[Target, tuple[str, tuple[int, int] | None]] = {}
+_LOCATIONS: dict[tuple, str] = {}
+"""Artifact locations of the experiments this process asked for (`experiment_artifact_location`)."""
 """Experiments this process has opened (:func:`open_experiment`): their id and the SQLite file's identity."""
 
 
@@ -199,10 +201,21 @@ def open_experiment(t: Target) -> str:
     return experiment_id
 
 
+def experiment_artifact_location(t: Target, experiment_id: str, client: Any) -> str:
+    """The experiment's artifact location, asked of the store once per process and experiment (while the store's
+    file is the same one)."""
+    key = (t, experiment_id, _file_identity(t.db))
+    location = _LOCATIONS.get(key)
+    if location is None:
+        location = _LOCATIONS[key] = client.get_experiment(experiment_id).artifact_location
+    return location
+
+
 def forget() -> None:
     """Forget what this process knows of its stores (experiments opened, stores checked, cached clients): for a
     test that replaces a store at the same path."""
     _OPENED.clear()
+    _LOCATIONS.clear()
     store.forget()
 
 

@@ -205,8 +205,8 @@ def claim(client: Any, experiment_id: str, key: str, create: Callable[[], Any], 
     two claimants may create their runs at once: the younger deletes its run and waits for the older."""
     told = False
     while True:
-        killed, alive = reap(client, find_runs(client, experiment_id, key, ("RUNNING",)), STALE_REASON,
-                             exclusive)
+        runs = find_runs(client, experiment_id, key, ("RUNNING", "FINISHED"))  # one query for both
+        killed, alive = reap(client, [r for r in runs if r.info.status == "RUNNING"], STALE_REASON, exclusive)
         if killed:
             log.info("marked %d stale RUNNING run(s) KILLED: %s", len(killed), ", ".join(killed))
         if alive:
@@ -218,7 +218,7 @@ def claim(client: Any, experiment_id: str, key: str, create: Callable[[], Any], 
             time.sleep(wait)
             continue
         if not rerun:
-            finished = find_runs(client, experiment_id, key, ("FINISHED",))
+            finished = [r for r in runs if r.info.status == "FINISHED"]
             if finished:
                 return finished[0], None
         run = create()

@@ -23,11 +23,14 @@ def _chunks(items: list, size: int) -> Iterator[list]:
 
 
 def log_params(c: Any, run_id: str, params: Mapping[str, str], tags: Mapping[str, str] | None = None) -> None:
-    """Params (and tags) in batches of 100, MLflow's limit per log_batch."""
+    """Params (and tags) in batches of 100, MLflow's limit per log_batch; a new run's params on a SQL store in one
+    bulk insert (`_mlflow.insert_params`)."""
     from mlflow.entities import Param, RunTag
 
-    for chunk in _chunks([Param(k, str(v)[:6000]) for k, v in params.items()], 100):
-        c.log_batch(run_id, params=chunk, synchronous=True)
+    values = {k: str(v)[:6000] for k, v in params.items()}
+    if not values or not _mlflow.insert_params(c, run_id, values):
+        for chunk in _chunks([Param(k, v) for k, v in values.items()], 100):
+            c.log_batch(run_id, params=chunk, synchronous=True)
     if tags:
         for chunk in _chunks([RunTag(k, str(v)[:8000]) for k, v in tags.items()], 100):
             c.log_batch(run_id, tags=chunk, synchronous=True)
