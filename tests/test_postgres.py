@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import free_port, run_pipeline
+from conftest import free_port, run_pipeline, sweep_done
 
 from qpp import tracking
 
@@ -94,7 +94,8 @@ def test_sweep_through_postgres_one_finished_run_per_job_rerun_skips_and_report_
         (p, str(s)) for p in ("q", "q_pathnum") for s in range(3))
     again = run_pipeline([*SWEEP, "tracking=postgres", f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path / 'pg2'}"],
                          cwd=tmp_path, timeout=900)
-    assert again.returncode == 0 and "0 run, 6 skipped" in again.stderr, again.stderr[-3000:]
+    counts = sweep_done(again.stderr)
+    assert again.returncode == 0 and (counts["run"], counts["skipped"]) == (0, 6), again.stderr[-3000:]
     assert len(c.search_runs([c.get_experiment_by_name("table1").experiment_id])) == 6
 
     sqlite = f"sqlite:///{tmp_path}/lite.db"

@@ -25,7 +25,7 @@ import pandas as pd
 import pytest
 
 from conftest import (CONF_DIR, all_runs, artifact_dir, by_preset, compose_config, free_port, run_pipeline,
-                      start_mlflow_server, stop_mlflow_server)
+                      start_mlflow_server, stop_mlflow_server, sweep_done)
 from qpp import tracking
 
 ROOT = CONF_DIR.parent
@@ -34,6 +34,12 @@ ROOT = CONF_DIR.parent
 
 # --------------------------------------------------------------------------------------------------
 # helpers
+
+
+def _rsf(stderr: str) -> tuple[int, int, int]:
+    """(run, skipped, failed) of the sweep's closing line (`conftest.sweep_done`), never of a progress line."""
+    c = sweep_done(stderr)
+    return c["run"], c["skipped"], c["failed"]
 
 
 def one_error_line(proc: subprocess.CompletedProcess) -> str:
@@ -241,7 +247,7 @@ def test_artifact_folder_filling_up_during_a_sweep_fails_the_run_and_the_sweep_g
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"tracking.artifacts={small_dir}/art",
                          f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr[-3000:]
-    assert "0 run, 0 skipped" in proc.stderr and "2 failed" in proc.stderr
+    assert _rsf(proc.stderr) == (0, 0, 2)
     assert "failed: job 0" in proc.stderr and "invalid: job 1" in proc.stderr
     (run,) = all_runs(uri, "table2")
     assert run.info.status == "FAILED" and run.data.tags["qpp.preset"] == "q"
@@ -281,13 +287,14 @@ def test_sweep_folder_filling_up_stops_with_one_line_a_summary_and_a_consistent_
                         env={"QPP_TEST_FILL": str(mid_dir)})
     assert proc.returncode == 2, proc.stderr[-3000:]
     assert f"error: cannot write the Hydra folder {mid_dir}/sw: No space left on device" in proc.stderr
-    assert "qpp sweep stopped: 1 jobs: 1 run" in proc.stderr and "(2 never reported)" in proc.stderr
+    assert sweep_done(proc.stderr)["jobs"] == 1 and _rsf(proc.stderr)[0] == 1
+    assert "(2 never reported)" in [x for x in proc.stderr.splitlines() if x.startswith("qpp sweep stopped:")][0]
     assert "Traceback" not in proc.stderr
     status = {r.data.tags["qpp.seed"]: r.info.status for r in all_runs(uri, "table2")}
     assert status == {"0": "FINISHED", "1": "FAILED"}
     (mid_dir / "filler").unlink()
     again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw2"], cwd=tmp_path)
-    assert again.returncode == 0 and "2 run, 1 skipped" in again.stderr, again.stderr[-3000:]
+    assert again.returncode == 0 and _rsf(again.stderr)[:2] == (2, 1), again.stderr[-3000:]
     finished = [r.data.tags["qpp.seed"] for r in all_runs(uri, "table2") if r.info.status == "FINISHED"]
     assert sorted(finished) == ["0", "1", "2"]
 
@@ -472,7 +479,7 @@ def test_failure_inside_the_training_loop_fails_that_run_and_the_sweep_goes_on(t
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path,
                         code=KERNEL_FAILS_INSIDE_THE_LOOP)
     assert proc.returncode == 1, proc.stderr[-3000:]
-    assert "1 run, 0 skipped" in proc.stderr and "1 failed" in proc.stderr
+    assert _rsf(proc.stderr) == (1, 0, 1)
     assert re.search(r"failed: job \d \(algorithm=sspfq .*\): RuntimeError: injected kernel failure", proc.stderr)
     runs = by_preset(all_runs(uri, "table2"))
     failed = runs["sspfq"]
@@ -532,7 +539,7 @@ def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path
     try:
         assert [r.info.status for r in all_runs(uri, "table2")] == ["RUNNING"]  # left by the dead server, not FINISHED
         again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw2"], cwd=tmp_path)
-        assert again.returncode == 0 and "2 run, 0 skipped" in again.stderr, again.stderr[-3000:]
+        assert again.returncode == 0 and _rsf(again.stderr)[:2] == (2, 0), again.stderr[-3000:]
         status = sorted(r.info.status for r in all_runs(uri, "table2"))
         assert status == ["FINISHED", "FINISHED", "KILLED"]
     finally:
@@ -601,7 +608,7 @@ def _assert_nothing_lost(uri: str, n_jobs: int) -> None:
 def test_two_joblib_workers_into_a_new_store_lose_nothing(det):
     """Two workers into a brand-new SQLite store: 4 jobs, 4 FINISHED runs in table2, none in Default."""
     _assert_nothing_lost(det.joblib2.uri, 4)
-    assert "4 run, 0 skipped" in det.joblib2.proc.stderr and "0 failed" in det.joblib2.proc.stderr
+    assert _rsf(det.joblib2.proc.stderr) == (4, 0, 0)
 
 
 @pytest.mark.slow
@@ -612,7 +619,7 @@ def test_four_joblib_workers_into_a_new_store_lose_nothing_and_equal_serial(det,
     proc = run_pipeline(["-m", "experiment=table2", "seed=0,1,2,3", "train.max_episodes=120", f"tracking.uri={uri}",
                          f"hydra.sweep.dir={tmp_path}/sw", "hydra/launcher=joblib", "hydra.launcher.n_jobs=4"],
                         cwd=tmp_path, timeout=600)
-    assert proc.returncode == 0 and "8 run, 0 skipped" in proc.stderr, proc.stderr[-3000:]
+    assert proc.returncode == 0 and _rsf(proc.stderr)[:2] == (8, 0), proc.stderr[-3000:]
     _assert_nothing_lost(uri, 8)
     four = fingerprints(all_runs(uri, "table2"))
     serial = fingerprints(det.serial.runs)
@@ -657,7 +664,7 @@ def test_runs_before_and_after_a_resume_are_bit_identical_to_an_uninterrupted_sw
     before = [r for r in all_runs(uri, "table2") if r.info.status == "FINISHED"]
     assert len(running) == 1 and len(before) == 1
     again = run_pipeline([*DET, f"tracking.uri={uri}", f"hydra.sweep.dir={tmp_path}/b"], cwd=tmp_path)
-    assert again.returncode == 0 and "3 run, 1 skipped" in again.stderr, again.stderr[-3000:]
+    assert again.returncode == 0 and _rsf(again.stderr)[:2] == (3, 1), again.stderr[-3000:]
     after = [r for r in all_runs(uri, "table2") if r.info.status == "FINISHED"]
     assert before[0].info.run_id in {r.info.run_id for r in after}
     assert fingerprints(after) == fingerprints(det.serial.runs)
