@@ -40,9 +40,11 @@ MUTANT_JOBS ?= 1
 mutants: install  ## apply each curated semantic mutant alone, run its fast tests, print the kill rate (MUTANT_JOBS=2: two at a time, on copies)
 	$(BIN)/python tests/mutants.py --jobs $(MUTANT_JOBS)
 
-bench: install  ## every benchmark of benchmarks/, each prints its figures
+bench: install  ## the quick benchmarks of benchmarks/ (kernel, presets, share-set, per-run cost), each prints its figures
 	$(BIN)/python benchmarks/kernel.py
 	$(BIN)/python benchmarks/presets.py
+	$(BIN)/python benchmarks/share_set.py
+	$(BIN)/python benchmarks/pipeline.py --runs 20
 
 HOST ?= 127.0.0.1
 PORT ?= 5000
