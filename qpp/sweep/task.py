@@ -7,6 +7,7 @@ In a multirun a failing job never stops the sweep: its outcome is left as a mark
 from __future__ import annotations
 
 import logging
+import os
 from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
@@ -20,6 +21,7 @@ from qpp.run import FOLDER_ERRNOS, Terminated, progress_enabled, run_job
 from qpp.sweep.callback import reap_sweep, summarize_sweep
 from qpp.sweep.markers import write_marker
 from qpp.sweep.progress import SWEEP
+from qpp.tracking import lease
 
 log = logging.getLogger("qpp.train")
 
@@ -49,6 +51,7 @@ def sweep_job(cfg: DictConfig) -> dict[str, Any]:
     hc = HydraConfig.get()
     overrides = list(hc.overrides.task)
     in_process = "BasicLauncher" in str(hc.launcher.get("_target_", ""))
+    launcher = os.getppid()  # a worker's launching process (in_process: not watched)
     checked = str(hc.sweeper.get("_target_", "")).endswith(CHECKING_SWEEPER)
     num, sweep_dir = hc.job.num, hc.sweep.dir
     show = progress_enabled() and in_process  # parallel workers: the sweep line only
@@ -69,6 +72,11 @@ def sweep_job(cfg: DictConfig) -> dict[str, Any]:
     outcome.update(job=num, overrides=overrides)
     write_marker(sweep_dir, num, outcome)
     log_outcome(outcome)
+    if not in_process and lease.parent_gone(launcher):
+        # the launching process died after this job's run ended (its watch ends only a run it sees running): no
+        # one will send this worker another job, so it exits now rather than idle until the pool's timeout
+        log.error("the launching process %d is gone: this worker exits", launcher)
+        os._exit(70)
     return outcome
 
 

@@ -84,6 +84,12 @@ def pid_alive(pid: int) -> bool:
     return stat[stat.rindex(")") + 2:][:1] not in ("Z", "X")
 
 
+def parent_gone(parent: int) -> bool:
+    """Whether this process's parent at some earlier moment, `parent`, has died since (this process was
+    re-parented, or `parent` is no longer alive)."""
+    return os.getppid() != parent or not pid_alive(parent)
+
+
 def child_of(tags: dict[str, str], parent: int) -> bool:
     """True when the owner in `tags` is a live process of this host whose parent is `parent`."""
     if tags.get(HOST) != socket.gethostname() or not tags.get(PID, "").isdigit():
@@ -277,7 +283,7 @@ class ParentWatch:
 
     def _watch(self) -> None:
         while not self._left.wait(self._every):
-            if os.getppid() != self.parent or not pid_alive(self.parent):
+            if parent_gone(self.parent):
                 self.gone = True
                 log.error("the launching process %d is gone: ending this job", self.parent)
                 _thread.interrupt_main()
