@@ -22,8 +22,9 @@ from hydra import compose, initialize_config_dir
 
 from qpp.config import register_configs
 from qpp.learn import loop, train, warmup
-from qpp.learn.chains import chain_set
-from qpp.learn.pieces.share_set import ChainStore, chain_actions, episode_chains
+from qpp.learn.chains import drop_self_loops, episode_chains
+from qpp.learn.chains.kernel import _chain_set_kernel
+from qpp.learn.pieces.share_set import ChainStore, chain_actions
 from qpp.maps import load_map
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,6 +66,19 @@ class PythonStore:
         return self._states[:end], self._actions[:end], np.asarray(self._offsets, dtype=np.int64)
 
 
+def python_chain_set(states) -> list[np.ndarray]:
+    """`qpp.learn.chains.chain_set` as it was: Python drops the self-loops and the repeated chains around the kernel."""
+    path = np.asarray(drop_self_loops(np.asarray(states, dtype=np.int64).tolist())[::-1], dtype=np.int64)
+    flat, offsets = _chain_set_kernel(path, int(path.max()) + 1)
+    out, seen = [], set()
+    for c in range(offsets.shape[0] - 1):
+        chain = flat[offsets[c]: offsets[c + 1]]
+        if chain.shape[0] >= 2 and chain.tobytes() not in seen:
+            seen.add(chain.tobytes())
+            out.append(chain)
+    return out
+
+
 def recorded(overrides: list[str]):
     """(tables, the goal-reaching episodes' trajectories) of one run of `overrides`, seed 0."""
     from qpp.env import build_env
@@ -92,7 +106,7 @@ def recorded(overrides: list[str]):
 def replay_python(tables, trajectories) -> PythonStore:
     store = PythonStore(tables.next_state, tables.start)
     for traj in trajectories:
-        store.add(chain_set(traj))
+        store.add(python_chain_set(traj))
     return store
 
 

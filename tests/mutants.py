@@ -167,6 +167,8 @@ MUTANTS: list[Mutant] = [
            "3.1 case ii: s is dropped instead of appended to the current chain"),
     Mutant("chains-self-loops", L + "chains/reference.py", "        if not out or out[-1] != s:", "        if True:",
            "3.1: self-loops from collisions are kept"),
+    Mutant("chainset-self-loops", L + "chains/kernel.py", "        if m == 0 or path[m - 1] != s:", "        if True:",
+           "C (3.1): the kernel keeps a collision's repeated state as a step of the chain"),
     Mutant("chainset-case-i", L + "chains/kernel.py", "if m >= 0 and k > index:  # i)", "if m >= 0 and k > index + 1:  # i)",
            "3.1 case i in the kernel: k = index + 1 appends s instead of copying l^m up to s"),
     Mutant("chainset-case-iii-cut", L + "chains/kernel.py", "            length[m] = index - 1\n", "            length[m] = index\n",

@@ -388,7 +388,8 @@ def test_share_set_from_episode_chains_equals_a_dict_of_single_chain_sets(seed, 
     """Episodes fed to the share-set through `episode_chains` + `add_flat` leave it holding exactly the distinct
     chains of 2+ states of their single_chain_sets, first seen first, with each state's chain count, each
     chain's actions and the start-goal chains counted."""
-    from qpp.learn.pieces.share_set import ChainStore, episode_chains
+    from qpp.learn.chains import episode_chains
+    from qpp.learn.pieces.share_set import ChainStore
 
     t = _walk_tables()
     rng = np.random.default_rng(seed)

@@ -26,7 +26,8 @@ from qpp.learn.core import greedy_path
 from qpp.learn.pieces import subtargets
 from qpp.learn.pieces.pathnum import path_number_update
 from qpp.learn.pieces.potential_field import initial_q
-from qpp.learn.pieces.share_set import ChainStore, episode_chains, sq_update
+from qpp.learn.chains import episode_chains
+from qpp.learn.pieces.share_set import ChainStore, sq_update
 from qpp.learn.pieces.subtargets import find_subtargets, subtarget_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
 from qpp.maps import Grid

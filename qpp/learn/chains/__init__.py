@@ -4,7 +4,7 @@
 ``kernel.py`` computes the same chains on int states for the training loop (tests/test_chains.py compares them).
 """
 
-from qpp.learn.chains.kernel import chain_set
+from qpp.learn.chains.kernel import chain_set, episode_chains
 from qpp.learn.chains.reference import ChainSetBuilder, drop_self_loops, loop_erase, single_chain_set
 
-__all__ = ["ChainSetBuilder", "chain_set", "drop_self_loops", "loop_erase", "single_chain_set"]
+__all__ = ["ChainSetBuilder", "chain_set", "drop_self_loops", "episode_chains", "loop_erase", "single_chain_set"]

@@ -1,6 +1,6 @@
 """Switch C's hot path: the single-chain set of one episode (paper 3.1) as a numba kernel on int states.
 
-`chain_set` computes exactly what :func:`qpp.learn.chains.reference.single_chain_set` computes (the readings and the fix
+The training loop calls `episode_chains` on an episode's trajectory; `chain_set` computes exactly what :func:`qpp.learn.chains.reference.single_chain_set` computes (the readings and the fix
 to case iii documented there; tests compare the two on random and adversarial trajectories), for states
 that are non-negative ints, as int64 arrays instead of tuples. The pure-Python builder stays the
 reference; it spent ~3 us a state in per-element heap and list work (half of an sspfq run on env1). Measured
@@ -20,9 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.learn.chains.reference import drop_self_loops
-
-__all__ = ["chain_set"]
+__all__ = ["chain_set", "episode_chains"]
 
 _SHIFT = 32
 _LOW = (1 << _SHIFT) - 1
@@ -206,15 +204,32 @@ def _chain_set_kernel(path, n_states):
     return flat, offsets
 
 
+@njit(cache=True)
+def episode_chains(traj, n):
+    """The single-chain set of the episode traj[:n] (states >= 0, start first, goal last) as (flat, offsets), each
+    chain goal first, in creation order, straight from the trajectory: what the training loop calls after each
+    goal-reaching episode. It may hold chains of fewer than 2 states and repeats, which `chain_set` and the
+    share-set (`qpp.learn.pieces.share_set.ChainStore.add_flat`) leave out."""
+    path = np.empty(max(1, n), np.int64)
+    m = 0
+    top = 0
+    for i in range(n - 1, -1, -1):  # goal first, consecutive repeats (collisions) once
+        s = traj[i]
+        if m == 0 or path[m - 1] != s:
+            path[m] = s
+            m += 1
+            top = max(top, s)
+    return _chain_set_kernel(path[:m], top + 1)
+
+
 def chain_set(states) -> list[np.ndarray]:
     """The single-chain set of an episode's states (ints >= 0, start first, goal last) as int64 arrays,
-    each chain goal first: `qpp.learn.chains.reference.single_chain_set`'s chains, in its order, without tuples."""
-    path = np.asarray(drop_self_loops(np.asarray(states, dtype=np.int64).tolist())[::-1], dtype=np.int64)
-    if path.size == 0:
-        return []
-    if path.min() < 0:
+    each chain goal first: `qpp.learn.chains.reference.single_chain_set`'s chains, in its order, without tuples
+    (`episode_chains` without its chains of fewer than 2 states and its repeats)."""
+    traj = np.asarray(states, dtype=np.int64).ravel()
+    if traj.size and traj.min() < 0:
         raise ValueError("chain_set takes states >= 0")
-    flat, offsets = _chain_set_kernel(path, int(path.max()) + 1)
+    flat, offsets = episode_chains(traj, traj.shape[0])
     out, seen = [], set()
     for c in range(offsets.shape[0] - 1):
         chain = flat[offsets[c]: offsets[c + 1]]

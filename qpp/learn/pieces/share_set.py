@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.learn.chains.kernel import _chain_set_kernel, _grow
+from qpp.learn.chains.kernel import _grow
 from qpp.learn.core import q_update
 
 
@@ -138,23 +138,6 @@ def _add_flat(flat, offsets, min_len, unique, next_state, start, st, ac, off, ha
             if 2 * n > slots.shape[0]:
                 slots = _rehash(slots, hashes, n)
     return st, ac, off, hashes, slots, n, added, joining
-
-
-@njit(cache=True)
-def episode_chains(traj, n):
-    """The single-chain set of the episode traj[:n] (start first, goal last) as (flat, offsets), each chain goal
-    first, in creation order: `qpp.learn.chains.chain_set` without self-loops' and Python's costs (the chains
-    it drops, those under 2 states and repeats, are the ones `ChainStore.add_flat` skips)."""
-    path = np.empty(max(1, n), np.int64)
-    m = 0
-    top = 0
-    for i in range(n - 1, -1, -1):  # goal first, consecutive repeats (collisions) once
-        s = traj[i]
-        if m == 0 or path[m - 1] != s:
-            path[m] = s
-            m += 1
-            top = max(top, s)
-    return _chain_set_kernel(path[:m], top + 1)
 
 
 class ChainStore:
