@@ -118,17 +118,17 @@ def test_kernel_equals_python_reference_on_sequences(picks, patience, metric):
 @pytest.mark.parametrize("moves, cost", [(4, "1"), (8, "1"), (8, "sqrt2")])
 def test_kernel_equals_python_reference_on_recorded_greedy_paths(monkeypatch, moves, cost):
     """ssq on env1: the e* of each criterion equal the reference applied to the greedy paths recorded after
-    every episode (the chain presets call convergence.after_episode from Python, so it can be watched)."""
-    warmup()  # compile the kernels first: numba reads convergence.after_episode when it compiles run_block
+    every episode (the chain presets call convergence.judge from Python, so it can be watched)."""
+    warmup()  # compile the kernels first: numba reads convergence.judge when it compiles run_block
     recorded = []
-    original = convergence.after_episode
+    original = convergence.judge
 
-    def watch(Q, next_state, start, goal, max_steps, path_buf, *rest):
-        n, ok = greedy_path(Q, next_state, start, goal, max_steps, path_buf)
-        recorded.append((path_buf[:n].tolist(), bool(ok)))
-        return original(Q, next_state, start, goal, max_steps, path_buf, *rest)
+    def watch(cv, Q, next_state, start, goal, max_steps, episode):
+        n, ok = greedy_path(Q, next_state, start, goal, max_steps, cv.path_buf)
+        recorded.append((cv.path_buf[:n].tolist(), bool(ok)))
+        return original(cv, Q, next_state, start, goal, max_steps, episode)
 
-    monkeypatch.setattr(convergence, "after_episode", watch)
+    monkeypatch.setattr(convergence, "judge", watch)
     grid = load_map({**OmegaConf.to_container(ENV1), "moves": moves, "diagonal_cost": cost})
     algo = algorithm_config({"chains": {"enabled": True, "share": True}, "learning_rate": {"schedule": "paper"}})
     res = train(algo, grid, seed=5, train_cfg={"max_episodes": 120}, convergence_cfg={"stop": False, "patience": 5})

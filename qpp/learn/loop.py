@@ -194,9 +194,8 @@ def train(
                 rec[ep.R_Q_UPDATES, e - 1] += q_up
                 rec[ep.R_SHARE_SIZE, e - 1] = len(library)
                 rec[ep.R_SHARE_LENGTH, e - 1] = library.total_length
-                rec[ep.R_GREEDY, e - 1] = convergence.after_episode(
-                    Q, tables.next_state, tables.start, tables.goal, max_steps, cv.path_buf, cv.prev_path, cv.state, e,
-                    patience, grid.W, metric, optimal)
+                rec[ep.R_GREEDY, e - 1] = convergence.judge(cv, Q, tables.next_state, tables.start, tables.goal,
+                                                            max_steps, e)
             n_done = e
             if progress is not None:
                 progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
