@@ -69,8 +69,10 @@ class SweepCallback(Callback):
                 if warning:
                     say(f"warning: {warning}")
             else:
-                experiment_id = tracking.open_experiment(target)  # its jobs in this process reuse it
-                check_artifact_root(tracking.client(uri), experiment_id)
+                experiment_id = tracking.open_experiment(target)  # its jobs in this process reuse it, and the location
+                client = tracking.client(uri)
+                check_artifact_root(client, experiment_id,
+                                    tracking.experiment_artifact_location(target, experiment_id, client))
             shutil.rmtree(marker_dir(sweep_dir), ignore_errors=True)
             check_writable(marker_dir(sweep_dir), "sweep folder (hydra.sweep.dir)")
         except QppError as e:
