@@ -23,7 +23,7 @@ from qpp.report.load import ReportError, Store, check_store, load_runs
 from qpp.report.md import esc, slug
 from qpp.report.owner import MARKER, check_owner, going, marker_text, write_atomically
 from qpp.report.page import deviations, header, headline, run_counts, safe_uri
-from qpp.report.paper import TABLES
+from qpp.paper import TABLES
 from qpp.report.runs import normalize
 from qpp.report.sections.ablation import ablation_section
 from qpp.report.sections.baselines import baselines_section

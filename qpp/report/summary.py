@@ -18,7 +18,7 @@ import pandas as pd
 from qpp.report import stats
 from qpp.report.context import Context
 from qpp.report.md import esc, fmt, fmt_int, table
-from qpp.report.paper import TableSpec
+from qpp.paper import TableSpec
 from qpp.report.runs import metric, metric_column, param
 from qpp.report.variants import differing_keys
 

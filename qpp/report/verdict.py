@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from qpp.report.md import esc, fmt_int, fmt_p
-from qpp.report.paper import PAPER_RUNS, TableSpec
+from qpp.paper import PAPER_RUNS, TableSpec
 from qpp.report.summary import VariantStats
 
 __all__ = ["ALPHA", "verdict"]

@@ -12,7 +12,7 @@ import pandas as pd
 
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, table
-from qpp.report.paper import TABLES
+from qpp.paper import TABLES
 from qpp.report.summary import CRITERIA, VariantStats, ratio, table_runs, variant_stats, with_criterion
 
 __all__ = ["criteria_section"]

@@ -12,7 +12,7 @@ import pandas as pd
 from qpp.report import figures, stats
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, table
-from qpp.report.paper import TableSpec
+from qpp.paper import TableSpec
 from qpp.report.runs import tag_column
 from qpp.report.summary import (VariantStats, converged_text, differing_text, known_text, optimal_text, others_lines,
                                 representative_run, seeds_text, stats_cells, variant_stats)

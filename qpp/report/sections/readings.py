@@ -14,7 +14,7 @@ import pandas as pd
 from qpp.report import stats
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
-from qpp.report.paper import PAPER_TABLES, TableSpec
+from qpp.paper import PAPER_TABLES, TableSpec
 from qpp.report.runs import param
 from qpp.report.summary import CRITERIA, VariantStats, ratio, table_runs, variant_stats, with_criterion
 

@@ -13,7 +13,7 @@ import pandas as pd
 from qpp.report import figures, stats
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, table
-from qpp.report.paper import PAPER_TABLES
+from qpp.paper import PAPER_TABLES
 from qpp.report.runs import param, tag_column
 from qpp.report.summary import ratio, variant_stats
 from qpp.tracking import schema
