@@ -31,10 +31,11 @@ What a run logs (the MLflow schema; the report stage reads exactly this):
 
 * tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
   ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed),
+  ``qpp.variant_label`` (`qpp.variant_label.readable_label`: ``q``, ``q[alpha=0.25]``),
   ``qpp.overrides`` (the job's overrides that its experiment does not declare, as typed), ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
   ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
-  (``<preset>-<map>-s<seed>``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
+  (``<variant label>-<map>-s<seed>``, e.g. ``q-env1-s0``, ``q[alpha=0.25]-env1-s0``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
   outcome; `qpp.run.run_description`), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;
 * params: the resolved config flattened (`qpp.tracking.flatten_params`), and ``map.<key>`` for the map's
   metadata;

@@ -13,6 +13,8 @@ the same from its params.
 * The report reads each run's variant from its params, compares it with the experiment's declared variants
   (`declared_variants`: the experiment config composed with each of its declared config-group and value
   choices, as its sweep would), and names a variant by its preset and the keys that differ (`label`).
+* Every run is tagged ``qpp.variant_label``, its readable label (`readable_label`, ``q[alpha=0.25]``; the rule is
+  in `qpp.variant_label`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["PAPER_EXPERIMENTS", "declared_values", "declared_variants", "differing", "is_variant_key", "label",
-           "schema_defaults", "sweep_warning", "typed_overrides", "variant_id", "variant_params"]
+           "readable_label", "schema_defaults", "sweep_warning", "typed_overrides", "variant_id", "variant_params"]
 
 VARIANT_ROOTS = ("algorithm", "map", "train", "convergence")
 """Config nodes that make a variant (besides ``experiment.transfer``, the transfer experiment's source map)."""
@@ -48,14 +50,21 @@ def is_variant_key(key: str) -> bool:
 
 
 @functools.lru_cache(maxsize=1)
-def schema_defaults() -> dict[str, str]:
-    """The schema's default of every variant key, flattened as run params are (``qpp.config.Config``)."""
+def structured_schema() -> Any:
+    """The schema's config with every default (``qpp.config.Config`` as an OmegaConf structured config), once."""
     from omegaconf import OmegaConf
 
     from qpp.config import Config
+
+    return OmegaConf.structured(Config)
+
+
+@functools.lru_cache(maxsize=1)
+def schema_defaults() -> dict[str, str]:
+    """The schema's default of every variant key, flattened as run params are (``qpp.config.Config``)."""
     from qpp.tracking import flatten_params
 
-    return {k: v for k, v in flatten_params(OmegaConf.structured(Config)).items() if is_variant_key(k)}
+    return {k: v for k, v in flatten_params(structured_schema()).items() if is_variant_key(k)}
 
 
 def variant_params(params: Mapping[str, Any]) -> dict[str, str]:
@@ -79,6 +88,14 @@ def differing(params: Mapping[str, Any], reference: Mapping[str, Any]) -> dict[s
     mine, ref = variant_params(params), variant_params(reference)
     defaults = schema_defaults()
     return {k: mine.get(k, defaults.get(k, "null")) for k in sorted(set(mine) | set(ref)) if mine.get(k) != ref.get(k)}
+
+
+def readable_label(params: Mapping[str, Any], conf_dir: str | Path | None = None, preset: str | None = None) -> str:
+    """The readable label of the variant of a run's flattened `params` (``q``, ``q[alpha=0.25]``,
+    ``sspfq[reading=mid_inverse]``): `qpp.variant_label.readable_label`, where the rule is."""
+    from qpp.variant_label import readable_label as label_of
+
+    return label_of(params, conf_dir=conf_dir, preset=preset)
 
 
 def short_key(key: str) -> str:

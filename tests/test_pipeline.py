@@ -367,7 +367,8 @@ def test_tiny_sweep_params_and_tags(tiny_sweep):
         assert p["experiment.name"] == "table2" and p["map.layout"].startswith("sha256:")
         assert p["algorithm.alpha"] == "0.3" and p["convergence.patience"] == "10"
         assert (t["qpp.preset"], t["qpp.map"], t["qpp.experiment"], t["qpp.seed"]) == (preset, "env1", "table2", "0")
-        assert t["mlflow.runName"] == f"{preset}-env1-s0" and t["qpp.git_commit"]
+        assert t["qpp.variant_label"] == f"{preset}[train.max_episodes=120]"  # the sweep's override of table2
+        assert t["mlflow.runName"] == f"{preset}[train.max_episodes=120]-env1-s0" and t["qpp.git_commit"]
         expected = compose_config(["experiment=table2", f"algorithm={preset}", "map=env1", "seed=0",
                                    "train.max_episodes=120"])
         assert t["qpp.run_key"] == tracking.run_key(expected)
@@ -506,7 +507,7 @@ def test_tiny_sweep_hides_the_launcher_lines(tiny_sweep):
     out = proc.stdout + proc.stderr
     assert "Launching 2 jobs" not in out and "#0 : " not in out, out[-3000:]
     assert "qpp sweep: 2 jobs into MLflow experiment 'table2'" in proc.stderr
-    assert "q-env1-s0: converged at episode" in out and "qpp sweep done: 2 jobs: 2 run" in proc.stderr
+    assert "q[train.max_episodes=120]-env1-s0: converged at episode" in out and "qpp sweep done: 2 jobs: 2 run" in proc.stderr
 
 
 def test_rerunning_the_sweep_skips_every_job(tiny_sweep):

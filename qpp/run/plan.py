@@ -19,7 +19,7 @@ from qpp import tracking, variant
 from qpp.config import ConfigError
 from qpp.console import error_text
 from qpp.maps import Grid
-from qpp.run.checks import check_artifact_root, check_values, load_maps
+from qpp.run.checks import _hydra_node, check_artifact_root, check_values, load_maps
 from qpp.tracking import schema as S
 
 
@@ -90,8 +90,26 @@ def prepare(cfg: DictConfig, checked: bool = False, hydra: Any = None) -> RunPla
     if "perturb.blocks_route" in grid.meta:
         tags[S.BLOCKS_ROUTE] = str(grid.meta["perturb.blocks_route"]).lower()
     tags[S.VARIANT] = variant.variant_id(params)
-    return RunPlan(grid=grid, source=source, target=target, key=key, run_name=f"{preset}-{grid.name}-s{seed}",
+    label = tags[S.VARIANT_LABEL] = variant.readable_label(params, conf_dir=conf_dir_of(cfg, hydra))
+    return RunPlan(grid=grid, source=source, target=target, key=key, run_name=f"{label}-{grid.name}-s{seed}",
                    params=params, tags=tags)
+
+
+def conf_dir_of(cfg: Any, hydra: Any = None) -> str | None:
+    """The conf/ folder the job's config was composed from (Hydra's primary config source: a folder, or the
+    installed package), for its variant label; None outside Hydra (the label's default: the checkout's)."""
+    node = _hydra_node(cfg, hydra)
+    try:
+        for source in node.runtime.config_sources if node is not None else ():
+            if source.provider == "main" and source.schema == "file":
+                return str(source.path)
+            if source.provider == "main" and source.schema == "pkg":
+                from importlib.resources import files
+
+                return str(files(str(source.path).replace("/", ".")))
+    except Exception:  # noqa: BLE001 - a Hydra config without config sources: the default
+        return None
+    return None
 
 
 def open_experiment(plan: RunPlan) -> str:
