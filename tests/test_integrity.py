@@ -578,3 +578,15 @@ def test_a_store_left_with_a_hot_journal_by_a_killed_writer_is_recovered_not_ref
     tracking.check_store(uri)
     _usable(uri)
     assert len(all_runs(uri)) == 2
+
+
+def test_only_file_uris_and_plain_paths_are_local_artifact_folders(tmp_path):
+    """local_folder: file:// and plain paths are folders; a server's mlflow-artifacts:/1 and s3:// are not."""
+    from qpp.run.checks import local_folder
+
+    assert local_folder(f"file://{tmp_path}/a%20b") == tmp_path / "a b"
+    assert local_folder(str(tmp_path / "x")) == tmp_path / "x"
+    assert local_folder("mlartifacts/table1") == Path("mlartifacts/table1")
+    assert local_folder("mlflow-artifacts:/1") is None
+    assert local_folder("s3://bucket/key") is None
+    assert local_folder(None) is None

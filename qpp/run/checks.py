@@ -193,14 +193,16 @@ def check_writable(folder: str | Path, what: str) -> Path:
 
 
 def local_folder(uri: str | None) -> Path | None:
-    """The folder of a local artifact location (``file://`` URI or plain path), else None."""
+    """The folder of a local artifact location (``file://`` URI or plain path), else None (any other scheme, also
+    a server's proxied ``mlflow-artifacts:/1``, which has no ``//``)."""
     if not uri:
         return None
-    if uri.startswith("file://"):
-        from urllib.parse import unquote, urlparse
+    from urllib.parse import unquote, urlparse
 
-        return Path(unquote(urlparse(uri).path))
-    return Path(uri) if "://" not in uri else None
+    parsed = urlparse(uri)
+    if parsed.scheme == "file":
+        return Path(unquote(parsed.path))
+    return None if parsed.scheme else Path(uri)
 
 
 def check_artifact_root(client: Any, experiment_id: str, location: str | None = None) -> None:
