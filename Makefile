@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 export MLFLOW_DISABLE_TELEMETRY := true
 
-.PHONY: install reproduce study report test test-slow test-all mutants bench mlflow-ui mlflow-server mlflow-server-pg mlflow-server-pg-stop clean-cache clean
+.PHONY: install reproduce study report test test-slow test-all mutants bench mlflow-ui mlflow-server mlflow-server-pg mlflow-server-pg-stop cluster-up cluster-down clean-cache clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -61,6 +61,12 @@ mlflow-server-pg: install  ## an MLflow server on 127.0.0.1:5001 backed by Postg
 
 mlflow-server-pg-stop:  ## stop the servers of mlflow-server-pg
 	$(BIN)/python -m pipelines.pg_server stop --dir $(CURDIR)/pgserver
+
+cluster-up: install  ## a single-node SLURM cluster in cluster/ and the server of mlflow-server-pg (prints SLURM_CONF to export)
+	$(BIN)/python -m pipelines.cluster up --dir $(CURDIR)/cluster --server-dir $(CURDIR)/pgserver
+
+cluster-down:  ## cancel the cluster's jobs, stop its daemons and the MLflow server (no daemon is left)
+	$(BIN)/python -m pipelines.cluster down --dir $(CURDIR)/cluster --server-dir $(CURDIR)/pgserver
 
 clean-cache:  ## drop numba's compiled-kernel cache (it does not track edits of imported kernels)
 	find qpp -name '*.nbi' -delete -o -name '*.nbc' -delete -o -name 'qpp-kernels.warm' -delete
