@@ -7,10 +7,12 @@ A job that starts a run key first *holds the key*, then looks at the key's runs:
   included), so a RUNNING run of the key seen by the holder has no live owner: it is marked KILLED. A
   second claimant waits for the lock (saying so once), then finds the first one's FINISHED run and skips;
 * on a tracking server (no shared file system) every RUNNING run carries its owner in tags (:func:`owner_tags`:
-  host, pid, the process's start time, a heartbeat a thread renews, :class:`Heartbeat`); a run is stale only
-  when :func:`owner_gone`: the same host and the pid dead, or the pid reused by a process started at another
-  time, or a heartbeat older than `STALE_AFTER`. A live owner is waited for; two claimants that created their
-  runs at the same moment are settled by the older run (start time, then run id), the younger deletes its run.
+  host, pid, the process's start time, a heartbeat a thread renews, :class:`Heartbeat`, and in a SLURM job the
+  job and its restart count); a run is stale only when :func:`owner_gone`: the same host and the pid dead, or
+  the pid reused by a process started at another time, or SLURM says the owner's job incarnation has ended
+  (`qpp.tracking.slurm`: cancelled, requeued, its node failed), or a heartbeat older than `STALE_AFTER`. A live
+  owner is waited for; two claimants that created their runs at the same moment are settled by the older run
+  (start time, then run id), the younger deletes its run.
 
 A job that runs in a process of its own (joblib's loky workers, submitit) also watches its launching process
 (:class:`ParentWatch`): when that dies, the run ends KILLED and the worker exits, instead of training on and
@@ -30,7 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from qpp.tracking import schema
+from qpp.tracking import schema, slurm
 from qpp.tracking.identity import find_runs
 
 __all__ = ["HEARTBEAT_SECONDS", "STALE_AFTER", "Heartbeat", "ParentWatch", "claim", "hold_key", "owner_gone",
@@ -105,7 +107,8 @@ def child_of(tags: dict[str, str], parent: int) -> bool:
 def owner_tags() -> dict[str, str]:
     """This process as the owner of a run: tags for `create_run`."""
     pid = os.getpid()
-    return {HOST: socket.gethostname(), PID: str(pid), STARTED: process_start(pid) or "", HEARTBEAT: f"{time.time():.0f}"}
+    return {HOST: socket.gethostname(), PID: str(pid), STARTED: process_start(pid) or "",
+            HEARTBEAT: f"{time.time():.0f}", **slurm.job_tags()}
 
 
 def owner_gone(tags: dict[str, str], now: float | None = None, host: str | None = None) -> bool:
@@ -125,6 +128,8 @@ def owner_gone(tags: dict[str, str], now: float | None = None, host: str | None 
         started = tags.get(STARTED)
         current = process_start(pid)
         return bool(started and current and started != current)
+    if slurm.job_gone(tags):  # another host: SLURM knows at once when the owner's job incarnation has ended
+        return True
     try:
         beat = float(tags.get(HEARTBEAT, "0"))
     except ValueError:

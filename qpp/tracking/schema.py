@@ -34,6 +34,9 @@ LEASE_HOST, LEASE_PID, LEASE_STARTED, LEASE_HEARTBEAT = (
     "qpp.lease.host", "qpp.lease.pid", "qpp.lease.started", "qpp.lease.heartbeat")
 """The owner of a run (`qpp.tracking.lease`): host name, process id, process start time, last heartbeat (unix
 seconds)."""
+LEASE_SLURM_JOB, LEASE_SLURM_RESTARTS, LEASE_SLURM_CLUSTER = (
+    "qpp.lease.slurm_job", "qpp.lease.slurm_restarts", "qpp.lease.slurm_cluster")
+"""The SLURM job a run was started in (`qpp.tracking.slurm`): SLURM_JOB_ID, SLURM_RESTART_COUNT, SLURM_CLUSTER_NAME."""
 SUPERSEDED_BY = "qpp.superseded_by"
 """On an older FINISHED run after a ``rerun=true``."""
 NOTE = "mlflow.note.content"
