@@ -116,6 +116,72 @@ def test_prioritized_sweeping_hand_worked():
     assert Q[0, right] == pytest.approx(0.5 * 3.75) and np.count_nonzero(queued) == 0
 
 
+def test_prioritized_sweeping_queues_a_pair_only_if_its_priority_exceeds_theta():
+    """S&B 8.4 on S.G from Q = 0: a real step's priority is |r|, so 1 for a move, 2 for a collision and 10 into the
+    goal. With theta = 10 the goal step sits exactly at theta and is not queued: nothing is ever updated. With theta
+    = 9.5 it is: Q(1, right) = 0.3 * 10 = 3, after which no priority exceeds 9.5 again (|10 - 3| = 7 for that step,
+    |-1 + 0.95 * 3| = 1.85 for its predecessor)."""
+    grid = parse_layout("S.G", name="corridor3")
+    right = 1
+    for theta, q_goal_step, planned in ((10.0, 0.0, 0), (9.5, 3.0, 1)):
+        algo = algorithm_config({"model": {"kind": "prioritized", "n": 10, "theta": theta}})
+        res = train(algo, grid, seed=0, train_cfg={"max_episodes": 3, "max_steps": 500},
+                    convergence_cfg={"stop": False})
+        assert res.episodes["reached_goal"].tolist() == [1, 1, 1]
+        assert res.q_table[1, right] == pytest.approx(q_goal_step), theta
+        assert np.count_nonzero(res.q_table) == (q_goal_step != 0.0)
+        assert res.planning_updates == planned
+
+
+def test_dyna2_rollouts_act_epsilon_greedily_with_the_episodes_epsilon():
+    """D (6.1) on SG, one real step after 40 rollouts of depth 1 from the start, greedy action right (Q(0, right) = 1).
+    Epsilon 0: every rollout goes right, Q(0, right) = 10 - 9 * 0.7^40, then the real step once more, and no other
+    value moves. Epsilon 1: the rollouts act at random, so every action of the start is tried and changes (greedy
+    rollouts would touch right only, and the real step one more)."""
+    grid = parse_layout("SG", name="corridor2")
+    right = 1
+    init = np.zeros((2, 4))
+    init[0, right] = 1.0
+    runs = {}
+    for eps in (0.0, 1.0):
+        algo = algorithm_config({"dyna2": {"enabled": True, "rollouts": 40, "depth": 1},
+                                 "epsilon": {"schedule": "constant", "initial": eps}})
+        runs[eps] = train(algo, grid, seed=0, train_cfg={"max_episodes": 1, "max_steps": 1},
+                          convergence_cfg={"stop": False}, init_q=init)
+        assert runs[eps].planning_updates == 40 and runs[eps].env_steps == 1
+    greedy = runs[0.0].q_table
+    assert greedy[0, right] == pytest.approx(10.0 - 9.0 * 0.7 ** 41)
+    assert np.count_nonzero(greedy) == 1
+    assert np.all(runs[1.0].q_table[0] != init[0])
+
+
+def test_the_share_set_reads_the_last_observed_reward_of_each_pair():
+    """S (3.3) with the count bonus X (beta 1) on S.G, greedy right (epsilon 0, alpha 0.5): each pair's observed
+    reward changes at every visit, -1 + 1/sqrt(n) and 10 + 1/sqrt(n). Episode 1: the steps give Q(0, right) =
+    0.975 and Q(1, right) = 6, the SQ update (goal outward) 8.5 and 4.525. Episode 2: the steps learn from the
+    second visit's rewards, and so does the SQ update over the stored chain (the last observed reward, not the
+    first)."""
+    grid = parse_layout("S.G", name="corridor3")
+    algo = algorithm_config({"alpha": 0.5, "epsilon": {"schedule": "constant", "initial": 0.0},
+                             "count_bonus": {"enabled": True, "beta": 1.0},
+                             "chains": {"enabled": True, "share": True}})
+    right = 1
+    init = np.zeros((3, 4))
+    init[0, right] = init[1, right] = 1.0
+    res = []
+    for episodes in (1, 2):
+        res.append(train(algo, grid, seed=0, train_cfg={"max_episodes": episodes}, convergence_cfg={"stop": False},
+                         init_q=init).q_table)
+    assert res[0][0, right] == pytest.approx(4.525) and res[0][1, right] == pytest.approx(8.5)
+    b = 1.0 / np.sqrt(2.0)
+    q0 = 4.525 + 0.5 * ((-1.0 + b) + 0.95 * 8.5 - 4.525)  # the two real steps of episode 2
+    q1 = 8.5 + 0.5 * ((10.0 + b) - 8.5)
+    q1 += 0.5 * ((10.0 + b) - q1)  # the SQ update, goal outward
+    q0 += 0.5 * ((-1.0 + b) + 0.95 * q1 - q0)
+    assert res[1][1, right] == pytest.approx(q1) and res[1][0, right] == pytest.approx(q0)
+    assert np.count_nonzero(res[1]) == 2
+
+
 def test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain(monkeypatch):
     """SPEC 8 epsilon.count: episodes: on S...G every goal-reaching walk yields the same start-goal chain, so the n
     passed to Eq. 8 is 1 from the first goal-reaching episode on (counting every goal-reaching episode would

@@ -149,6 +149,22 @@ def test_parse_layout_reads_cells_start_goal():
     assert g.blocked[0, 3] and g.blocked[1, 1] and g.blocked.sum() == 2
 
 
+def test_an_ascii_layouts_start_and_goal_are_row_col_cells():
+    """On an asymmetric 3 x 4 drawing, S in line 1 column 3 is cell (0, 2) and G in line 3 column 2 is (2, 1) (row,
+    col, from 0; swapped they would be (2, 0) and (1, 2), both free); the env tables start and end at the states
+    r * W + c, 2 and 9, and the goal is entered from its neighbours (1, 1), (2, 0) and (2, 2)."""
+    from qpp.config import algorithm_config
+    from qpp.env import build_env
+
+    g = parse_layout("..S.\n....\n.G..", name="asymmetric")
+    assert (g.H, g.W) == (3, 4)
+    assert g.start == (0, 2) and g.goal == (2, 1)
+    t = build_env(g, algorithm_config())
+    assert (t.start, t.goal) == (2, 9)
+    into_goal = {g.cell(int(s)) for s in np.flatnonzero((t.next_state == t.goal).any(axis=1)) if s != t.goal}
+    assert into_goal == {(1, 1), (2, 0), (2, 2)}
+
+
 def test_layout_ragged_rows_name_the_line():
     """A row of another width is reported at its line in the layout text."""
     msg = map_error(parse_layout, "S...\n..\n...G\n", name="x", source="lay")

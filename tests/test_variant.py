@@ -210,6 +210,21 @@ def test_a_table_whose_presets_ran_with_different_settings_is_refused(tmp_path):
     assert "**Refused:**" in text and "train.max\\_episodes (280: 2 runs, 500: 1 run)" in text
 
 
+@pytest.mark.parametrize("key, q_value, qp_value", [("convergence.patience", "10", "20"),
+                                                     ("convergence.criterion", "length", "identical")])
+def test_a_table_whose_presets_ran_with_different_convergence_settings_is_refused(tmp_path, key, q_value, qp_value):
+    """Table 1's two presets judged with different convergence.patience (or criterion), all else equal: the table
+    is refused in one line naming the key and its run counts, and shows no numbers."""
+    from qpp.report import build_report
+
+    frame = _synthetic([("q", 300, {**Q, key: q_value}), ("q", 310, {**Q, key: q_value}),
+                        ("q_pathnum", 200, {**QP, key: qp_value})])
+    report = build_report(frame, tmp_path / "r", experiments=["table1"], bootstrap=100, conf_dir=CONF_DIR)
+    assert len(report.refusals) == 1 and report.refusals[0].startswith("Table 1")
+    counts = sorted([f"{q_value}: 2 runs", f"{qp_value}: 1 run"])
+    assert f"{key} ({', '.join(counts)})" in report.refusals[0]
+
+
 def test_one_variant_of_older_runs_is_used_and_the_declared_one_wins_over_the_others(tmp_path):
     """Runs without tags: a cell of one variant is used as it is; of two, the declared one (composed) is used."""
     from qpp.report import build_report
