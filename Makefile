@@ -37,8 +37,8 @@ test-all: install
 	$(BIN)/python -m pytest -q -m "slow or not slow"
 
 MUTANT_JOBS ?= 1
-mutants: install  ## apply each curated semantic mutant alone, run its fast tests, print the kill rate (MUTANT_JOBS=2: two at a time, on copies)
-	$(BIN)/python tests/mutants.py --jobs $(MUTANT_JOBS)
+mutants: install  ## apply each curated semantic mutant alone, run its fast tests then the golden records, print both kill rates (MUTANT_JOBS=2: two at a time, on copies; NO_GOLDEN=1: without the golden records)
+	$(BIN)/python tests/mutants.py --jobs $(MUTANT_JOBS) $(if $(NO_GOLDEN),--no-golden)
 
 bench: install  ## the quick benchmarks of benchmarks/ (kernel, presets, share-set, per-run cost), each prints its figures
 	$(BIN)/python benchmarks/kernel.py

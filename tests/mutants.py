@@ -5,9 +5,12 @@ Each mutant is (file, exact old text, new text, one-line description), or is mar
 reason. For each in turn the runner replaces the old text (it must occur exactly once: a mutant whose text
 moved fails the whole run before anything is changed, so the list is kept in step with the code), clears
 numba's compiled-kernel cache (for a mutant of the kernels' package), runs the test files that `TESTS` maps the source file to
-(``pytest -x -q``, fast tests only), and restores the source. A mutant is killed when a test fails. The
-table lists every mutant, the test that killed it and the seconds it took, then the kill rate over the
-non-equivalent mutants; the exit status is 0 only when every one was killed.
+(``pytest -x -q``, fast tests only) and then the golden records (`GOLDEN`, last: they say *that* a run changed,
+not *what*), and restores the source. A mutant is killed when a test fails; one that only the golden records
+fail is reported as ``golden``. The table lists every mutant, the test that killed it and the seconds it took,
+then the kill rate over the non-equivalent mutants, with and without the golden records; the exit status is 0
+only when every one was killed. ``--no-golden`` leaves the golden records out: a mutant only they catch then
+survives.
 
 The source is restored after every mutant, also on Ctrl-C, SIGTERM or SIGHUP (try/finally and signal
 handlers; every write is atomic: a temporary file, then a rename). Before changing a file the runner
@@ -17,6 +20,7 @@ worker on its own throwaway copy of the project (tracked and untracked files, no
 project itself is never changed.
 
     python tests/mutants.py                  # every mutant (make mutants)
+    python tests/mutants.py --no-golden      # every mutant, its named tests only (make mutants NO_GOLDEN=1)
     python tests/mutants.py --list           # the list, nothing run
     python tests/mutants.py --jobs 2          # two at a time, on copies
     python tests/mutants.py --only R-gamma-clip B-order
@@ -144,12 +148,20 @@ MUTANTS: list[Mutant] = [
            "E: epsilon not clipped to 1"),
     Mutant("D-depth", L + "pieces/dyna2.py", "        for _ in range(depth):", "        for _ in range(depth + 1):",
            "D (6.1): rollouts one step deeper than planning.depth"),
+    Mutant("D-greedy-rollouts", L + "pieces/dyna2.py", "b, ties = epsilon_greedy(Q, x, eps, rng.random())",
+           "b, ties = epsilon_greedy(Q, x, 0.0, rng.random())",
+           "D (6.1): rollouts act greedily instead of epsilon-greedily with the episode's epsilon"),
+    Mutant("S-first-reward", L + "episode.py", "        obs_reward[s, a] = r\n",
+           "        if obs_reward[s, a] == reward[s, a]:\n            obs_reward[s, a] = r\n",
+           "S (3.3): the share set reads the first reward observed for a pair (that differs from the table), not the last"),
     Mutant("D-no-goal-stop", L + "pieces/dyna2.py", "            if x2 == goal:\n                break\n",
            "            if x2 == goal:\n                x2 = s\n", "D: a rollout goes on from its start after reaching the goal"),
     Mutant("dynaq-sample", L + "baselines/dynaq.py", "k = int(rng.random() * count)", "k = int(rng.random() * (count - 1))",
            "Dyna-Q (S&B 8.2): the newest observed pair is never sampled"),
     Mutant("ps-n", L + "baselines/prioritized.py", "    for _ in range(n):\n        idx = pop(", "    for _ in range(n + 1):\n        idx = pop(",
            "prioritized sweeping (S&B 8.4): n + 1 updates from the queue per real step"),
+    Mutant("ps-theta-boundary", L + "baselines/prioritized.py", "    if p > theta:\n        push(",
+           "    if p >= theta:\n        push(", "prioritized sweeping (S&B 8.4): a pair whose priority equals theta is queued"),
     Mutant("ps-predecessor-target", L + "baselines/prioritized.py", "pp = abs(td_target(Q, x, m_reward[ps, pa], gamma, goal) - Q[ps, pa])",
            "pp = abs(td_target(Q, x, m_reward[x, b], gamma, goal) - Q[ps, pa])",
            "prioritized sweeping: a predecessor's priority uses the popped pair's reward"),
@@ -198,6 +210,8 @@ MUTANTS: list[Mutant] = [
     Mutant("maps-reachable", "qpp/maps/grid.py", "breadth_first(successor_table(blocked, ACTIONS4),",
            "breadth_first(successor_table(blocked, ACTIONS4[1:3]),",
            "map check: reachability searched with right and down moves only (good maps refused)"),
+    Mutant("layout-start-xy", "qpp/maps/layout.py", "starts.append((r, c, ln, c + 1))", "starts.append((c, r, ln, c + 1))",
+           "ASCII layouts: the start read as (col, row)"),
     Mutant("maps-scen-xy", "qpp/maps/movingai.py", "(sy, sx), (gy, gx), length", "(sx, sy), (gx, gy), length",
            "Moving AI scenarios: x and y not swapped into (row, col)"),
     Mutant("A-diagonal-cost", "qpp/maps/search.py", "costs = [SQRT2 if dr and dc else 1.0", "costs = [1.5 if dr and dc else 1.0",
@@ -239,10 +253,16 @@ MUTANTS: list[Mutant] = [
     Mutant("coverage-all", "qpp/report/sections/beyond.py", 'anyone = conv.groupby("_instance")["_c"].any()',
            'anyone = conv.groupby("_instance")["_c"].all()',
            "beyond / generalisation: instances where every preset converged, not any"),
+    Mutant("report-mixed-convergence", "qpp/report/variants.py",
+           'only=("train.", "convergence.", "map.", "experiment.transfer.")', 'only=("train.", "map.", "experiment.transfer.")',
+           "report: a table whose presets ran with different convergence settings is not refused"),
     Mutant("run-key-seed", "qpp/tracking/identity.py", 'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun")',
            'RUN_KEY_EXCLUDED = ("tracking", "hydra", "rerun", "seed")',
            "run key: the seed left out, so seeds of a sweep would be skipped as done"),
 ]
+
+GOLDEN = "tests/test_golden.py"
+"""The bit-for-bit records of every preset's runs: run after a mutant's own tests pass (not with --no-golden)."""
 
 I = "tests/test_improvements.py"
 TESTS: dict[str, list[str]] = {
@@ -251,6 +271,7 @@ TESTS: dict[str, list[str]] = {
                             I + "::test_backtracking_sweep_hand_worked", I],
     L + "core.py": ["tests/test_formulas.py", "tests/test_learn.py", I],
     L + "episode.py": ["tests/test_formulas.py::test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode",
+                       "tests/test_formulas.py::test_the_share_set_reads_the_last_observed_reward_of_each_pair",
                        "tests/test_formulas.py", "tests/test_learn.py", I],
     L + "convergence.py": ["tests/test_convergence.py", "tests/test_learn.py", I],
     L + "pieces/share_set.py": [I + "::test_sq_update_hand_worked", I + "::test_run_records_chain_library_and_subtargets",
@@ -261,9 +282,12 @@ TESTS: dict[str, list[str]] = {
     L + "pieces/pathnum.py": [I + "::test_eq8_path_number_epsilon", "tests/test_sensitivities.py", I],
     L + "loop.py": ["tests/test_formulas.py::test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain",
                     "tests/test_sensitivities.py", "tests/test_learn.py", I],
-    L + "pieces/dyna2.py": ["tests/test_formulas.py::test_dyna2_rollout_ends_at_the_goal", I],
+    L + "pieces/dyna2.py": ["tests/test_formulas.py::test_dyna2_rollout_ends_at_the_goal",
+                            "tests/test_formulas.py::test_dyna2_rollouts_act_epsilon_greedily_with_the_episodes_epsilon", I],
     L + "baselines/dynaq.py": ["tests/test_formulas.py::test_dynaq_kernel_equals_plain_python_dyna_q", I],
-    L + "baselines/prioritized.py": ["tests/test_formulas.py::test_prioritized_sweeping_hand_worked", I],
+    L + "baselines/prioritized.py": ["tests/test_formulas.py::test_prioritized_sweeping_hand_worked",
+                                     "tests/test_formulas.py::test_prioritized_sweeping_queues_a_pair_only_if_its_priority_exceeds_theta",
+                                     I],
     L + "baselines/watkins.py": ["tests/test_formulas.py", I],
     L + "chains/kernel.py": ["tests/test_chains.py"],
     L + "chains/reference.py": ["tests/test_chains.py"],
@@ -273,6 +297,7 @@ TESTS: dict[str, list[str]] = {
                    "tests/test_mapaware.py", "tests/test_formulas.py", I],
     "qpp/maps/grid.py": ["tests/test_maps.py", "tests/test_planning.py", "tests/test_env.py"],
     "qpp/maps/movingai.py": ["tests/test_maps.py", "tests/test_planning.py"],
+    "qpp/maps/layout.py": ["tests/test_maps.py", "tests/test_env.py", "tests/test_planning.py"],
     "qpp/maps/search.py": ["tests/test_planning.py", "tests/test_sensitivities.py"],
     "qpp/planning.py": ["tests/test_sensitivities.py", "tests/test_planning.py", "tests/test_mapaware.py"],
     "qpp/maps/generated.py": ["tests/test_mapgen.py"],
@@ -282,6 +307,7 @@ TESTS: dict[str, list[str]] = {
                             "tests/test_report.py::test_censored_runs_rank_above_a_run_converged_at_the_cap",
                             "tests/test_report.py::test_bootstrap_interval_is_the_central_95_percent_of_resampled_means",
                             "tests/test_report.py"],
+    "qpp/report/variants.py": ["tests/test_variant.py"],
     "qpp/tracking/identity.py": ["tests/test_tracking.py", "tests/test_pipeline.py"],
 }
 """Source file -> the fast tests that cover it (files or test ids): the hand-worked tests of its formulas first,
@@ -497,10 +523,43 @@ def run_parallel(mutants: list[Mutant], tests: dict[str, list[str]], root: Path,
         shutil.rmtree(base, ignore_errors=True)
 
 
-def load_spec(path: Path) -> tuple[list[Mutant], dict[str, list[str]]]:
-    """Mutants and test map from a JSON file {"mutants": [{id, file, old, new, what, equivalent?}], "tests": {}}."""
+def load_spec(path: Path) -> tuple[list[Mutant], dict[str, list[str]], str | None]:
+    """Mutants, test map and golden tests from a JSON file {"mutants": [{id, file, old, new, what, equivalent?}],
+    "tests": {}, "golden": path (optional)}."""
     spec = json.loads(path.read_text())
-    return [Mutant(**m) for m in spec["mutants"]], spec["tests"]
+    return [Mutant(**m) for m in spec["mutants"]], spec["tests"], spec.get("golden")
+
+
+def with_golden(tests: dict[str, list[str]], golden: str | None) -> dict[str, list[str]]:
+    """The test map with the golden records run last for every file (None: left out wherever they are named)."""
+    if golden is None:
+        return tests
+    return {f: [*(t for t in ts if t.split("::")[0] != golden), golden] for f, ts in tests.items()}
+
+
+def without_golden(tests: dict[str, list[str]], golden: str | None) -> dict[str, list[str]]:
+    """The test map without the golden records."""
+    return {f: [t for t in ts if golden is None or t.split("::")[0] != golden] for f, ts in tests.items()}
+
+
+def summary(rows: list[tuple], golden: str | None, no_golden: bool) -> list[str]:
+    """The closing lines: the kill rate, and the rate by the named tests alone (the golden records left out)."""
+    live = [r for r in rows if r[1] != "equiv"]
+    n = len(live)
+    killed = sum(1 for r in live if r[1] in ("killed", "golden"))
+    only_golden = [r[0].id for r in live if r[1] == "golden"]
+    errors = sum(1 for r in live if r[1] == "error")
+
+    def rate(k: int) -> str:
+        return f"{k}/{n} non-equivalent mutants killed ({100.0 * k / n if n else 100.0:.1f}%)"
+
+    lines = [f"kill rate: {rate(killed)}; {len(rows) - n} equivalent; {errors} errors"]
+    if no_golden and golden is not None:
+        lines.append(f"without the golden records ({golden} not run)")
+    elif golden is not None:
+        lines.append(f"without the golden records: {rate(killed - len(only_golden))}"
+                     + (f"; only {golden} caught: {', '.join(only_golden)}" if only_golden else ""))
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -513,9 +572,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant's tests (default 900)")
     parser.add_argument("--jobs", type=int, default=1,
                         help="mutants at a time, each on a throwaway copy of the project (default 1: in place)")
+    parser.add_argument("--no-golden", action="store_true",
+                        help=f"run each mutant's named tests only, without the golden records ({GOLDEN})")
     args = parser.parse_args(argv)
     root = args.root.resolve()
-    mutants, tests = load_spec(args.spec) if args.spec else (MUTANTS, TESTS)
+    mutants, tests, golden = load_spec(args.spec) if args.spec else (MUTANTS, TESTS, GOLDEN)
 
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, _raise)
@@ -536,6 +597,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --only: unknown mutant ids {', '.join(unknown)}", file=sys.stderr)
             return 2
         mutants = [m for m in mutants if m.id in args.only]
+    tests = without_golden(tests, golden) if args.no_golden else with_golden(tests, golden)
     if args.list:
         for m in mutants:
             print(f"{m.id:30} {m.file:32} {m.what}" + (f"  [equivalent: {m.equivalent}]" if m.equivalent else ""))
@@ -547,6 +609,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def done(i: int, verdict: str, seconds: float, detail: str) -> None:
         m = mutants[i]
+        if verdict == "killed" and golden is not None and detail.split("::")[0] == golden:
+            verdict = "golden"  # every named test passed: only the bit-for-bit records noticed
         rows[i] = (m, verdict, seconds, detail)
         print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
 
@@ -577,14 +641,11 @@ def main(argv: list[str] | None = None) -> int:
         print()
         for m, verdict, seconds, detail in rows:
             print(f"{m.id:{width}}  {m.file:32} {verdict:9} {seconds:7.1f}  {detail}", flush=True)
-    live = [r for r in rows if r[1] != "equiv"]
-    killed = sum(1 for r in live if r[1] == "killed")
-    errors = sum(1 for r in live if r[1] == "error")
-    rate = 100.0 * killed / len(live) if live else 100.0
-    print(f"\nkill rate: {killed}/{len(live)} non-equivalent mutants killed ({rate:.1f}%); "
-          f"{len(rows) - len(live)} equivalent; {errors} errors; {wall:.0f} s wall "
-          f"({args.jobs} job{'s' if args.jobs > 1 else ''})", flush=True)
-    survivors = [r[0].id for r in live if r[1] != "killed"]
+    first, *rest = summary(rows, golden, args.no_golden)
+    print(f"\n{first}; {wall:.0f} s wall ({args.jobs} job{'s' if args.jobs > 1 else ''})", flush=True)
+    for line in rest:
+        print(line, flush=True)
+    survivors = [r[0].id for r in rows if r[1] not in ("equiv", "killed", "golden")]
     if survivors:
         print("not killed: " + ", ".join(survivors), flush=True)
     return 0 if not survivors else 1

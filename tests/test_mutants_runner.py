@@ -51,9 +51,9 @@ def project(tmp_path: Path) -> Path:
     return root
 
 
-def write_spec(root: Path, mutants: list[dict], tests: dict) -> Path:
+def write_spec(root: Path, mutants: list[dict], tests: dict, golden: str | None = None) -> Path:
     path = root.parent / "spec.json"
-    path.write_text(json.dumps({"mutants": mutants, "tests": tests}))
+    path.write_text(json.dumps({"mutants": mutants, "tests": tests, **({"golden": golden} if golden else {})}))
     return path
 
 
@@ -61,9 +61,10 @@ LIGHT = {**os.environ, "PYTEST_DISABLE_PLUGIN_AUTOLOAD": "1"}
 """The fake project's tests need no plugins: its pytest processes start faster without them."""
 
 
-def run_runner(root: Path, spec: Path, *args: str) -> subprocess.CompletedProcess:
+def run_runner(root: Path, spec: Path, *args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    """The runner on the fake project; the timeout is a safety net only (each step waits for its process)."""
     return subprocess.run([sys.executable, str(RUNNER), "--root", str(root), "--spec", str(spec), *args],
-                          capture_output=True, text=True, timeout=120, env=LIGHT)
+                          capture_output=True, text=True, timeout=600, env={**LIGHT, **(env or {})})
 
 
 SUB = {"id": "sub", "file": "pkg/calc.py", "old": "return a + b", "new": "return a - b", "what": "adds by subtracting"}
@@ -89,16 +90,20 @@ def test_runner_kills_reports_and_restores(project):
     assert only.returncode == 0 and "kill rate: 1/1 non-equivalent mutants killed (100.0%)" in only.stdout
 
 
-def test_parallel_runner_works_on_copies_and_never_touches_the_project(project):
+def test_parallel_runner_works_on_copies_and_never_touches_the_project(project, tmp_path):
     """--jobs 2: the same verdicts, each mutant applied in a throwaway copy; the project's file is never rewritten
-    (same bytes and modification time) and no copy is left behind."""
-    import tempfile
-
-    spec = write_spec(project, [SUB, HALF, COMMENT], {"pkg/calc.py": ["tests/test_calc.py"]})
+    (same bytes and modification time) and no copy is left behind (in a temporary folder of the test's own, so
+    that other runners at work on the machine cannot add or remove copies under its eyes)."""
+    (project / "tests" / "test_where.py").write_text(  # where the surviving mutant's tests ran
+        "import os, pathlib\n\n\ndef test_where():\n    pathlib.Path(os.environ['MUTANT_MARKER']).write_text(os.getcwd())\n")
+    git(project, "add", ".")
+    git(project, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "where")
+    spec = write_spec(project, [SUB, HALF, COMMENT], {"pkg/calc.py": ["tests/test_calc.py", "tests/test_where.py"]})
     calc = project / "pkg" / "calc.py"
     before = calc.stat().st_mtime_ns
-    leftovers = set(Path(tempfile.gettempdir()).glob("qpp-mutants-*"))
-    res = run_runner(project, spec, "--jobs", "2")
+    tmp, marker = tmp_path / "tmp", tmp_path / "where"
+    tmp.mkdir()
+    res = run_runner(project, spec, "--jobs", "2", env={"TMPDIR": str(tmp), "MUTANT_MARKER": str(marker)})
     assert res.returncode == 1, res.stderr
     table = res.stdout.split("\n\n")[1].splitlines()  # the table in the list's order, after the rows as they came
     assert [line.split()[:3] for line in table[:3]] == [["sub", "pkg/calc.py", "killed"],
@@ -107,7 +112,33 @@ def test_parallel_runner_works_on_copies_and_never_touches_the_project(project):
     assert "kill rate: 1/2 non-equivalent mutants killed (50.0%); 1 equivalent" in res.stdout
     assert calc.read_text() == CALC and calc.stat().st_mtime_ns == before
     assert git(project, "status", "--porcelain") == ""
-    assert set(Path(tempfile.gettempdir()).glob("qpp-mutants-*")) == leftovers
+    copy = Path(marker.read_text())
+    assert copy.parent.parent == tmp and copy.parent.name.startswith("qpp-mutants-")
+    assert not copy.exists() and list(tmp.glob("qpp-mutants-*")) == []
+
+
+def test_a_mutant_only_the_golden_records_catch_is_reported_as_such(project):
+    """With golden tests named (run after a mutant's own): a mutant only they fail is 'golden', counted killed,
+    and the rate without them is given beside; with --no-golden they are not run and that mutant survives."""
+    (project / "tests" / "test_record.py").write_text(
+        "from pkg.calc import half\n\n\ndef test_record():\n    assert half(4) == 2\n")
+    spec = write_spec(project, [SUB, HALF, COMMENT], {"pkg/calc.py": ["tests/test_calc.py"]},
+                      golden="tests/test_record.py")
+    res = run_runner(project, spec)
+    assert res.returncode == 0, res.stdout + res.stderr
+    rows = {line.split()[0]: line.split() for line in res.stdout.splitlines()[1:4]}
+    assert rows["sub"][2] == "killed" and rows["sub"][4] == "tests/test_calc.py::test_add"
+    assert rows["half"][2] == "golden" and rows["half"][4] == "tests/test_record.py::test_record"
+    assert "kill rate: 2/2 non-equivalent mutants killed (100.0%); 1 equivalent" in res.stdout
+    assert ("without the golden records: 1/2 non-equivalent mutants killed (50.0%); only tests/test_record.py "
+            "caught: half") in res.stdout
+    named = run_runner(project, spec, "--no-golden")
+    assert named.returncode == 1, named.stdout + named.stderr
+    rows = {line.split()[0]: line.split() for line in named.stdout.splitlines()[1:4]}
+    assert rows["sub"][2] == "killed" and rows["half"][2] == "survived"
+    assert "kill rate: 1/2 non-equivalent mutants killed (50.0%)" in named.stdout
+    assert "not killed: half" in named.stdout
+    assert (project / "pkg" / "calc.py").read_text() == CALC
 
 
 def test_a_mutant_whose_text_moved_fails_before_any_change(project):
@@ -129,7 +160,7 @@ def start_waiting(project: Path, tmp_path: Path):
     proc = subprocess.Popen([sys.executable, str(RUNNER), "--root", str(project), "--spec", str(spec)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**LIGHT, "MUTANT_MARKER": str(marker)})
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 300  # a safety net: the loop waits for the marker
     while not marker.exists():
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.05)
@@ -155,7 +186,7 @@ def test_interrupted_runner_restores_the_source(project, tmp_path, signum):
     assert (project / "pkg" / "calc.py").read_text() == CALC
     assert git(project, "status", "--porcelain") == ""
     pid = int(marker.read_text())
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 60
     while not gone(pid) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert gone(pid)
@@ -191,3 +222,4 @@ def test_the_real_mutant_list_is_in_step_with_the_sources():
     assert any(f.startswith("qpp/learn/") for f in files)
     for test_files in runner.TESTS.values():
         assert all((runner.ROOT / f.split("::")[0]).exists() for f in test_files)
+    assert (runner.ROOT / runner.GOLDEN).exists()

@@ -605,35 +605,53 @@ def test_importing_the_entry_points_registers_nothing():
 # sweeps that lose nothing
 
 
+HOLD_SECOND_JOB = (
+    "import os, pathlib, sys, time\n"
+    "import qpp.learn as L\n"
+    "real = L.train\n"
+    "def train(algo, grid, seed, *a, **k):\n"
+    "    if seed == 1:  # the second job, its run RUNNING in the store: say so and hold until killed\n"
+    "        pathlib.Path(os.environ['QPP_TEST_HELD']).write_text(str(os.getpid()))\n"
+    "        time.sleep(600)\n"
+    "    return real(algo, grid, seed, *a, **k)\n"
+    "L.train = train\n"
+    "from pipelines.train import cli\n"
+    "sys.exit(cli())\n")
+"""`python -m pipelines.train` whose job of seed 1 writes the file $QPP_TEST_HELD as it starts training, then waits
+(the test kills the sweep there; the 600 s are a safety net)."""
+
+
 def test_killed_sweep_resumes_to_one_finished_run_per_job(tmp_path):
-    """SIGKILL a sweep after its first job, start it again: exactly one FINISHED run per job, none RUNNING.
+    """SIGKILL a sweep while its second job runs (held there until the kill), start it again: exactly one FINISHED
+    run per job, none RUNNING, the killed one KILLED.
 
     The command line also replaces the experiment's declared map (env1) with env2, as Hydra users expect.
     """
     uri = f"sqlite:///{tmp_path}/s.db"
-    args = ["-m", "experiment=table2", "algorithm=q", "seed=0,1,2", "map=env2", "train.max_episodes=1000",
+    args = ["-m", "experiment=table2", "algorithm=q", "seed=0,1,2", "map=env2", "train.max_episodes=30",
             "convergence.stop=false", f"tracking.uri={uri}"]
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
-    env.pop("HYDRA_FULL_ERROR", None)
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.train", *args, f"hydra.sweep.dir={tmp_path / 'a'}"],
-                            cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    marker = tmp_path / "a" / ".qpp_jobs" / "0.json"
-    deadline = time.monotonic() + 120
-    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    assert marker.exists(), "the first job never finished"
-    running = []
-    while not running and proc.poll() is None and time.monotonic() < deadline:  # kill the second job mid-run
-        running = [r.info.run_id for r in all_runs(uri, "table2") if r.info.status == "RUNNING"]
-        time.sleep(0.01)
-    proc.kill()
-    proc.wait()
-    assert len(running) == 1, "the second job was never seen running"
-    done_before = [r for r in all_runs(uri, "table2") if r.info.status == "FINISHED"]
-    assert 1 <= len(done_before) < 3
+    held = tmp_path / "held"
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "QPP_TEST_HELD": str(held)}
+    for var in ("HYDRA_FULL_ERROR", "QPP_PROGRESS", "QPP_ARGV"):
+        env.pop(var, None)
+    log = tmp_path / "first.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-c", HOLD_SECOND_JOB, *args, f"hydra.sweep.dir={tmp_path / 'a'}"],
+                                cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        deadline = time.monotonic() + 600  # a safety net: the loop waits for the held job's file
+        while not held.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert held.exists(), "the second job never started training: " + log.read_text()[-3000:]
+        runs = all_runs(uri, "table2")
+        assert sorted(r.info.status for r in runs) == ["FINISHED", "RUNNING"]
+        running = [r.info.run_id for r in runs if r.info.status == "RUNNING"]
+    finally:
+        proc.kill()
+        proc.wait()
     again = run_pipeline([*args, f"hydra.sweep.dir={tmp_path / 'b'}"], cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
-    assert sweep_done(again.stderr)["skipped"] == len(done_before)
+    assert sweep_done(again.stderr)["skipped"] == 1
     runs = all_runs(uri, "table2")
     finished = [r.data.tags["qpp.run_key"] for r in runs if r.info.status == "FINISHED"]
     assert len(finished) == 3 and len(set(finished)) == 3
