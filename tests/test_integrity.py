@@ -411,8 +411,9 @@ def _usable(uri: str) -> None:
 
 
 def _kill_during_creation(tmp_path: Path, tries: int) -> list[str]:
-    """Start `tries` store creations, each SIGKILLed at a random moment of its schema creation; after each,
-    the store must work. Returns what each try left at the store's path."""
+    """Start `tries` store creations, each SIGKILLed at a random moment of its schema creation (the first at
+    once, as it starts: before the rename however fast or slow the machine is); after each, the store must work.
+    Returns what each try left at the store's path."""
     first = tmp_path / "timing.db"
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-c", CREATE, f"sqlite:///{first}"], stdout=subprocess.PIPE, text=True)
@@ -428,7 +429,7 @@ def _kill_during_creation(tmp_path: Path, tries: int) -> list[str]:
         db = tmp_path / f"s{i}" / "mlflow.db"
         proc = subprocess.Popen([sys.executable, "-c", CREATE, f"sqlite:///{db}"], stdout=subprocess.PIPE, text=True)
         assert proc.stdout.readline().strip() == "imported"
-        time.sleep(rng.uniform(0.0, span))
+        time.sleep(rng.uniform(0.0, span) if i else 0.0)
         proc.kill()
         proc.wait()
         left.append("store" if db.exists() else "nothing")
@@ -446,7 +447,7 @@ def test_a_store_killed_during_its_creation_always_works_afterwards(tmp_path):
 def test_twenty_kills_during_store_creation_never_brick_a_store(tmp_path):
     """Break 3: 20 SIGKILLs at random moments of a new store's creation; every later run works."""
     left = _kill_during_creation(tmp_path, 20)
-    assert "nothing" in left  # some kills did land before the rename
+    assert left[0] == "nothing"  # the kill at once landed before the rename
 
 
 def _store_with_runs(tmp_path: Path, runs: int) -> tuple[str, Path]:

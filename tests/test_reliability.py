@@ -503,12 +503,13 @@ def test_unreachable_server_stops_a_sweep_within_seconds_before_any_job(tmp_path
 
 
 SERVER_DIES_DURING_FIRST_JOB = """
-import os, signal, sys
+import os, pathlib, signal, sys, time
 import qpp.learn as L
 real = L.train
 def train(algo, grid, seed, *a, **k):
     result = real(algo, grid, seed, *a, **k)
     os.killpg(int(os.environ["QPP_TEST_SERVER_PGID"]), signal.SIGKILL)  # the server dies before the run is logged
+    pathlib.Path(os.environ["QPP_TEST_KILLED_AT"]).write_text(repr(time.time()))
     L.train = real
     return result
 L.train = train
@@ -519,20 +520,20 @@ sys.exit(cli())
 
 @pytest.mark.slow
 def test_server_dying_mid_sweep_leaves_no_finished_half_run_and_resumes(tmp_path):
-    """The server killed while job 0 trains: the sweep ends non-zero within seconds, no run is FINISHED; with the
-    server back, the same sweep marks the leftover run KILLED and logs one FINISHED run per job."""
+    """The server killed while job 0 trains: the sweep ends non-zero within seconds of the kill, no run is FINISHED;
+    with the server back, the same sweep marks the leftover run KILLED and logs one FINISHED run per job."""
     port = free_port()
     uri = f"http://127.0.0.1:{port}"
     args = ["-m", *TINY, f"tracking.uri={uri}"]
+    killed_at = tmp_path / "killed_at"
     server = start_mlflow_server(tmp_path, port)
     try:
-        start = time.monotonic()
-        proc = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path,
-                            code=SERVER_DIES_DURING_FIRST_JOB, env={"QPP_TEST_SERVER_PGID": str(server.pid)})
-        elapsed = time.monotonic() - start
+        proc = run_pipeline([*args, f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path, code=SERVER_DIES_DURING_FIRST_JOB,
+                            env={"QPP_TEST_SERVER_PGID": str(server.pid), "QPP_TEST_KILLED_AT": str(killed_at)})
+        elapsed = time.time() - float(killed_at.read_text())  # from the kill: the start-up is not what is promised
         assert proc.returncode != 0 and "2 failed" in proc.stderr, proc.stderr[-3000:]
         assert f"cannot reach the MLflow tracking server at {uri}" in proc.stderr
-        assert elapsed < 90, elapsed
+        assert elapsed < 60, elapsed
     finally:
         stop_mlflow_server(server)
     server = start_mlflow_server(tmp_path, port)
@@ -651,7 +652,7 @@ def test_runs_before_and_after_a_resume_are_bit_identical_to_an_uninterrupted_sw
     proc = subprocess.Popen([sys.executable, "-c", SLOW_SECOND_JOB, *DET, f"tracking.uri={uri}",
                              f"hydra.sweep.dir={tmp_path}/a"], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + 600  # a safety net: the loops wait for the store's states
     marker = tmp_path / "a" / ".qpp_jobs" / "0.json"  # the first job is done
     while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
