@@ -12,9 +12,9 @@ from qpp.config import algorithm_config
 from qpp.env import build_env
 from qpp.learn import episode as ep
 from qpp.learn import train
+from qpp.learn.core import alloc_update, for_episode
 from qpp.learn.loop import plain
 from qpp.learn.pieces.backtracking import backtrack_sweep
-from qpp.learn.baselines.prioritized import make_queue
 from qpp.maps import parse_layout
 
 ROOM = "\n".join([
@@ -23,6 +23,11 @@ ROOM = "\n".join([
     "....##.G",
     "..#.....",
 ])
+
+
+def update(tables, lr, eps=0.0):
+    """The update (``qpp.learn.core.Update``) of plain Q-learning on `tables` with learning rate lr and epsilon eps."""
+    return for_episode(alloc_update(tables, algorithm_config()), lr, eps)
 
 
 def test_greedy_path_breaks_ties_by_the_lowest_action_index():
@@ -53,8 +58,9 @@ def test_no_bootstrap_past_the_goal_even_when_its_q_is_not_zero():
     assert np.all(Q[t.goal] == pytest.approx(40.0))  # U(goal) = C_sc: no attraction, no obstacle
     right = 1
     q0 = Q[2, right]
-    assert td_target(Q, t.goal, 10.0, t.gamma, t.goal) == 10.0
-    q_update(Q, 2, right, t.goal, 10.0, t.gamma, t.goal, 0.5)
+    u = update(t, 0.5)
+    assert td_target(Q, u, t.goal, 10.0) == 10.0
+    q_update(Q, u, 2, right, t.goal, 10.0)
     assert Q[2, right] == pytest.approx(0.5 * q0 + 5.0)
 
 
@@ -70,7 +76,7 @@ def test_backtracking_sweeps_from_the_newest_step_back():
     traj_a = np.array([right, right, right])
     traj_r = np.array([-1.0, -1.0, 10.0])
     Q[2, right] = 0.5 * 10  # the one-step update of the last step (t = 2), lr 0.5
-    assert backtrack_sweep(Q, traj_s, traj_a, traj_r, 2, t.gamma, t.goal, 0.5) == 2
+    assert backtrack_sweep(Q, update(t, 0.5), traj_s, traj_a, traj_r, 2) == 2
     assert Q[1, right] == pytest.approx(1.875)
     assert Q[0, right] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))
     assert Q[2, right] == 5.0 and np.count_nonzero(Q) == 3
@@ -85,7 +91,7 @@ def test_dyna2_rollout_ends_at_the_goal():
     t = build_env(grid, algorithm_config())
     Q = np.zeros((t.n_states, t.n_actions))
     Q[1] = [0, 1, 0, 0]  # greedy: right, into the goal
-    n = search(Q, t.next_state, t.reward, t.gamma, t.goal, 1, 2, 3, 0.0, 0.5, np.random.default_rng(0))
+    n = search(Q, update(t, 0.5), t.next_state, t.reward, 1, 2, 3, np.random.default_rng(0))
     assert n == 2 and Q[1, 1] == pytest.approx(7.75)
     assert np.count_nonzero(Q) == 1
 
@@ -95,24 +101,23 @@ def test_prioritized_sweeping_hand_worked():
     Q = 5, and queues its predecessor (0, right) with priority |-1 + 0.95 * 5 - 0| = 3.75; the next real
     pair is (0, right) itself, already queued as high: its sweep updates it, Q = 0.5 * 3.75, and the queue
     is empty."""
-    from qpp.learn.baselines.prioritized import learn_predecessor, sweep
+    from qpp.learn.baselines.prioritized import alloc, learn_predecessor, sweep
 
     grid = parse_layout("S.G", name="corridor3")
     t = build_env(grid, algorithm_config())
     S, A = t.n_states, t.n_actions
     right = 1
     Q = np.zeros((S, A))
-    m_next, m_reward = np.full((S, A), -1, dtype=np.int64), np.zeros((S, A))
-    pred, pred_count = np.zeros((S, 2 * A), dtype=np.int64), np.zeros(S, dtype=np.int64)
+    sw = alloc(t, plain(algorithm_config({"model": {"kind": "prioritized", "n": 1, "theta": 1e-4}})), 10)
+    m_next, m_reward, pred, pred_count, queued = sw.m_next, sw.m_reward, sw.pred, sw.pred_count, sw.queued
     for s in (0, 1):  # the model after the real steps 0 -> 1 -> 2
         learn_predecessor(m_next, pred, pred_count, s, right, s + 1)
         m_next[s, right], m_reward[s, right] = s + 1, t.reward[s, right]
-    heap_p, heap_i, heap_size, queued = make_queue(S * A)
-    args = (m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size, queued)
-    assert sweep(Q, *args, 1, right, 1, 1e-4, t.gamma, t.goal, 0.5) == 1
+    u = update(t, 0.5)
+    assert sweep(Q, u, sw, 1, right) == 1
     assert Q[1, right] == 5.0 and np.count_nonzero(Q) == 1
     assert queued[0 * A + right] == pytest.approx(3.75) and np.count_nonzero(queued) == 1
-    assert sweep(Q, *args, 0, right, 1, 1e-4, t.gamma, t.goal, 0.5) == 1
+    assert sweep(Q, u, sw, 0, right) == 1
     assert Q[0, right] == pytest.approx(0.5 * 3.75) and np.count_nonzero(queued) == 0
 
 
@@ -226,7 +231,7 @@ def test_subtarget_bonus_is_paid_on_the_first_entry_in_each_episode():
     max_steps = 200
     env, pieces, mem = episode_groups(t, max_steps, bonus)
     for _ in range(2):
-        ret = ep.run_episode(Q, rng, env, 1.0, 0.1, pieces, mem)
+        ret = ep.run_episode(Q, rng, env, update(t, 0.1, 1.0), pieces, mem)
         w = mem._asdict()
         steps = int(w["stats"][ep.STEPS])
         assert w["stats"][ep.REACHED] == 1

@@ -13,6 +13,7 @@ from omegaconf import OmegaConf
 from qpp.config import algorithm_config, register_configs
 from qpp.env import build_env
 from qpp.learn import train
+from qpp.learn.core import alloc_update, for_episode
 from qpp.learn.pieces.backtracking import backtrack_sweep
 from qpp.learn.pieces.dyna2 import search
 from qpp.learn.pieces.learning_rate import learning_rate
@@ -27,6 +28,11 @@ PRESETS = ["q", "q_pathnum", "scbq", "sq", "ssq", "ssq_sub", "sspfq", "dyna_q", 
            "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda", "sspfq_geo", "dyna_sspfq_geo"]
 ENV1 = load_map(OmegaConf.load(Path(CONF) / "map" / "env1.yaml"))
 SHORT = {"max_episodes": 60}
+
+
+def update(tables, lr, eps=0.0):
+    """The update (``qpp.learn.core.Update``) of plain Q-learning on `tables` with learning rate lr and epsilon eps."""
+    return for_episode(alloc_update(tables, algorithm_config()), lr, eps)
 
 
 def preset(name: str, *overrides: str):
@@ -178,7 +184,7 @@ def test_backtracking_sweep_hand_worked():
     Q = np.zeros((t.n_states, t.n_actions))
     traj_s = np.array([0, 1, 2]); traj_a = np.array([1, 1]); traj_r = np.array([-1.0, 10.0])
     Q[1, 1] = 0.5 * 10  # the one-step update of the last step, lr 0.5
-    assert backtrack_sweep(Q, traj_s, traj_a, traj_r, 1, t.gamma, t.goal, 0.5) == 1
+    assert backtrack_sweep(Q, update(t, 0.5), traj_s, traj_a, traj_r, 1) == 1
     assert Q[0, 1] == pytest.approx(0.5 * (-1 + 0.95 * 5))
 
 
@@ -192,7 +198,7 @@ def test_sq_update_hand_worked():
     states, actions, offsets = store.arrays()
     assert actions.tolist() == [-1, 1, 1]
     obs = t.reward.copy()
-    assert sq_update(Q, states, actions, offsets, 0, 1, obs, t.gamma, t.goal, 0.5) == 2
+    assert sq_update(Q, update(t, 0.5), states, actions, offsets, 0, 1, obs) == 2
     assert Q[1, 1] == pytest.approx(5.0)
     assert Q[0, 1] == pytest.approx(0.5 * (-1 + 0.95 * 5.0))
 
@@ -203,7 +209,7 @@ def test_dyna2_search_updates_in_the_known_model():
     t = build_env(grid, algorithm_config())
     Q = np.zeros((t.n_states, t.n_actions))
     Q[1] = [0, 1, 0, 0]  # greedy: right, to the goal
-    n = search(Q, t.next_state, t.reward, t.gamma, t.goal, 1, 1, 1, 0.0, 0.5, np.random.default_rng(0))
+    n = search(Q, update(t, 0.5), t.next_state, t.reward, 1, 1, 1, np.random.default_rng(0))
     assert n == 1 and Q[1, 1] == pytest.approx(1 + 0.5 * (10 - 1))
 
 

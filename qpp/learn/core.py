@@ -1,4 +1,10 @@
-"""Per-step primitives shared by every variant (numba): action selection, the one-step update, the greedy path.
+"""Per-step primitives shared by every variant (numba): action selection, the update, the greedy path.
+
+Every kernel that changes a Q value by a TD update (real steps, backtracking, the SQ update, Dyna-2's rollouts,
+Dyna-Q's and prioritized sweeping's planning, Watkins's traces) takes the run's `Update` group and calls
+`q_update` or `td_target` with it: a switch that changes the update adds its field to `Update` and its branch
+here, and no kernel's signature changes. Both are compiled into their callers (``inline="always"``): a kernel
+that reads an array out of a tuple it was passed pays a reference count update at every call otherwise.
 
 Ties among equal Q values are broken uniformly at random with the run's generator when acting, and by the
 lowest action index for the greedy path (SPEC 1-2). Every random number is one ``rng.random()`` draw, so a
@@ -7,8 +13,28 @@ pure-Python loop that draws the same way reproduces a kernel run exactly (see ``
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
+
+MAX = 0
+"""`Update.kind` of Q-learning: the target bootstraps from max_a Q(s', a)."""
+
+Update = namedtuple("Update", "kind gamma goal lr eps")
+"""The update every kernel applies: the target's kind (`MAX`), the discount gamma(s') of each successor state,
+the terminal goal, and the episode's learning rate and epsilon (`for_episode`; 0 until then)."""
+
+
+def alloc_update(tables, algo) -> Update:
+    """The update of the variant `algo` on `tables` (the env's discount and goal)."""
+    return Update(MAX, tables.gamma, int(tables.goal), 0.0, 0.0)
+
+
+@njit(cache=True)
+def for_episode(u, lr, eps):
+    """`u` with the episode's learning rate and epsilon."""
+    return Update(u.kind, u.gamma, u.goal, lr, eps)
 
 
 @njit(cache=True)
@@ -65,18 +91,18 @@ def break_tie(Q, s, u):
     return n_actions - 1
 
 
-@njit(cache=True)
-def td_target(Q, s2, r, gamma, goal):
+@njit(cache=True, inline="always")
+def td_target(Q, u, s2, r):
     """r + gamma(s2) max_a Q(s2, a); no bootstrap past the goal (SPEC 3)."""
-    if s2 == goal:
+    if s2 == u.goal:
         return r
-    return r + gamma[s2] * max_q(Q, s2)
+    return r + u.gamma[s2] * max_q(Q, s2)
 
 
-@njit(cache=True)
-def q_update(Q, s, a, s2, r, gamma, goal, lr):
-    """Q(s, a) <- (1 - lr) Q(s, a) + lr (r + gamma max Q(s2, .)): the update of every variant."""
-    Q[s, a] += lr * (td_target(Q, s2, r, gamma, goal) - Q[s, a])
+@njit(cache=True, inline="always")
+def q_update(Q, u, s, a, s2, r):
+    """Q(s, a) <- (1 - lr) Q(s, a) + lr target (`td_target`): the update of every variant."""
+    Q[s, a] += u.lr * (td_target(Q, u, s2, r) - Q[s, a])
 
 
 @njit(cache=True)

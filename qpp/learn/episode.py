@@ -3,9 +3,9 @@
 A variant differs from its baseline only in the pieces it switches on. Each piece with state in the kernels is
 a module of `PIECES` with ``alloc(tables, algo, max_steps)``, which returns its group (a namedtuple: the
 switch, its "off" encoding and its workspaces), and the kernels called from here; `run_episode` and
-`run_block` take the env tables, the pieces' groups (`Pieces`), the episode's memory and the convergence
-state. The episode-level pieces (chains, sub-targets, Eq. 8's epsilon) run between episodes in
-``qpp.learn.loop``.
+`run_block` take the env tables, the run's update (``qpp.learn.core.Update``: every Q update goes through it),
+the pieces' groups (`Pieces`), the episode's memory and the convergence state. The episode-level pieces
+(chains, sub-targets, Eq. 8's epsilon) run between episodes in ``qpp.learn.loop``.
 
 Per step: [D: Search(s)] -> epsilon-greedy action -> table lookup of successor and reward [T: + sub-target
 bonus on the first entry of a sub-target in this episode] [X: + count bonus] -> the variant's update ->
@@ -22,7 +22,7 @@ from numba import njit
 
 from qpp.learn import convergence
 from qpp.learn.baselines import dynaq, prioritized, watkins
-from qpp.learn.core import break_tie, epsilon_greedy, q_update
+from qpp.learn.core import break_tie, epsilon_greedy, for_episode, q_update
 from qpp.learn.pieces import backtracking, count_bonus, dyna2, learning_rate, pathnum, subtargets
 
 PIECES = (learning_rate, pathnum, backtracking, dyna2, subtargets, count_bonus, dynaq, prioritized, watkins)
@@ -31,8 +31,9 @@ PIECES = (learning_rate, pathnum, backtracking, dyna2, subtargets, count_bonus, 
 Pieces = namedtuple("Pieces", [piece.__name__.rsplit(".", 1)[-1] for piece in PIECES])
 """One group per piece of `PIECES` (``pieces.dyna2`` is ``dyna2.alloc``'s Dyna2)."""
 
-Env = namedtuple("Env", "next_state reward gamma start goal max_steps budget")
-"""The env tables (``qpp.env.EnvTables``) and the run's limits: steps an episode, environment steps a run (0: none)."""
+Env = namedtuple("Env", "next_state reward start goal max_steps budget")
+"""The env tables (``qpp.env.EnvTables``; the discount is the update's) and the run's limits: steps an episode,
+environment steps a run (0: none)."""
 
 Memory = namedtuple("Memory", "traj_s traj_a traj_r obs_reward stats rec")
 """The episode's trajectory (traj_s[T] = last state), the last reward seen for each (s, a), the episode's
@@ -53,8 +54,7 @@ def alloc_pieces(tables, algo, max_steps: int) -> Pieces:
 
 def alloc_env(tables, max_steps: int, budget: int) -> Env:
     """The kernels' view of `tables` with the run's limits."""
-    return Env(tables.next_state, tables.reward, tables.gamma, int(tables.start), int(tables.goal), int(max_steps),
-               int(budget))
+    return Env(tables.next_state, tables.reward, int(tables.start), int(tables.goal), int(max_steps), int(budget))
 
 
 def alloc_memory(tables, max_steps: int, max_episodes: int) -> Memory:
@@ -65,17 +65,17 @@ def alloc_memory(tables, max_steps: int, max_episodes: int) -> Memory:
 
 
 @njit(cache=True)
-def run_episode(Q, rng, env, eps, lr, p, mem):
-    """Run one episode in place on Q; returns its return. mem's trajectory and `stats` receive the episode."""
-    next_state, reward, gamma, goal = env.next_state, env.reward, env.gamma, env.goal
+def run_episode(Q, rng, env, u, p, mem):
+    """Run one episode in place on Q with the update `u` (its ``eps`` and ``lr`` the episode's); returns its return.
+    mem's trajectory and `stats` receive the episode."""
+    next_state, reward, goal = env.next_state, env.reward, env.goal
+    eps = u.eps
     traj_s, traj_a, traj_r, obs_reward = mem.traj_s, mem.traj_a, mem.traj_r, mem.obs_reward
     # the hot pieces' arrays, taken out of their groups once an episode (an array read from a tuple in the loop
     # costs a reference count update at every use)
-    d2, dq, ps, tr = p.dyna2, p.dynaq, p.prioritized, p.watkins
+    d2, dq, ps = p.dyna2, p.dynaq, p.prioritized
     m_next, m_reward, obs_list, obs_count = dq.m_next, dq.m_reward, dq.obs_list, dq.obs_count
     ps_next, ps_reward, pred, pred_count = ps.m_next, ps.m_reward, ps.pred, ps.pred_count
-    heap_p, heap_i, heap_size, queued = ps.heap_p, ps.heap_i, ps.heap_size, ps.queued
-    tr_idx, tr_val, tr_pos, tr_count = tr.idx, tr.val, tr.pos, tr.count
     s = env.start
     ret = 0.0
     q_up = 0
@@ -92,7 +92,7 @@ def run_episode(Q, rng, env, eps, lr, p, mem):
     t = 0
     while t < env.max_steps:
         if p.dyna2.on:
-            plan_up += dyna2.search(Q, next_state, reward, gamma, goal, s, d2.rollouts, d2.depth, eps, lr, rng)
+            plan_up += dyna2.search(Q, u, next_state, reward, s, d2.rollouts, d2.depth, rng)
         if pending >= 0:
             a = pending
         else:
@@ -116,22 +116,20 @@ def run_episode(Q, rng, env, eps, lr, p, mem):
                 pending, ties = epsilon_greedy(Q, s2, eps, rng.random())
                 if ties > 1:
                     pending = break_tie(Q, s2, rng.random())
-            q_up += watkins.trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, pending, r, gamma, goal, lr,
-                                       tr.lam)
+            q_up += watkins.trace_step(Q, u, p.watkins, s, a, s2, pending, r)
         elif p.prioritized.on:
             prioritized.learn_predecessor(ps_next, pred, pred_count, s, a, s2)
             ps_next[s, a] = s2
             ps_reward[s, a] = r
-            plan_up += prioritized.sweep(Q, ps_next, ps_reward, pred, pred_count, heap_p, heap_i, heap_size, queued,
-                                         s, a, ps.n, ps.theta, gamma, goal, lr)
+            plan_up += prioritized.sweep(Q, u, ps, s, a)
         else:
-            q_update(Q, s, a, s2, r, gamma, goal, lr)
+            q_update(Q, u, s, a, s2, r)
             q_up += 1
             if p.backtracking.every_step:
-                q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
+                q_up += backtracking.backtrack_sweep(Q, u, traj_s, traj_a, traj_r, t)
             if p.dynaq.on:
                 dynaq.observe(m_next, m_reward, obs_list, obs_count, s, a, s2, r)
-                plan_up += dynaq.plan(Q, m_next, m_reward, obs_list, obs_count, dq.n, gamma, goal, lr, rng)
+                plan_up += dynaq.plan(Q, u, m_next, m_reward, obs_list, obs_count, dq.n, rng)
         t += 1
         s = s2
         if s2 == goal:
@@ -139,7 +137,7 @@ def run_episode(Q, rng, env, eps, lr, p, mem):
             break
     traj_s[t] = s
     if p.backtracking.at_end:
-        q_up += backtracking.backtrack_sweep(Q, traj_s, traj_a, traj_r, t, gamma, goal, lr)
+        q_up += backtracking.backtrack_sweep(Q, u, traj_s, traj_a, traj_r, t)
     mem.stats[STEPS] = t
     mem.stats[REACHED] = 1 if reached else 0
     mem.stats[Q_UPDATES] = q_up
@@ -148,7 +146,7 @@ def run_episode(Q, rng, env, eps, lr, p, mem):
 
 
 @njit(cache=True)
-def run_block(e_first, e_last, judging, steps_before, Q, rng, env, p, mem, cv):
+def run_block(e_first, e_last, judging, steps_before, Q, rng, env, update, p, mem, cv):
     """Episodes e_first..e_last with their schedules and records; returns the last episode run.
 
     With `judging` the greedy path and convergence (`cv`, ``convergence.Judge``) follow each episode here
@@ -162,7 +160,7 @@ def run_block(e_first, e_last, judging, steps_before, Q, rng, env, p, mem, cv):
     for e in range(e_first, e_last + 1):
         lr = learning_rate.rate(p.learning_rate, e)
         eps = pathnum.scheduled(p.pathnum, e)
-        ret = run_episode(Q, rng, env, eps, lr, p, mem)
+        ret = run_episode(Q, rng, env, for_episode(update, lr, eps), p, mem)
         i = e - 1
         rec[R_EPISODE, i] = e
         rec[R_STEPS, i] = stats[STEPS]

@@ -22,7 +22,7 @@ import numpy as np
 from qpp.config import ConvergenceConfig, TrainConfig
 from qpp.env import EnvTables, build_env
 from qpp.learn import cache, convergence, episode as ep
-from qpp.learn.core import greedy_path
+from qpp.learn.core import alloc_update, for_episode, greedy_path
 from qpp.learn.pieces import subtargets
 from qpp.learn.pieces.pathnum import path_number_update
 from qpp.learn.pieces.potential_field import initial_q
@@ -143,6 +143,7 @@ def train(
     library = ChainStore(tables.next_state, tables.start) if need_library else None
 
     env = ep.alloc_env(tables, max_steps, budget)
+    update = alloc_update(tables, algo)
     pieces = ep.alloc_pieces(tables, algo, max_steps)
     mem = ep.alloc_memory(tables, max_steps, max_episodes)
     cv = convergence.alloc(patience, stop, grid.W, metric, optimal, min(max_steps, S) + 2)
@@ -150,7 +151,7 @@ def train(
     ever_sub = np.zeros(S, dtype=np.bool_)
 
     def block(e_first: int, e_last: int, judging: bool, steps_before: int = 0) -> int:
-        return ep.run_block(e_first, e_last, judging, steps_before, Q, rng, env, pieces, mem, cv)
+        return ep.run_block(e_first, e_last, judging, steps_before, Q, rng, env, update, pieces, mem, cv)
 
     t0 = time.perf_counter()
     if library is None and progress is None:
@@ -180,8 +181,8 @@ def train(
                         if store is not library:
                             store.add_flat(flat, offsets)
                         states, actions, offsets = store.arrays()
-                        q_up += sq_update(Q, states, actions, offsets, 0, len(store), mem.obs_reward, tables.gamma,
-                                          tables.goal, float(rec[ep.R_LR, e - 1]))
+                        u = for_episode(update, float(rec[ep.R_LR, e - 1]), float(rec[ep.R_EPSILON, e - 1]))
+                        q_up += sq_update(Q, u, states, actions, offsets, 0, len(store), mem.obs_reward)
                 if sub_cfg.enabled and e >= sub_cfg.start_episode:
                     mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal,
                                            tables.free)

@@ -38,8 +38,8 @@ def observe(m_next, m_reward, obs_list, obs_count, s, a, s2, r):
 
 
 @njit(cache=True)
-def plan(Q, m_next, m_reward, obs_list, obs_count, n, gamma, goal, lr, rng):
-    """n planning updates on uniformly sampled observed pairs; returns the number done."""
+def plan(Q, u, m_next, m_reward, obs_list, obs_count, n, rng):
+    """n planning updates (the update `u`) on uniformly sampled observed pairs; returns the number done."""
     count = obs_count[0]
     if count == 0:
         return 0
@@ -51,6 +51,6 @@ def plan(Q, m_next, m_reward, obs_list, obs_count, n, gamma, goal, lr, rng):
         idx = obs_list[k]
         s = idx // n_actions
         a = idx % n_actions
-        q_update(Q, s, a, m_next[s, a], m_reward[s, a], gamma, goal, lr)
+        q_update(Q, u, s, a, m_next[s, a], m_reward[s, a])
     return n
 

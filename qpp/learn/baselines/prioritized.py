@@ -105,11 +105,14 @@ def make_queue(n_pairs: int):
 
 
 @njit(cache=True)
-def sweep(Q, m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size, queued,
-          s, a, n, theta, gamma, goal, lr):
-    """Queue the real pair (s, a), then up to n prioritized updates; returns the number done."""
+def sweep(Q, u, sw, s, a):
+    """Queue the real pair (s, a) of the model and queue `sw` (a `Sweeping`), then up to sw.n prioritized updates
+    with the update `u`; returns the number done."""
+    m_next, m_reward, pred, pred_count = sw.m_next, sw.m_reward, sw.pred, sw.pred_count
+    heap_p, heap_i, heap_size, queued = sw.heap_p, sw.heap_i, sw.heap_size, sw.queued
+    n, theta = sw.n, sw.theta
     n_actions = Q.shape[1]
-    p = abs(td_target(Q, m_next[s, a], m_reward[s, a], gamma, goal) - Q[s, a])
+    p = abs(td_target(Q, u, m_next[s, a], m_reward[s, a]) - Q[s, a])
     if p > theta:
         push(heap_p, heap_i, heap_size, queued, s * n_actions + a, p)
     done = 0
@@ -119,13 +122,13 @@ def sweep(Q, m_next, m_reward, pred, pred_count, heap_p, heap_i, heap_size, queu
             break
         x = idx // n_actions
         b = idx % n_actions
-        q_update(Q, x, b, m_next[x, b], m_reward[x, b], gamma, goal, lr)
+        q_update(Q, u, x, b, m_next[x, b], m_reward[x, b])
         done += 1
         for k in range(pred_count[x]):
             pidx = pred[x, k]
             ps = pidx // n_actions
             pa = pidx % n_actions
-            pp = abs(td_target(Q, x, m_reward[ps, pa], gamma, goal) - Q[ps, pa])
+            pp = abs(td_target(Q, u, x, m_reward[ps, pa]) - Q[ps, pa])
             if pp > theta:
                 push(heap_p, heap_i, heap_size, queued, pidx, pp)
     return done

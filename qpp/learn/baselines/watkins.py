@@ -29,16 +29,18 @@ def alloc(tables, algo, max_steps: int) -> Traces:
                   np.full(n, -1, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
-@njit(cache=True)
-def trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, a2, r, gamma, goal, lr, lam):
-    """One Q(lambda) update; returns the number of Q values changed."""
+@njit(cache=True, inline="always")
+def trace_step(Q, u, tr, s, a, s2, a2, r):
+    """One Q(lambda) update of the traces `tr` with the update `u`'s discount and learning rate; returns the number
+    of Q values changed."""
+    tr_idx, tr_val, tr_pos, tr_count = tr.idx, tr.val, tr.pos, tr.count
     n_actions = Q.shape[1]
-    if s2 == goal:
+    if s2 == u.goal:  # Watkins's target is Q-learning's by definition (no update switch combines with traces)
         delta = r - Q[s, a]
         greedy = False
     else:
         best = max_q(Q, s2)
-        delta = r + gamma[s2] * best - Q[s, a]
+        delta = r + u.gamma[s2] * best - Q[s, a]
         greedy = Q[s2, a2] == best
     idx = s * n_actions + a
     if tr_pos[idx] < 0:
@@ -47,10 +49,11 @@ def trace_step(Q, tr_idx, tr_val, tr_pos, tr_count, s, a, s2, a2, r, gamma, goal
         tr_count[0] += 1
     tr_val[tr_pos[idx]] = 1.0
     count = tr_count[0]
-    decay = gamma[s2] * lam
+    decay = u.gamma[s2] * tr.lam
+    step = u.lr * delta
     for k in range(count):
         j = tr_idx[k]
-        Q[j // n_actions, j % n_actions] += lr * delta * tr_val[k]
+        Q[j // n_actions, j % n_actions] += step * tr_val[k]
         tr_val[k] *= decay
     if not greedy:
         clear(tr_idx, tr_pos, tr_count)

@@ -40,9 +40,10 @@ def alloc(tables, algo, max_steps: int) -> Backtrack:
 
 
 @njit(cache=True)
-def backtrack_sweep(Q, traj_s, traj_a, traj_r, last, gamma, goal, lr):
-    """Sweep k = last-1 down to 0 over the memory; the successor of step k is traj_s[k+1]. Returns updates."""
+def backtrack_sweep(Q, u, traj_s, traj_a, traj_r, last):
+    """Sweep k = last-1 down to 0 over the memory with the update `u`; the successor of step k is traj_s[k+1].
+    Returns updates."""
     for k in range(last - 1, -1, -1):
-        q_update(Q, traj_s[k], traj_a[k], traj_s[k + 1], traj_r[k], gamma, goal, lr)
+        q_update(Q, u, traj_s[k], traj_a[k], traj_s[k + 1], traj_r[k])
     return max(last, 0)
 

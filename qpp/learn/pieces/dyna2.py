@@ -29,9 +29,11 @@ def alloc(tables, algo, max_steps: int) -> Dyna2:
 
 
 @njit(cache=True)
-def search(Q, next_state, reward, gamma, goal, s, rollouts, depth, eps, lr, rng):
-    """Search(s) of Algorithm 6.1; returns the number of simulated updates."""
+def search(Q, u, next_state, reward, s, rollouts, depth, rng):
+    """Search(s) of Algorithm 6.1, acting with the episode's epsilon (``u.eps``) and learning with the update `u`;
+    returns the number of simulated updates."""
     updates = 0
+    eps = u.eps
     for _ in range(rollouts):
         x = s
         for _ in range(depth):
@@ -39,9 +41,9 @@ def search(Q, next_state, reward, gamma, goal, s, rollouts, depth, eps, lr, rng)
             if ties > 1:
                 b = break_tie(Q, x, rng.random())
             x2 = next_state[x, b]
-            q_update(Q, x, b, x2, reward[x, b], gamma, goal, lr)
+            q_update(Q, u, x, b, x2, reward[x, b])
             updates += 1
-            if x2 == goal:
+            if x2 == u.goal:
                 break
             x = x2
     return updates

@@ -40,14 +40,15 @@ def chain_actions(next_state, chain, out):
 
 
 @njit(cache=True)
-def sq_update(Q, states, actions, offsets, c0, c1, obs_reward, gamma, goal, lr):
-    """The SQ update over chains c0..c1-1, each from the goal outward; returns the number of updates."""
+def sq_update(Q, u, states, actions, offsets, c0, c1, obs_reward):
+    """The SQ update (with the update `u`) over chains c0..c1-1, each from the goal outward; returns the number
+    of updates."""
     updates = 0
     for c in range(c0, c1):
         for j in range(offsets[c] + 1, offsets[c + 1]):
             earlier = states[j]
             a = actions[j]
-            q_update(Q, earlier, a, states[j - 1], obs_reward[earlier, a], gamma, goal, lr)
+            q_update(Q, u, earlier, a, states[j - 1], obs_reward[earlier, a])
             updates += 1
     return updates
 
