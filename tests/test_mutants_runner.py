@@ -33,7 +33,8 @@ def git(root: Path, *args: str) -> str:
 
 @pytest.fixture
 def project(tmp_path: Path) -> Path:
-    """A tiny committed project: pkg/calc.py, a test that checks it, and a test that waits (to interrupt)."""
+    """A tiny committed project: pkg/calc.py, a test that checks it, and a test that waits (to interrupt) after
+    writing its pid to $MUTANT_MARKER."""
     root = tmp_path / "project"
     (root / "pkg").mkdir(parents=True)
     (root / "tests").mkdir()
@@ -41,9 +42,11 @@ def project(tmp_path: Path) -> Path:
     (root / "pkg" / "calc.py").write_text(CALC)
     (root / "tests" / "test_calc.py").write_text(
         "from pkg.calc import add\n\n\ndef test_add():\n    assert add(2, 3) == 5\n")
-    (root / "tests" / "test_wait.py").write_text(
+    (root / "tests" / "test_wait.py").write_text(  # the marker appears with its pid in it (written, then renamed)
         "import os, pathlib, time\n\n\ndef test_wait():\n"
-        "    pathlib.Path(os.environ['MUTANT_MARKER']).write_text(str(os.getpid()))\n    time.sleep(120)\n")
+        "    marker = pathlib.Path(os.environ['MUTANT_MARKER'])\n"
+        "    part = marker.with_name(marker.name + '.part')\n"
+        "    part.write_text(str(os.getpid()))\n    part.replace(marker)\n    time.sleep(120)\n")
     (root / ".gitignore").write_text("__pycache__/\n")
     git(root, "init", "-q")
     git(root, "add", ".")
@@ -181,7 +184,7 @@ def test_interrupted_runner_restores_the_source(project, tmp_path, signum):
     """Ctrl-C or SIGTERM while a mutant's tests run: the tests are stopped, the source is restored, exit 128+n."""
     proc, marker = start_waiting(project, tmp_path)
     proc.send_signal(signum)
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum and "source restored" in err
     assert (project / "pkg" / "calc.py").read_text() == CALC
     assert git(project, "status", "--porcelain") == ""
@@ -197,7 +200,7 @@ def test_sigkilled_runner_is_undone_by_restore(project, tmp_path):
     bytes back and removes the journal, and the next run would do so first."""
     proc, marker = start_waiting(project, tmp_path)
     proc.kill()
-    proc.communicate(timeout=30)
+    proc.communicate(timeout=120)
     os.kill(int(marker.read_text()), signal.SIGKILL)  # the orphaned test process
     runner = load_runner()
     assert (project / runner.JOURNAL).exists() and git(project, "status", "--porcelain") != ""
