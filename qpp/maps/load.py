@@ -66,7 +66,8 @@ def _load_map(cfg: Mapping) -> Grid:
     (a generated map, `qpp.maps.generated.generate`: `size`, `seed`, `pair`, `corridor`, `room`, `density`).
     With `file`, start and goal are [row, col] lists, or, when both are null, come from line
     `scen_index` (from 0, header excluded) of the `scen` file; `scen_sample` = k instead takes the k-th
-    line of `scenario_sample` (a fixed, seeded sample). A scenario's map is named ``<name>-scen<index>``, one
+    line of `scenario_sample` (a fixed, seeded sample). A scenario's map is named ``<name>-scen<index>`` (a
+    config named so already, as conf/map/maze-32-32-2-scen36.yaml, keeps its name; its family drops the suffix), one
     with explicit start and goal ``<name>-s<r>.<c>-g<r>.<c>`` (two problems on one map never share a name;
     ``meta["family"]`` is the name alone), and a scenario's octile optimal length is recomputed by the
     planner: a line that disagrees is warned about and the planner's value kept (`Grid.optimal_length`).
@@ -143,9 +144,10 @@ def _load_base(v: dict, name: str | None, origin: str, moves: int) -> Grid:
         )
     check_problem(blocked, sc.start, sc.goal, where(scen_path, sc.line), moves=moves)
     length = scenario_length(blocked, sc, scen_path)
+    family = name.removesuffix(f"-scen{index}")  # a map config named after its line keeps its name
     return Grid(
-        name=f"{name}-scen{index}", blocked=blocked, start=sc.start, goal=sc.goal, moves=moves, source=str(path),
-        optimal_length=length, meta={"family": name, "scen.index": index, "scen.optimal_length": sc.optimal_length},
+        name=f"{family}-scen{index}", blocked=blocked, start=sc.start, goal=sc.goal, moves=moves, source=str(path),
+        optimal_length=length, meta={"family": family, "scen.index": index, "scen.optimal_length": sc.optimal_length},
     )
 
 
