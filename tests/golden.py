@@ -26,8 +26,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 RECORD = ROOT / "tests" / "data" / "golden.json"
 PRESETS = sorted(p.stem for p in (ROOT / "conf" / "algorithm").glob("*.yaml"))
-"""Every preset of conf/algorithm/ at the time of recording (the record names them; new presets are not
-compared)."""
+"""Every preset of conf/algorithm/ (a record is written for all of them; a preset added since is not compared:
+`recorded_presets`)."""
 
 SWEEPS = {
     # every preset on env1, the paper's budget
@@ -45,11 +45,17 @@ ADDED_PARAMS = {"algorithm.count_bonus.enabled": "false", "algorithm.count_bonus
 is otherwise identical is the recorded run (at any other value, or missing, it is a difference)."""
 
 
-def _run_sweeps(folder: Path) -> Path:
+def recorded_presets(expected: dict[str, Any]) -> list[str]:
+    """The presets of `PRESETS` that the record `expected` names (the runs it can compare)."""
+    named = {key.split("/")[1] for key in expected}
+    return [p for p in PRESETS if p in named]
+
+
+def _run_sweeps(folder: Path, presets: list[str]) -> Path:
     store = folder / "mlflow.db"
     env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "QPP_PROGRESS": "0"}
     for name, overrides in SWEEPS.items():
-        algorithms = [] if any(o.startswith("algorithm=") for o in overrides) else ["algorithm=" + ",".join(PRESETS)]
+        algorithms = [] if any(o.startswith("algorithm=") for o in overrides) else ["algorithm=" + ",".join(presets)]
         cmd = [sys.executable, "-m", "pipelines.train", "-m", *algorithms, *overrides,
                (f"experiment.name=golden_{name}" if any(o.startswith("experiment=") for o in overrides)
                 else f"+experiment.name=golden_{name}"),
@@ -90,9 +96,10 @@ def _read(store: Path) -> dict[str, Any]:
     return dict(sorted(out.items()))
 
 
-def record() -> dict[str, Any]:
+def record(presets: list[str] | None = None) -> dict[str, Any]:
+    """The runs of `SWEEPS` with `presets` (default: every preset), reduced as the record holds them."""
     with tempfile.TemporaryDirectory(prefix="qpp-golden-") as tmp:
-        return _read(_run_sweeps(Path(tmp)))
+        return _read(_run_sweeps(Path(tmp), PRESETS if presets is None else presets))
 
 
 def differences(expected: dict[str, Any], actual: dict[str, Any], limit: int = 20) -> list[str]:
@@ -124,13 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help=f"write {RECORD.relative_to(ROOT)}")
     args = parser.parse_args(argv)
-    actual = record()
     if args.write:
+        actual = record()
         RECORD.parent.mkdir(parents=True, exist_ok=True)
         RECORD.write_text(json.dumps(actual, indent=None, separators=(",", ":"), sort_keys=True) + "\n")
         print(f"{RECORD.relative_to(ROOT)}: {len(actual)} runs")
         return 0
-    lines = differences(json.loads(RECORD.read_text()), actual)
+    expected = json.loads(RECORD.read_text())
+    actual = record(recorded_presets(expected))
+    lines = differences(expected, actual)
     print("\n".join(lines) or f"{len(actual)} runs identical to {RECORD.relative_to(ROOT)}")
     return 1 if lines else 0
 

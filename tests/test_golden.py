@@ -12,8 +12,9 @@ import golden
 
 def test_every_preset_gives_the_recorded_runs_bit_for_bit() -> None:
     expected = json.loads(golden.RECORD.read_text())
-    assert len(expected) == 33 and {k.split("/")[1] for k in expected} >= set(golden.PRESETS)
-    actual = golden.record()
+    presets = golden.recorded_presets(expected)
+    assert len(expected) == 33 and set(presets) == {k.split("/")[1] for k in expected}  # every recorded one still exists
+    actual = golden.record(presets)
     assert golden.differences(expected, actual) == []
 
 

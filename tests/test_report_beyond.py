@@ -127,3 +127,22 @@ def test_generalisation_section_without_runs_says_how_to_run_it(tmp_path):
     report = build_report(synthetic("table1", {"q": [10, 12], "q_pathnum": [8, 9]}), tmp_path / "r", bootstrap=50)
     text = section(report.path.read_text(), "## Generalisation: held-out maps")
     assert "**Not run:**" in text and "experiment=generalisation" in text
+
+
+def test_the_memoriser_control_changes_neither_the_beyond_nor_the_generalisation_section(tmp_path):
+    """Runs of the control memoriser_geo (fewer episodes than any method) beside the methods leave both sections
+    as they were: not ranked, not counted in any verdict."""
+    def with_control(frame: pd.DataFrame, experiment: str) -> pd.DataFrame:
+        rows = frame[frame["tags.qpp.preset"] == "dyna_sspfq_geo"].copy()
+        rows["tags.qpp.preset"] = "memoriser_geo"
+        rows["metrics.episodes_to_convergence"] = 2.0
+        rows["metrics.converged"] = 1.0
+        rows["run_id"] = [f"m{i}" for i in range(len(rows))]
+        return pd.concat([frame, rows], ignore_index=True)
+
+    for frame, experiment, title in ((beyond_frame(), "beyond", "## Beyond the paper"),
+                                     (generalisation_frame(), "generalisation", "## Generalisation: held-out maps")):
+        plain = section(build_report(frame, tmp_path / f"{experiment}-a", bootstrap=50).path.read_text(), title)
+        both = section(build_report(with_control(frame, experiment), tmp_path / f"{experiment}-b",
+                                    bootstrap=50).path.read_text(), title)
+        assert "memoriser" not in both and both == plain

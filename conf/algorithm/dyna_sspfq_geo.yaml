@@ -1,5 +1,7 @@
-# dyna_sspfq, map-aware (issue 15, beyond the paper; SPEC 8): sspfq_geo + D (the paper's modified Dyna-2,
-# 2 rollouts x depth 10). Deltas on dyna_sspfq:
+# dyna_sspfq, map-aware and ORACLE-INFORMED (information class oracle, docs/fair-comparisons.md; beyond the paper,
+# docs/readings.md §8): sspfq_geo + D (the paper's modified Dyna-2, 2 rollouts x depth 10). Its reward is minus k_d
+# times the planner's exact cost-to-go: compared with the controls (the planner, memoriser_geo), not ranked with
+# methods told less. Deltas on dyna_sspfq:
 #   distance_reward.metric: geodesic   apf.metric: geodesic   epsilon.schedule: inverse
 # Chosen by `python benchmarks/geo_presets.py --seeds 1 --scenarios 3 --env1-seeds 5` (env1 and the packaged Moving
 # AI maps only): geodesic R+P with E kept: 78 episodes on env1, 18-120 on the Moving AI maps (one maze/8 run

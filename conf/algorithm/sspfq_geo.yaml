@@ -1,6 +1,9 @@
-# sspfq, map-aware (issue 15, beyond the paper; SPEC 8): R (Eq. 9-10) and P/PT (Eq. 4, 6-7) measure d by the
-# shortest path on the known map instead of the straight line, and epsilon follows the baseline's 1/episode
-# schedule instead of E's path-number rule (which holds epsilon at 1 until 50 start-goal chains exist).
+# sspfq, map-aware and ORACLE-INFORMED (information class oracle, docs/fair-comparisons.md; beyond the paper,
+# docs/readings.md §8): R (Eq. 9-10) and P/PT (Eq. 4, 6-7) measure d by the planner's shortest-path distance on the
+# known map (a distance field computed before episode 1) instead of the straight line, so its reward is minus k_d
+# times the exact cost-to-go: told the answer, it is compared with the controls (the planner, memoriser_geo), not
+# ranked with methods told less. Epsilon follows the baseline's 1/episode schedule instead of E's path-number rule
+# (which holds epsilon at 1 until 50 start-goal chains exist).
 # Deltas on sspfq:
 #   distance_reward.metric: geodesic   apf.metric: geodesic   epsilon.schedule: inverse
 # Chosen by `python benchmarks/geo_presets.py` on env1 and the packaged Moving AI maps only (empty-8-8,

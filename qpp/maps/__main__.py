@@ -1,7 +1,8 @@
-"""``python -m qpp.maps``: check Moving AI maps and scenarios, and solve a variant's MDP on a map.
+"""``python -m qpp.maps``: check Moving AI maps and scenarios, solve a variant's MDP on a map, measure its controls.
 
     python -m qpp.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]    # NAME: a packaged map
     python -m qpp.maps solve MAP [--algorithm PRESET] [--set key=value ...]
+    python -m qpp.maps controls MAP [--algorithm PRESET] [--set key=value ...]
 
 ``check`` prints a map's size; with ``--scen`` it verifies every scenario's optimal length with the planner (BFS
 for 4 moves, octile A* for 8): exit 0 ok, 1 on a mismatch, 2 on bad input. ``solve`` builds the environment
@@ -9,6 +10,10 @@ tables of a map under a preset's reward and discount (`qpp.env.build_env`: Eq. 1
 shaping), solves that deterministic MDP exactly and follows the optimal policy from the start (`qpp.mdp.solve`);
 it prints whether that policy reaches the goal and its length beside the planner's optimum: exit 0 when it
 reaches the goal, 1 when it does not (no learner can then converge to a path: the design breaks), 2 on bad input.
+``controls`` prints the controls of a comparison on a map (`qpp.controls`, docs/fair-comparisons.md): the planner's
+optimum, node expansions and seconds, the oracle's distance field (states settled, seconds), and where acting on the
+preset's immediate reward alone (default ``memoriser_geo``: the oracle's reward) reaches the goal on a shortest
+path; exit 0, 2 on bad input.
 """
 
 from __future__ import annotations
@@ -83,12 +88,12 @@ def run_check(args: argparse.Namespace) -> int:
     return 1 if mismatches else 0
 
 
-def add_solve(sub) -> None:
-    """Add `solve` to the subcommands."""
-    solve = sub.add_parser("solve", help="does the optimal policy of a preset's reward/discount reach the goal? "
+def add_solve(sub, name: str = "solve", default: str = "q", what: str = "") -> None:
+    """Add `solve` (or another subcommand `name` on a map and a preset, default preset `default`)."""
+    solve = sub.add_parser(name, help=what or "does the optimal policy of a preset's reward/discount reach the goal? "
                                          "(value iteration; exit 0 yes, 1 no)")
     solve.add_argument("map", help="a map config name (conf/map/: env1, maze-32-32-2, random, ...) or a .map file")
-    solve.add_argument("--algorithm", default="q", help="preset (conf/algorithm/), default q")
+    solve.add_argument("--algorithm", default=default, help=f"preset (conf/algorithm/), default {default}")
     solve.add_argument("--conf", default=None, metavar="DIR",
                        help=f"a folder of qpp configs (default: the installed app's, {CONF_MODULE})")
     solve.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -118,21 +123,28 @@ def compose_problem(map_arg: str, algorithm: str, overrides: list[str], conf: st
         return compose("config", overrides=[*head, f"algorithm={algorithm}", *overrides])
 
 
-def run_solve(args: argparse.Namespace) -> int:
-    """The `solve` subcommand: print the verdict; exit 0 (reaches the goal), 1 (does not), 2 (bad input)."""
+def _answer(args: argparse.Namespace, work):
+    """``work(cfg)`` on the composed problem of `args`; a bad map, preset or override is one error line and None."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from qpp import mdp
     from qpp.config import ConfigError
 
     try:
-        out = mdp.solve(compose_problem(args.map, args.algorithm, args.overrides, args.conf))
+        return work(compose_problem(args.map, args.algorithm, args.overrides, args.conf))
     except (ConfigError, MapError, HydraException, OmegaConfBaseException, ValueError) as e:
         print("error: " + " ".join(str(e).split()), file=sys.stderr)
-        return 2
     except ImportError:
         print(f"error: the qpp app's configs ({CONF_MODULE}) are not installed here; pass --conf DIR", file=sys.stderr)
+    return None
+
+
+def run_solve(args: argparse.Namespace) -> int:
+    """The `solve` subcommand: print the verdict; exit 0 (reaches the goal), 1 (does not), 2 (bad input)."""
+    from qpp import mdp
+
+    out = _answer(args, mdp.solve)
+    if out is None:
         return 2
     head = f"{out['map']} ({out['moves']} moves), preset {out['preset']}: value iteration ({out['iterations']} sweeps)"
     if out["reached"]:
@@ -147,8 +159,37 @@ def run_solve(args: argparse.Namespace) -> int:
     return 1
 
 
+def controls(cfg) -> str:
+    """The controls line of the composed problem `cfg` (`qpp.controls`; see the module's docstring)."""
+    from qpp.config import check_ranges
+    from qpp.controls import field_control, greedy_on_reward, planner_control
+    from qpp.env import build_env
+    from qpp.maps.load import load_map
+
+    check_ranges(cfg.algorithm)
+    grid = load_map(cfg.map)
+    plan, field = planner_control(grid), field_control(grid)
+    greedy = greedy_on_reward(build_env(grid, cfg.algorithm))
+    start = (f"optimal from the start ({greedy.start_length:.4g})" if greedy.from_start else
+             "not optimal from the start" + ("" if math.isnan(greedy.start_length) else
+                                             f" ({greedy.start_length:.4g})"))
+    return (f"{grid.name} ({grid.moves} moves): the planner: optimum {plan.length:.4g}, 0 episodes, "
+            f"{plan.expansions} expansions, {plan.seconds * 1e3:.3g} ms; the oracle's distance field: "
+            f"{field.expansions} states, {field.seconds * 1e3:.3g} ms; greedy on {cfg.algorithm.name}'s immediate reward: "
+            f"{start}, optimal from {greedy.optimal_states} of {greedy.states} states ({100 * greedy.share:.1f}%)")
+
+
+def run_controls(args: argparse.Namespace) -> int:
+    """The `controls` subcommand: print the controls line; exit 0, 2 on bad input."""
+    line = _answer(args, controls)
+    if line is None:
+        return 2
+    print(line)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m qpp.maps check ...` or `solve ...` (see the module's docstring); the exit code."""
+    """`python -m qpp.maps check ...`, `solve ...` or `controls ...` (see the module's docstring); the exit code."""
     parser = _Parser(prog="python -m qpp.maps", description="Check Moving AI maps and scenarios.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     check = sub.add_parser("check", help="print a map's size; with --scen, verify the scenario lengths")
@@ -157,9 +198,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     check.add_argument("--scen", help="Moving AI .scen file for this map (bare names: also qpp/data/maps/)")
     check.add_argument("--moves", type=int, choices=(4, 8), help="4 (BFS) or 8 (octile A*; default with --scen)")
     add_solve(sub)
+    add_solve(sub, "controls", "memoriser_geo", "the planner's work, the oracle's distance field, and acting on the "
+                                                "preset's immediate reward alone")
     args = parser.parse_args(argv)
     if args.command == "solve":
         return run_solve(args)
+    if args.command == "controls":
+        return run_controls(args)
     try:
         return run_check(args)
     except MapError as e:

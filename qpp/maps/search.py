@@ -11,7 +11,7 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from qpp.maps.grid import ACTIONS4, ACTIONS8, Grid, breadth_first
 
@@ -29,6 +29,9 @@ class Route:
     """Number of moves: len(path) - 1."""
     length: float
     """Octile length (straight step 1, diagonal sqrt 2); equals steps for 4 moves."""
+    expanded: int = field(default=0, compare=False)
+    """States the search expanded (took from its queue and generated the moves of) before it took the goal: the
+    planner's work, in node expansions (not part of a route's equality)."""
 
 
 def path_length(path: Sequence[tuple[int, int]]) -> float:
@@ -50,18 +53,22 @@ def path_length(path: Sequence[tuple[int, int]]) -> float:
     return straight + diagonal * SQRT2
 
 
-def _route(grid: Grid, parent: dict[int, int | None], goal: int) -> Route:
+def _route(grid: Grid, parent: dict[int, int | None], goal: int, expanded: int) -> Route:
     states = [goal]
     while parent[states[-1]] is not None:
         states.append(parent[states[-1]])  # type: ignore[arg-type]
     path = [grid.cell(s) for s in reversed(states)]
-    return Route(path=tuple(path), steps=len(path) - 1, length=path_length(path))
+    return Route(path=tuple(path), steps=len(path) - 1, length=path_length(path), expanded=expanded)
 
 
 def _breadth_first(grid: Grid, moves: int) -> Route | None:
     goal = grid.index(grid.goal)
     parent = breadth_first(grid.successors_of(moves), grid.index(grid.start), goal)
-    return _route(grid, parent, goal) if goal in parent else None
+    if goal not in parent:
+        return None
+    # the queue is first in, first out and `parent` is filled in the order states enter it: the states expanded
+    # before the goal was taken are those before it in `parent`
+    return _route(grid, parent, goal, list(parent).index(goal))
 
 
 def bfs(grid: Grid) -> Route | None:
@@ -103,7 +110,7 @@ def astar_octile(grid: Grid) -> Route | None:
         if s in closed:
             continue
         if s == goal:
-            return _route(grid, parent, s)
+            return _route(grid, parent, s, len(closed))
         closed.add(s)
         g = best[s]
         for nxt, cost in zip(table[s], costs):

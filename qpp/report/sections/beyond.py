@@ -22,7 +22,8 @@ from qpp.report.runs import metric, param
 from qpp.report.summary import converged_text, optimal_text, seeds_text, variant_stats
 from qpp.report.md import esc, fmt, fmt_ci, table
 
-__all__ = ["BEYOND", "GEO", "beyond_section", "coverage", "label_problems", "presets_of", "problem_table", "verdict"]
+__all__ = ["BEYOND", "GEO", "beyond_section", "coverage", "label_problems", "presets_of", "problem_table", "verdict",
+           "without_controls"]
 
 BEYOND = "beyond"
 EXPERIMENTS = (BEYOND, "beyond_env1", "beyond_random")
@@ -52,6 +53,13 @@ def label_problems(runs: pd.DataFrame) -> pd.DataFrame:
     runs["_instance"] = (runs["_problem"] + "/" + np.where(is_random, map_seed, scen) + "/s"
                          + runs["seed"].astype(str))
     return runs
+
+
+def without_controls(runs: pd.DataFrame) -> pd.DataFrame:
+    """`runs` without the control presets' (`qpp.controls.CONTROL_PRESETS`): they are not methods to rank."""
+    from qpp.controls import CONTROL_PRESETS
+
+    return runs[~runs["preset"].isin(CONTROL_PRESETS)]
 
 
 def presets_of(runs: pd.DataFrame) -> list[str]:
@@ -168,11 +176,12 @@ def beyond_section(ctx: Context) -> Section:
     gate = ctx.gate(BEYOND, title, list(EXPERIMENTS))
     if gate is not None:
         return gate
-    runs = label_problems(pd.concat([ctx.experiment(e) for e in EXPERIMENTS]))
+    runs = without_controls(label_problems(pd.concat([ctx.experiment(e) for e in EXPERIMENTS])))
     md = [f"## {title}", "",
           f"Experiments {', '.join(EXPERIMENTS)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
           "): the map-aware presets sspfq\\_geo and "
-          "dyna\\_sspfq\\_geo (geodesic distance in R and P, SPEC 8 and issue 15; their settings were chosen on env1 "
+          "dyna\\_sspfq\\_geo (oracle-informed: the planner's geodesic distance in R and P, SPEC 8 and issue 15; "
+          "their settings were chosen on env1 "
           "and the packaged Moving AI maps, see their YAML files) beside the paper's presets and the classical "
           "baselines, with the report's convergence criterion. Moving AI problems pool their sampled scenarios, "
           "random ones their map seeds.", ""]

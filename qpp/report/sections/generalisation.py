@@ -19,7 +19,8 @@ from qpp.report import figures
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt
 from qpp.report.runs import param, tag_column
-from qpp.report.sections.beyond import GEO, coverage, label_problems, presets_of, problem_table, verdict
+from qpp.report.sections.beyond import (GEO, coverage, label_problems, presets_of, problem_table, verdict,
+                                         without_controls)
 from qpp.report.summary import seeds_text
 from qpp.tracking import schema
 
@@ -94,7 +95,7 @@ def generalisation_section(ctx: Context) -> Section:
     gate = ctx.gate(GENERALISATION, title, [GENERALISATION])
     if gate is not None:
         return gate
-    runs = _label(ctx.experiment(GENERALISATION))
+    runs = _label(without_controls(ctx.experiment(GENERALISATION)))
     md = [f"## {title}", "",
           f"Experiment {GENERALISATION} ({seeds_text(runs)}; {ctx.command(GENERALISATION)}): the presets of "
           "\"Beyond the paper\", their settings fixed before this experiment ran, on maps that none of them was "
