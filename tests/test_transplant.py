@@ -1,13 +1,13 @@
 """The transplant experiment: each of the paper's improvements added alone to prioritized sweeping and to Dyna-Q,
-on maps where Eq. 9-10's optimum reaches the goal; a switch that does not compose with a base is refused."""
+on maps where Eq. 9-10's optimum reaches the goal; B composes with prioritized sweeping's queue."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from conftest import CONF_DIR, compose_config, run_pipeline
-from qpp.config import ConfigError, check_ranges
+from conftest import compose_config
 from qpp.maps import load_map
 
 SWITCHES = {
@@ -23,8 +23,8 @@ SWITCHES = {
 }
 """Each transplanted switch's config delta, written out by hand from docs/readings.md §4."""
 BASES = {"ps": "prioritized_sweeping", "dq": "dynaq_classic"}
-REFUSED = {("ps", "B")}
-"""(base, switch) pairs that today's kernels cannot compose (the config check refuses them)."""
+REFUSED: set[tuple[str, str]] = set()
+"""(base, switch) pairs that the kernels cannot compose (the config check would refuse them): none."""
 
 
 def members() -> list[str]:
@@ -55,40 +55,81 @@ def test_a_base_member_is_the_base_preset_itself(base):
 
 
 def test_the_experiment_declares_every_composable_member_on_three_maps_and_50_seeds():
-    """The sweep: both bases and each switch on each, but the refused pairs; env1, room, maze line 36; 50 seeds."""
+    """The sweep: both bases and each switch on each; env1, room, maze line 36; 50 seeds."""
     from qpp.sweep import count_jobs
 
     expected = [f"transplant_{b}" + s for b in BASES for s in ["", *(f"_{k}" for k in SWITCHES if (b, k) not in REFUSED)]]
-    assert sorted(members()) == sorted(expected) and len(expected) == 19
+    assert sorted(members()) == sorted(expected) and len(expected) == 20
     cfg = compose_config(["experiment=transplant"], return_hydra_config=True)
     assert str(cfg.hydra.sweeper.params.map) == "env1,room-32-32-4,maze-32-32-2-scen36"
-    assert count_jobs(cfg) == 19 * 3 * 50
+    assert count_jobs(cfg) == 20 * 3 * 50
 
 
-def test_backtracking_after_every_step_with_prioritized_sweeping_is_refused_naming_why():
-    """B (when=step) with model.kind=prioritized is a ConfigError naming the key and the update it lacks."""
-    cfg = compose_config(["algorithm=q", "ablation=transplant_ps_B"])
-    with pytest.raises(ConfigError, match=r"algorithm\.backtrack\.enabled=True: .*prioritized sweeping replaces"):
-        check_ranges(cfg.algorithm)
+def ps_with_backtracking_python(tables, seed: int, episodes: int, max_steps: int, alpha: float) -> np.ndarray:
+    """Prioritized sweeping with n = 0 (its queue never updates Q) and B after every step, in plain Python: the
+    kernels' random draws (``qpp.learn.reference``), then after real step t the sweep k = t-1, ..., 0 over the
+    episode's memory, Q(s_k, a_k) += alpha (r_k + gamma max Q(s_k+1) - Q(s_k, a_k)), no bootstrap past the goal."""
+    rand = np.random.default_rng(seed).random
+    A, goal = tables.n_actions, tables.goal
+    Q = np.zeros((tables.n_states, A))
+    for e in range(1, episodes + 1):
+        eps, s, memory = 1.0 / e, tables.start, []
+        for _ in range(max_steps):
+            u = rand()
+            if u < eps:
+                a = min(int(u / eps * A), A - 1)
+            else:
+                ties = [i for i in range(A) if Q[s, i] == Q[s].max()]
+                a = ties[0] if len(ties) == 1 else ties[min(int(rand() * len(ties)), len(ties) - 1)]
+            s2, r = int(tables.next_state[s, a]), float(tables.reward[s, a])
+            for k in range(len(memory) - 1, -1, -1):
+                sk, ak, rk = memory[k]
+                nxt = memory[k + 1][0] if k + 1 < len(memory) else s
+                target = rk if nxt == goal else rk + tables.gamma[nxt] * Q[nxt].max()
+                Q[sk, ak] += alpha * (target - Q[sk, ak])
+            memory.append((s, a, r))
+            s = s2
+            if s == goal:
+                break
+    return Q
 
 
-def test_backtracking_at_the_episode_end_composes_with_prioritized_sweeping():
-    """B's end-of-episode sweep runs outside the update branch: with prioritized sweeping it passes the check."""
-    cfg = compose_config(["algorithm=q", "ablation=transplant_ps_B", "algorithm.backtrack.when=episode"])
-    check_ranges(cfg.algorithm)
-    assert cfg.algorithm.backtrack.enabled and cfg.algorithm.model.kind == "prioritized"
+def test_backtracking_after_every_step_composes_with_prioritized_sweeping():
+    """With n = 0 the queue updates nothing, so prioritized sweeping + B is B's sweep after every real step: the
+    kernel equals the plain-Python loop bit for bit, and every update is B's (none a planning update)."""
+    from qpp.env import build_env
+    from qpp.learn import train
+    from qpp.maps import parse_layout
+
+    algo = compose_config(["algorithm=q", "ablation=transplant_ps_B", "algorithm.model.n=0"]).algorithm
+    grid = parse_layout("S...\n.##.\n...G", name="small")
+    result = train(algo, grid, seed=3, train_cfg={"max_episodes": 6, "max_steps": 60}, convergence_cfg={"stop": False})
+    expected = ps_with_backtracking_python(build_env(grid, algo), seed=3, episodes=6, max_steps=60, alpha=0.3)
+    assert np.array_equal(result.q_table, expected) and np.count_nonzero(expected) > 0
+    steps = result.episodes["steps"].astype(int)
+    assert result.planning_updates == 0 and result.q_updates == sum(t * (t - 1) // 2 for t in steps)
 
 
-def test_a_refused_member_stops_the_sweep_before_any_job_with_one_line(tmp_path, tmp_store):
-    """The refused member in a sweep: exit 2, one error line naming the key, no run created."""
-    from conftest import all_runs
+def test_the_composed_variant_with_b_off_is_prioritized_sweeping_bit_for_bit():
+    """transplant_ps_B with backtrack.enabled=false runs exactly prioritized_sweeping (Q table, episode records)."""
+    from qpp.learn import train
 
-    proc = run_pipeline(["-m", "experiment=transplant", "ablation=transplant_ps,transplant_ps_B", "map=env1",
-                         "seed=0", f"tracking.uri={tmp_store}", f"hydra.sweep.dir={tmp_path / 'sweep'}"],
-                        cwd=CONF_DIR.parent)
-    errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
-    assert proc.returncode == 2 and len(errors) == 1 and "algorithm.backtrack.enabled" in errors[0], proc.stderr
-    assert "Traceback" not in proc.stderr and all_runs(tmp_store) == []
+    grid = load_map(compose_config(["map=env1"]).map)
+    runs = [train(compose_config(["algorithm=q", *o]).algorithm, grid, seed=1)
+            for o in (["ablation=transplant_ps_B", "algorithm.backtrack.enabled=false"], ["algorithm=prioritized_sweeping"])]
+    assert np.array_equal(runs[0].q_table, runs[1].q_table)
+    assert all(np.array_equal(runs[0].episodes[k], runs[1].episodes[k], equal_nan=True) for k in runs[1].episodes)
+
+
+def test_backtracking_changes_what_prioritized_sweeping_learns():
+    """B on with prioritized sweeping (n = 10): real-step updates appear (B's) and the Q table differs."""
+    from qpp.learn import train
+
+    grid = load_map(compose_config(["map=env1"]).map)
+    on, off = (train(compose_config(["algorithm=q", f"ablation={m}"]).algorithm, grid, seed=1,
+                     train_cfg={"max_episodes": 5}, convergence_cfg={"stop": False})
+               for m in ("transplant_ps_B", "transplant_ps"))
+    assert off.q_updates == 0 and on.q_updates > 0 and not np.array_equal(on.q_table, off.q_table)
 
 
 @pytest.mark.parametrize("name, steps", [("env1", 38), ("room-32-32-4", 26), ("maze-32-32-2-scen36", 19)])

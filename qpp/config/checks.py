@@ -106,9 +106,6 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         bad("algorithm.traces.lam", a.traces.lam, "in [0, 1]")
     if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):
         bad("algorithm.traces.enabled", True, "used alone (not with model, dyna2 or backtrack)")
-    if a.backtrack.enabled and a.backtrack.when == "step" and a.model.kind == "prioritized":
-        bad("algorithm.backtrack.enabled", True, "false with model.kind=prioritized: B's per-step sweep follows the "
-            "one-step update, which prioritized sweeping replaces by its queue (backtrack.when=episode composes)")
     if train is not None:
         if not 1 <= train.max_episodes <= MAX_EPISODES:
             bad("train.max_episodes", train.max_episodes, f"in [1, {MAX_EPISODES:_}] (memory of the records)")

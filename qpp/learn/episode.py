@@ -8,9 +8,10 @@ the pieces' groups (`Pieces`), the episode's memory and the convergence state. T
 (chains, sub-targets, Eq. 8's epsilon) run between episodes in ``qpp.learn.loop``.
 
 Per step: [D: Search(s)] -> epsilon-greedy action -> table lookup of successor and reward [T: + sub-target
-bonus on the first entry of a sub-target in this episode] [X: + count bonus] -> the variant's update ->
-[B: backtracking sweep] -> [Dyna-Q: model + n planning updates]. The episode ends at the goal (terminated)
-or after `max_steps` steps (truncated, never treated as terminal).
+bonus on the first entry of a sub-target in this episode] [X: + count bonus] -> the variant's update (the
+one-step update, or prioritized sweeping's queue) -> [B: backtracking sweep] -> [Dyna-Q: model + n planning
+updates]. The episode ends at the goal (terminated) or after `max_steps` steps (truncated, never treated as
+terminal).
 """
 
 from __future__ import annotations
@@ -122,6 +123,8 @@ def run_episode(Q, rng, env, u, p, mem):
             ps_next[s, a] = s2
             ps_reward[s, a] = r
             plan_up += prioritized.sweep(Q, u, ps, s, a)
+            if p.backtracking.every_step:  # B after the queue's updates, which stand for the one-step update
+                q_up += backtracking.backtrack_sweep(Q, u, traj_s, traj_a, traj_r, t)
         else:
             q_update(Q, u, s, a, s2, r)
             q_up += 1
