@@ -203,6 +203,23 @@ def test_sq_update_hand_worked():
     assert Q[0, 1] == pytest.approx(0.5 * (-1 + 0.95 * 5.0))
 
 
+def test_sq_update_bootstraps_each_pair_from_its_later_state_on_a_four_state_chain():
+    """C (3.2) on S..G, chain (3, 2, 1, 0), goal outward at lr 0.5: Q(2, right) = 0.5 * 10 = 5, Q(1, right) =
+    0.5 (-1 + 0.95 * 5) = 1.875, Q(0, right) = 0.5 (-1 + 0.95 * 1.875); bootstrapping from the earlier side
+    (the state farther from the goal) would give Q(1, right) = 0.5 (-1 + 0) instead."""
+    grid = parse_layout("S..G", name="t4")
+    t = build_env(grid, algorithm_config())
+    Q = np.zeros((t.n_states, t.n_actions))
+    store = ChainStore(t.next_state, t.start)
+    assert store.add([(3, 2, 1, 0)]) == 1
+    states, actions, offsets = store.arrays()
+    assert sq_update(Q, update(t, 0.5), states, actions, offsets, 0, 1, t.reward.copy()) == 3
+    right = 1
+    assert Q[2, right] == pytest.approx(5.0) and Q[1, right] == pytest.approx(1.875)
+    assert Q[0, right] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))
+    assert np.count_nonzero(Q) == 3
+
+
 def test_dyna2_search_updates_in_the_known_model():
     """D (6.1): one rollout of depth 1 from the cell next to the goal makes exactly one simulated update."""
     grid = parse_layout("S.G", name="t")
