@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 export MLFLOW_DISABLE_TELEMETRY := true
 
-.PHONY: install reproduce study report test test-slow test-all mutants bench mlflow-ui mlflow-server mlflow-server-pg mlflow-server-pg-stop cluster-up cluster-down clean-cache clean
+.PHONY: install reproduce study study-full report test test-slow test-all mutants bench mlflow-ui mlflow-server mlflow-server-pg mlflow-server-pg-stop cluster-up cluster-down clean-cache clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,9 @@ reproduce: install  ## Tables 1-4 (50 seeds each, parallel workers) into the emb
 
 study: install  ## every experiment of the committed report (resumable: finished runs are skipped), then the report
 	$(BIN)/python -m pipelines.reproduce --all
+
+study-full: install  ## make study, then the tuning (conf/algorithm/tuned_*.yaml) and experiments transplant and tuned, then the report
+	$(BIN)/python -m pipelines.reproduce --full
 
 report: install  ## regenerate reports/ from the runs in the store (refuses to lose sections: FORCE=1 replaces anyway)
 	$(BIN)/python -m pipelines.report report.out=reports $(if $(FORCE),report.force=true)

@@ -195,7 +195,11 @@ def hydra_message(e: BaseException) -> str:
             return message
     if isinstance(e, MissingConfigException):
         first = lines[0] if lines else type(e).__name__  # the rest lists options and the search path
-        if e.options:
+        tuned = re.search(r"'algorithm/(tuned_\w+)'", first)
+        if tuned is not None:  # a tuning's output (conf/algorithm/tuned_*.yaml) not written yet
+            first += (f"; {tuned.group(1)} is written by `python -m pipelines.tune --presets "
+                      f"{tuned.group(1).removeprefix('tuned_')}` (make study-full runs it)")
+        elif e.options:
             first += "; available: " + ", ".join(sorted(o for o in e.options if not o.endswith("_schema")))
     else:
         first = " ".join(lines) or type(e).__name__

@@ -3,10 +3,13 @@
     python -m pipelines.reproduce [--experiments table1 table2 table3 table4] [--jobs N] [--serial]
                                   [-- extra Hydra overrides for every sweep]
     python -m pipelines.reproduce --all      # the whole study of the committed report (make study)
+    python -m pipelines.reproduce --full     # --all, then the tuning and the experiments on it (make study-full)
 
 Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
 launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
-so an interrupted reproduction resumes where it stopped. The report stage then rewrites ``reports/``
+so an interrupted reproduction resumes where it stopped. ``--full`` runs the tuning (``python -m pipelines.tune``:
+it resumes too, and writes conf/algorithm/tuned_*.yaml) after the study's experiments, then `FULL`'s experiments,
+which would take ``make study`` past ~30 minutes on 2 cores. The report stage then rewrites ``reports/``
 (``report.out=reports``; it refuses to replace a committed report with one that would lose sections, e.g.
 after ``--experiments table1``: ``--force`` replaces it anyway, ``--report-out DIR`` writes elsewhere).
 Prints the wall time of every stage and where the report is.
@@ -29,6 +32,20 @@ TABLES = ["table1", "table2", "table3", "table4"]
 STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
          "beyond", "beyond_env1", "beyond_random", "generalisation"]
 """Every experiment of the committed report, in the order `--all` runs them (those without a config are skipped)."""
+FULL = ["transplant", "tuned"]
+"""What `--full` (make study-full) runs after `STUDY` and the tuning (docs/fair-comparisons.md); tuned evaluates the
+tuning's presets."""
+
+
+TUNE = "tune"
+"""The tuning's stage of `--full` (``python -m pipelines.tune``)."""
+
+
+def tune_command(jobs: int, overrides: list[str]) -> list[str]:
+    """The tuning stage's command: every preset of the tuning, `jobs` workers, the sweeps' store if the overrides
+    name one (``tracking.uri=...``)."""
+    store = [o.partition("=")[2] for o in overrides if o.startswith("tracking.uri=")]
+    return [sys.executable, "-m", "pipelines.tune", "--jobs", str(jobs), *(["--store", store[-1]] if store else [])]
 
 
 def run(cmd: list[str]) -> int:
@@ -70,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="Reproduce the paper's Tables 1-4 and write the report.")
     parser.add_argument("--experiments", nargs="+", default=None, help="experiments to run (default: Tables 1-4)")
     parser.add_argument("--all", action="store_true", help="every experiment of the committed report (STUDY)")
+    parser.add_argument("--full", action="store_true", help="--all, then the tuning and FULL (make study-full)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers per sweep")
     parser.add_argument("--serial", action="store_true", help="run the sweeps in one process (basic launcher)")
     parser.add_argument("--no-report", action="store_true")
@@ -82,14 +100,19 @@ def main(argv: list[str] | None = None) -> int:
     timings: list[tuple[str, float, int]] = []
     failed = 0
     written = None
-    if args.all and args.experiments:
-        parser.error("--all and --experiments exclude each other")
-    names = STUDY if args.all else (args.experiments or TABLES)
+    if (args.all or args.full) and args.experiments:
+        parser.error("--all/--full and --experiments exclude each other")
+    study = args.all or args.full
+    names = [*STUDY, TUNE, *FULL] if args.full else STUDY if study else (args.experiments or TABLES)
     conf = shell.conf_dir()
-    names = [n for n in names if (conf / "experiment" / f"{n}.yaml").is_file() or not args.all]
+    names = [n for n in names if n == TUNE or (conf / "experiment" / f"{n}.yaml").is_file() or not study]
     for name in names:
         t0 = time.perf_counter()
-        code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher, *args.overrides])
+        if name == TUNE:
+            code = run(tune_command(1 if args.serial else args.jobs, args.overrides))
+        else:
+            code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher,
+                        *args.overrides])
         timings.append((name, time.perf_counter() - t0, code))
         failed += code != 0
     if not args.no_report:
