@@ -5,14 +5,17 @@
     python -m pipelines.ui --print-only                     # prepare the store and print the links, no server
 
 Before it starts the UI, by default as
-``mlflow server --host 127.0.0.1 --port 5000 --workers 1 --backend-store-uri URI``, it gives every active
-experiment of the store (`qpp.tracking.ui`):
+``mlflow server --app-name qpp-ui --host 127.0.0.1 --port 5000 --workers 1 --backend-store-uri URI``, it gives
+every active experiment of the store (`qpp.tracking.ui`):
 
-* the model-training kind, and URLs that open its runs table in the model-training view;
-* a saved view (*Views* menu: "qpp: runs by preset"): columns, grouping by preset (and variant), charts of every
-  run or group;
-* a description: what the experiment is (a paper table's means), its presets, maps, seeds and run count; a
-  description a user has edited in the UI is kept.
+* the model-training kind, and links (through the opener page ``/qpp/``) that open its runs table, its runs'
+  pages and the experiments list in the model-training navigation;
+* a saved view (*Views* menu: "qpp: runs by variant"): columns, groups by variant label (and map), charts of
+  every group; an experiment of more than 100 runs gets one link per preset (or variant), each whole groups;
+* a description: what the experiment is (a paper table's means), its presets, maps, seeds, variants and run
+  count; a description a user has edited in the UI is kept.
+
+docs/mlflow-ui.md describes the loop: links, views, groups, pictures (``python -m pipelines.show RUN_ID``).
 
 A port already in use is one ``error:`` line and exit status 2 (`pipelines.cli.run`). The UI binds to 127.0.0.1 unless
 ``--host`` says otherwise (MLflow has no authentication: never bind a public address).
@@ -49,7 +52,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def serve(argv: Sequence[str] | None = None) -> int:
     """Prepare the store, print one URL per experiment, then run the MLflow UI server in this process (exec)."""
     args = parse_args(argv)
-    uri, base, prepared = ui.prepare(args.store, args.host, args.port, args.workers, check_port=not args.print_only)
+    uri, base, prepared = ui.prepare(args.store, args.host, args.port, args.workers, check_port=not args.print_only,
+                                     conf_dir=str(shell.conf_dir()))
     print(ui.listing(uri, base, prepared))
     sys.stdout.flush()
     if not args.print_only:

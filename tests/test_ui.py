@@ -24,7 +24,7 @@ from conftest import free_port, stop_mlflow_server
 from pipelines import ui as ui_cli
 from qpp import tracking
 from qpp.tracking import ui
-from qpp.report.paper import PAPER_TABLES
+from qpp.paper import PAPER_TABLES
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -57,25 +57,40 @@ def _view(exp) -> dict:
 def test_prepare_store_sets_kind_view_and_description(tmp_store):
     eid = _fake_runs(tmp_store, "table2")
     prepared = ui.prepare_store(tmp_store, "http://127.0.0.1:5999")
-    assert [(p.name, p.runs) for p in prepared] == [("table2", 6)]  # the empty Default experiment is left out
+    assert [(p.name, p.runs) for p in prepared] == [("table2", 6)]
     assert prepared[0].url == (f"http://127.0.0.1:5999/#/experiments/{eid}/runs"
                                "?viewStateShareKey=qpp&workflowType=machine_learning")
     exp = tracking.client(tmp_store).get_experiment(eid)
     assert exp.tags[ui.KIND_TAG] == "custom_model_development"
     state = _view(exp)
-    # columns only of what the runs hold (no qpp.variant tag, no path_over_optimal metric here)
-    assert state["selectedColumns"] == ["tags.`qpp.preset`", "tags.`qpp.map`", "params.`seed`",
+    # columns only of what the runs hold (no path_over_optimal metric here); the seed is the tag, not the param
+    assert state["selectedColumns"] == ["tags.`qpp.variant_label`", "tags.`qpp.map`", "tags.`qpp.seed`",
                                         "metrics.`episodes_to_convergence`", "metrics.`converged`",
                                         "metrics.`train_seconds`"]
     assert state["groupBy"] == {"aggregateFunction": "average",
-                                "groupByKeys": [{"mode": "tag", "groupByData": "qpp.preset"}]}
+                                "groupByKeys": [{"mode": "tag", "groupByData": "qpp.variant_label"}]}
     assert state["runsHiddenMode"] == "SHOW_ALL"  # charts over every group, not the first 10
     note = exp.tags[ui.NOTE_TAG]
     spec = PAPER_TABLES["table2"]
     first = note.splitlines()[0]
     assert first.startswith("Table 2: q vs sspfq on env1, 50 seeds")
     assert f"{spec.paper('q').mean:.2f} (q)" in first and f"{spec.paper('sspfq').mean:.2f} (sspfq)" in first
-    assert "6 runs (6 FINISHED): presets q, sspfq; maps env1; seeds 0..2." in note
+    assert "6 runs (6 FINISHED): presets q, sspfq; maps env1; seeds 0..2; variants q, sspfq." in note
+
+
+def test_mlflows_empty_default_experiment_is_deleted_and_one_with_runs_kept(tmp_store):
+    """The store's empty ``Default`` (MLflow's own, id 0) is deleted, so the UI lists one default experiment."""
+    from mlflow.entities import ViewType
+
+    _fake_runs(tmp_store, "default", presets=("q",), seeds=(0,))
+    ui.prepare_store(tmp_store, "http://h:1")
+    c = tracking.client(tmp_store)
+    assert [e.name for e in c.search_experiments(view_type=ViewType.ACTIVE_ONLY)] == ["default"]
+    assert c.get_experiment("0").lifecycle_stage == "deleted"
+    c.restore_experiment("0")
+    c.create_run("0", run_name="mine")
+    ui.prepare_store(tmp_store, "http://h:1")
+    assert c.get_experiment("0").lifecycle_stage == "active"  # a Default that a user filled is left alone
 
 
 def test_prepare_store_is_idempotent_and_keeps_an_edited_description(tmp_store):
@@ -87,13 +102,10 @@ def test_prepare_store_is_idempotent_and_keeps_an_edited_description(tmp_store):
     assert c.get_experiment(eid).tags == first  # nothing rewritten (the saved view's times included)
     c.set_experiment_tag(eid, ui.NOTE_TAG, "my own notes")
     c.set_experiment_tag(eid, ui.KIND_TAG, "genai_development")
-    _fake_runs(tmp_store, "ablation_ladder", presets=("ladder_01_L",), seeds=(0,), variant=True)
+    _fake_runs(tmp_store, "ablation_ladder", presets=("ladder_01_L",), seeds=(0,))
     ui.prepare_store(tmp_store, "http://h:1")
     tags = c.get_experiment(eid).tags
     assert tags[ui.NOTE_TAG] == "my own notes" and tags[ui.KIND_TAG] == "genai_development"  # a user's choice
-    state = _view(c.get_experiment(eid))
-    assert [k["groupByData"] for k in state["groupBy"]["groupByKeys"]] == ["qpp.preset", "qpp.variant"]
-    assert "tags.`qpp.variant`" in state["selectedColumns"]
     assert json.loads(tags[ui.VIEW_TAG])["createdAt"] == json.loads(first[ui.VIEW_TAG])["createdAt"]
 
 
@@ -105,7 +117,99 @@ def test_an_unedited_description_follows_the_runs(tmp_store):
     assert c.get_experiment(eid).tags[ui.NOTE_TAG].startswith("qpp experiment `mine`.")
     _fake_runs(tmp_store, "mine", presets=("sspfq",), seeds=(4, 9))
     ui.prepare_store(tmp_store, "http://h:1")
-    assert "3 runs (3 FINISHED): presets q, sspfq; maps env1; seeds 0, 4, 9." in c.get_experiment(eid).tags[ui.NOTE_TAG]
+    assert "3 runs (3 FINISHED): presets q, sspfq; maps env1; seeds 0, 4, 9;" in c.get_experiment(eid).tags[ui.NOTE_TAG]
+
+
+def test_older_runs_get_their_variant_label_tag_from_their_params(tmp_store):
+    """A run logged before labels existed (no qpp.variant_label tag) is tagged with the label of its params, and the
+    table groups it by that label."""
+    from mlflow.entities import Param
+
+    from conftest import compose_config
+
+    eid = tracking.ensure_experiment(tmp_store, "table1")
+    c = tracking.client(tmp_store)
+    params = tracking.flatten_params(compose_config(["experiment=table1", "algorithm=q", "algorithm.alpha=0.25"]))
+    run = c.create_run(eid, run_name="q-env1-s0", tags={"qpp.preset": "q", "qpp.map": "env1", "qpp.seed": "0"})
+    c.log_batch(run.info.run_id, params=[Param(k, v) for k, v in params.items()])
+    prepared = ui.prepare_store(tmp_store, "http://h:1")
+    assert c.get_run(run.info.run_id).data.tags["qpp.variant_label"] == "q[alpha=0.25]"
+    assert prepared[0].labelled == 1 and "got their qpp.variant_label tag" in ui.listing(tmp_store, "http://h:1",
+                                                                                         prepared)
+    assert ui.prepare_store(tmp_store, "http://h:1")[0].labelled == 0
+
+
+def _labelled_runs(uri: str, experiment: str, groups) -> str:
+    """Runs tagged (preset, label, map) with the given counts, FINISHED, one metric each (no training)."""
+    from mlflow.entities import Metric
+
+    eid = tracking.ensure_experiment(uri, experiment)
+    c = tracking.client(uri)
+    for (preset, label, where), n in groups.items():
+        for seed in range(n):
+            tags = {"qpp.preset": preset, "qpp.variant_label": label, "qpp.map": where, "qpp.seed": str(seed)}
+            run = c.create_run(eid, run_name=f"{label}-{where}-s{seed}", tags=tags)
+            c.log_batch(run.info.run_id, metrics=[Metric("episodes_to_convergence", float(seed), 0, 0)])
+            c.set_terminated(run.info.run_id, "FINISHED")
+    return eid
+
+
+def test_an_experiment_of_more_runs_than_the_ui_loads_gets_links_that_each_hold_whole_groups(tmp_store):
+    """Over 100 runs: one saved view per link, each filter selects at most 100 runs made of whole (label, map)
+    groups, together every run once; a preset of at most 100 runs is one link, a bigger one one per label, and a
+    label bigger still one per map."""
+    groups = {("q", "q", "env1"): 60, ("q", "q[alpha=0.25]", "env1"): 30,
+              ("sspfq", "sspfq", "env1"): 70, ("sspfq", "sspfq[reading=mid_inverse]", "env1"): 50,
+              ("dyna_q", "dyna_q", "env1"): 70, ("dyna_q", "dyna_q", "env2"): 60}
+    eid = _labelled_runs(tmp_store, "big", groups)
+    prepared = ui.prepare_store(tmp_store, "http://h:1")[0]
+    c = tracking.client(tmp_store)
+    tags = c.get_experiment(eid).tags
+    assert [link.what for link, _ in prepared.links] == ["dyna_q on env1", "dyna_q on env2", "q", "sspfq",
+                                                         "sspfq[reading=mid_inverse]"]
+    seen = []
+    for link, url in prepared.links:
+        assert url.endswith(f"viewStateShareKey={link.key}&workflowType=machine_learning")
+        state = json.loads(json.loads(tags[link.tag])["state"])
+        runs = c.search_runs([eid], filter_string=state["searchFilter"], max_results=1000)
+        assert len(runs) == link.runs <= ui.PAGE
+        found = {}
+        for r in runs:
+            key = (r.data.tags["qpp.preset"], r.data.tags["qpp.variant_label"], r.data.tags["qpp.map"])
+            found[key] = found.get(key, 0) + 1
+        assert all(groups[k] == n for k, n in found.items())  # whole groups only
+        seen += [r.info.run_id for r in runs]
+    assert len(seen) == len(set(seen)) == sum(groups.values())
+    assert ui.VIEW_TAG not in tags  # no view of every run: its averages would cover part of the groups
+    text = ui.listing(tmp_store, "http://h:1", [prepared])
+    assert "big    340 runs, more than the 100 the UI loads at once" in text and "qpp-5" in text
+
+
+def test_a_view_of_an_earlier_split_is_removed_when_the_runs_fit_again(tmp_store):
+    eid = _labelled_runs(tmp_store, "big", {("q", "q", "env1"): 60, ("sspfq", "sspfq", "env1"): 50})
+    ui.prepare_store(tmp_store, "http://h:1")
+    c = tracking.client(tmp_store)
+    assert {k for k in c.get_experiment(eid).tags if ui.is_qpp_view(k)} == {ui.VIEW_TAG + "-1", ui.VIEW_TAG + "-2"}
+    for run in c.search_runs([eid], filter_string="tags.`qpp.preset` = 'sspfq'", max_results=100):
+        c.delete_run(run.info.run_id)
+    ui.prepare_store(tmp_store, "http://h:1")
+    assert {k for k in c.get_experiment(eid).tags if ui.is_qpp_view(k)} == {ui.VIEW_TAG}
+
+
+def test_the_opener_page_stores_the_model_training_navigation_and_goes_on():
+    """``/qpp/`` on the UI server: stores MLflow's model-training choice in the browser, then opens its own ``#``."""
+    from qpp.tracking import ui_app
+
+    app = ui_app.create_app()
+    from mlflow.server import app as flask_app
+
+    assert ui_app.create_app() is app  # idempotent: the route is added once
+    page = flask_app.test_client().get(ui_app.OPEN_PATH)
+    assert page.status_code == 200 and page.mimetype == "text/html"
+    text = page.get_data(as_text=True)
+    assert '"mlflow.workflowType_v1": "machine_learning"' in text
+    assert 'window.location.replace("../" + (window.location.hash' in text
+    assert ui_app.available()  # the installed qpp declares the entry point mlflow server --app-name finds
 
 
 def test_busy_port_is_one_line_and_exit_2(tmp_store, capsys):
@@ -137,8 +241,8 @@ def test_default_host_is_localhost_and_the_makefile_passes_host_and_port():
     assert re.search(r"^HOST \?= 127\.0\.0\.1$", make, re.M) and re.search(r"^PORT \?= 5000$", make, re.M)
     assert "-m pipelines.ui --host $(HOST) --port $(PORT)" in make
     command = ui.server_command("sqlite:////x.db", "127.0.0.1", 5000)
-    assert command[1:] == ["server", "--host", "127.0.0.1", "--port", "5000", "--backend-store-uri",
-                           "sqlite:////x.db", "--workers", "1"]
+    assert command[1:] == ["server", "--app-name", "qpp-ui", "--host", "127.0.0.1", "--port", "5000",
+                           "--backend-store-uri", "sqlite:////x.db", "--workers", "1"]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -245,8 +349,8 @@ def test_headless_chromium_opens_the_runs_table_grouped_by_preset(ui_server, tmp
              "--virtual-time-budget=30000"]
     dom = subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", urls["table1"]],
                          capture_output=True, text=True, timeout=300).stdout
-    # grouped by preset, then variant (the runs carry qpp.variant): MLflow labels a group by both keys
-    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: qpp.preset: q_pathnum, qpp.variant: ", ui.VIEW_NAME,
+    # grouped by variant label: MLflow names a group by its label
+    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: q_pathnum", ui.VIEW_NAME,
                  "Model training", "Table 1: q vs q_pathnum on env1"):
         assert text in dom, text
     assert "Send your first trace" not in dom  # not the GenAI view

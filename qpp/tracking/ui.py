@@ -2,20 +2,21 @@
 
 MLflow 3.18's UI opens an experiment in its GenAI view and shows Dataset, Source and Models as the runs
 table's columns, with charts of the first 10 runs only. Before it starts the UI, by default as
-``mlflow server --host 127.0.0.1 --port 5000 --workers 1 --backend-store-uri URI`` (:func:`server_command`),
-:func:`prepare` gives every active experiment of the store what MLflow's UI reads for that:
+``mlflow server --app-name qpp-ui --host 127.0.0.1 --port 5000 --workers 1 --backend-store-uri URI``
+(:func:`server_command`), :func:`prepare` gives every active experiment of the store what MLflow's UI reads:
 
 * the experiment tag ``mlflow.experimentKind=custom_model_development`` (the model-training kind; set only
-  when the experiment has none), and URLs with ``workflowType=machine_learning`` (the UI's own switch
-  between its GenAI and model-training views, read from the URL before the browser's stored choice);
-* a saved view (`VIEW_KEY`, listed in the runs page's *Views* menu as `VIEW_NAME`): the experiment tag
-  ``mlflow.sharedViewState.qpp`` in the format the UI's *Save view* writes (a name, times, and the view state),
-  holding the runs table's columns (`COLUMNS`), the grouping (tag ``qpp.preset``, and ``qpp.variant``
-  when the runs carry it), and charts over every run or group (``runsHiddenMode=SHOW_ALL``). The printed
-  URL ``#/experiments/<id>/runs?viewStateShareKey=qpp&workflowType=machine_learning`` loads it;
-* a description (``mlflow.note.content``, the experiment page's About text): what the experiment is, the
-  paper's means where it is a paper table, and its presets, maps, seeds and run count. A description a
-  user has edited in the UI is kept (`AUTO_NOTE_TAG` remembers the text this module last wrote).
+  when the experiment has none), and links through the opener page (`qpp.tracking.ui_app`), which stores the
+  model-training navigation in the browser, so that a run's page and the experiments list open in it too;
+* a saved view (`qpp.tracking.ui_view`): the runs table grouped by variant label (and map), its columns, and
+  charts over every group; an experiment with more runs than the UI loads at once gets one link per preset (or
+  variant) so that no group is averaged over part of its runs;
+* a description (``mlflow.note.content``, `qpp.tracking.ui_notes`): what the experiment is, the paper's means
+  where it is a paper table, and its presets, maps, seeds, variants and run count. A description a user has
+  edited in the UI is kept (`AUTO_NOTE_TAG` remembers the text this module last wrote);
+* runs logged before variant labels existed get their tag ``qpp.variant_label`` (`qpp.variant.readable_label`);
+* MLflow's own ``Default`` experiment, when it has no run, is deleted (restorable: ``mlflow experiments restore
+  --experiment-id 0``): qpp's single runs go to ``default``, so the list shows one default experiment.
 
 A busy port or an unusable store is a :class:`UIError` (one line). The UI binds to 127.0.0.1 unless told
 otherwise (MLflow has no authentication: never bind a public address).
@@ -24,234 +25,95 @@ otherwise (MLflow has no authentication: never bind a public address).
 from __future__ import annotations
 
 import errno
-import json
 import os
 import shutil
 import socket
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
-from urllib.parse import quote
+from dataclasses import dataclass, field
 
 from qpp.errors import QppError
-from qpp.tracking import schema
+from qpp.tracking import schema, ui_app
 from qpp.tracking.store import client as tracking_client
 from qpp.tracking.store import store_message
+from qpp.tracking.ui_notes import EXPERIMENT_NOTES, Facts, collect, description, headline  # noqa: F401
+from qpp.tracking.ui_view import (PAGE, VIEW_KEY, VIEW_NAME, VIEW_TAG, Link, column_key, grouping_text,  # noqa: F401
+                                  is_qpp_view, link_lines, links, runs_url, saved_view, view_state)
 from qpp.tracking.uri import is_server, resolve_uri, sqlite_path
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 5000
 
-VIEW_KEY = "qpp"
-"""The saved view's share key: experiment tag ``mlflow.sharedViewState.<VIEW_KEY>``, URL ``viewStateShareKey``."""
-
-VIEW_TAG = "mlflow.sharedViewState." + VIEW_KEY
 KIND_TAG = "mlflow.experimentKind"
 KIND = "custom_model_development"
 """MLflow's experiment kind of model training (the other kinds are GenAI ones)."""
 NOTE_TAG = schema.NOTE
 AUTO_NOTE_TAG = schema.AUTO_DESCRIPTION
 """Experiment tag: the description this entry last wrote; a note that differs from it was edited by a user."""
-
-GROUP_TAGS = (schema.PRESET, schema.VARIANT)
-"""The runs table's grouping, outermost first (tags that no run of the experiment has are left out)."""
-
-COLUMNS = (
-    ("tags", schema.PRESET), ("tags", schema.VARIANT), ("tags", schema.MAP), ("params", "seed"),
-    ("metrics", "episodes_to_convergence"), ("metrics", "converged"), ("metrics", "path_over_optimal"),
-    ("metrics", "n_episodes"), ("metrics", "train_seconds"),
-)
-"""The runs table's columns, in order (MLflow's column keys are ``<group>.`<name>```); a tag, param or metric
-that no run of the experiment has is left out."""
-
-EXPERIMENT_NOTES = {
-    "ablation_ladder": "Ablation ladder: q with the paper's switches added one at a time (L, B, C, S, T, P, "
-                       "PT, E, R, D) on env1; each rung against its parent.",
-    "ablation_loo": "Leave-one-out ablation: dyna_sspfq with each switch removed in turn, on env1.",
-    "baselines": "Classical baselines the paper never compared with (Dyna-Q, prioritized sweeping, "
-                 "Watkins Q(lambda)) beside q and dyna_sspfq, same loop and convergence criterion.",
-    "movingai": "Moving AI benchmark maps, sampled scenarios, 8 moves: 6 presets.",
-    "scaling": "Scaling study: 5 presets on random maps 16..128 (log-log slopes; censored runs hit a cap).",
-}
-"""Headlines of the experiments that are not paper tables (a paper table's comes from qpp.report.paper)."""
+MLFLOW_DEFAULT = ("0", "Default")
+"""MLflow's own default experiment (id, name), which every store has."""
 
 
 class UIError(QppError, RuntimeError):
     """A user's mistake (busy port, unusable store): one ``error:`` line, exit status 2."""
 
 
-def column_key(group: str, name: str) -> str:
-    """MLflow's runs-table column key: ``tags.`qpp.preset```, ``metrics.`converged```."""
-    return f"{group}.`{name}`"
-
-
-def runs_url(base: str, experiment_id: str) -> str:
-    """The URL that opens the experiment's runs table, model-training view, with the saved view."""
-    return (f"{base.rstrip('/')}/#/experiments/{quote(str(experiment_id))}/runs"
-            f"?viewStateShareKey={VIEW_KEY}&workflowType=machine_learning")
-
-
-def headline(name: str) -> str | None:
-    """What the experiment is: a paper table's caption and the paper's means, or `EXPERIMENT_NOTES`."""
-    from qpp.report.paper import PAPER_RUNS, PAPER_TABLES
-
-    spec = PAPER_TABLES.get(name)
-    if spec is None:
-        return EXPERIMENT_NOTES.get(name)
-    base, better = spec.paper(spec.baseline), spec.paper(spec.improved)
-    where = f"on {spec.map} after training on env1" if spec.transfer else f"on {spec.map}"
-    return (f"Table {spec.number}: {spec.baseline} vs {spec.improved} {where}, {PAPER_RUNS} seeds; paper means "
-            f"{base.mean:.2f} ({spec.baseline}) vs {better.mean:.2f} ({spec.improved}) episodes to convergence.")
-
-
-@dataclass
-class Facts:
-    """What the runs of one experiment hold (from one search)."""
-
-    runs: int
-    finished: int
-    presets: list[str]
-    maps: list[str]
-    seeds: list[int]
-    tags: set[str]
-    params: set[str]
-    metrics: set[str]
-
-
-def collect(client: Any, experiment_id: str) -> Facts:
-    """Facts of every run of the experiment (active runs, all statuses)."""
-    from mlflow.entities import ViewType
-
-    runs, token = [], None
-    while True:
-        page = client.search_runs([experiment_id], run_view_type=ViewType.ACTIVE_ONLY, max_results=5000,
-                                  page_token=token)
-        runs.extend(page)
-        token = page.token
-        if not token:
-            break
-    tags, params, metrics = set(), set(), set()
-    presets, maps, seeds = set(), set(), set()
-    for r in runs:
-        tags.update(r.data.tags)
-        params.update(r.data.params)
-        metrics.update(r.data.metrics)
-        presets.add(r.data.tags.get(schema.PRESET))
-        maps.add(r.data.tags.get(schema.MAP))
-        seed = r.data.params.get("seed")
-        if seed is not None and seed.isdigit():
-            seeds.add(int(seed))
-    return Facts(runs=len(runs), finished=sum(r.info.status == "FINISHED" for r in runs),
-                 presets=sorted(p for p in presets if p), maps=sorted(m for m in maps if m), seeds=sorted(seeds),
-                 tags=tags, params=params, metrics=metrics)
-
-
-def _seed_text(seeds: Sequence[int]) -> str:
-    if not seeds:
-        return "no seeds"
-    if list(seeds) == list(range(seeds[0], seeds[-1] + 1)) and len(seeds) > 2:
-        return f"seeds {seeds[0]}..{seeds[-1]}"
-    return "seeds " + ", ".join(map(str, seeds)) if len(seeds) <= 10 else f"{len(seeds)} seeds"
-
-
-def _listing(items: Sequence[str], limit: int = 12) -> str:
-    return ", ".join(items) if len(items) <= limit else ", ".join(items[:limit]) + f" and {len(items) - limit} more"
-
-
-def description(name: str, facts: Facts) -> str:
-    """The experiment's description (Markdown, the UI renders it): headline, then what its runs hold."""
-    lines = [headline(name) or f"qpp experiment `{name}`."]
-    lines.append("")
-    lines.append(f"{facts.runs} runs ({facts.finished} FINISHED): presets {_listing(facts.presets) or 'none'}; "
-                 f"maps {_listing(facts.maps) or 'none'}; {_seed_text(facts.seeds)}.")
-    lines.append("")
-    group = " and ".join(f"`{t}`" for t in GROUP_TAGS if t in facts.tags) or "nothing"
-    lines.append(f"The runs table opened by `make mlflow-ui` is grouped by {group}; every run's own description "
-                 "says its preset, switches, map, seed and outcome. Edit this text freely: `make mlflow-ui` "
-                 "keeps an edited description.")
-    return "\n".join(lines)
-
-
-def view_state(facts: Facts) -> dict[str, Any]:
-    """The saved view (MLflow's shared view state): columns, grouping and charts over every run or group."""
-    present = {"tags": facts.tags, "params": facts.params, "metrics": facts.metrics}
-    columns = [column_key(g, n) for g, n in COLUMNS if n in present[g]]
-    groups = [{"mode": "tag", "groupByData": t} for t in GROUP_TAGS if t in facts.tags]
-    return {
-        "selectedColumns": columns,
-        "columnOrder": [],
-        "runsHiddenMode": "SHOW_ALL",
-        "groupBy": {"aggregateFunction": "average", "groupByKeys": groups} if groups else None,
-        "groupsExpanded": {},
-        "useGroupedValuesInCharts": True,
-        "hideEmptyCharts": True,
-        "viewMaximized": False,
-        "runListHidden": False,
-        "isAccordionReordered": False,
-        "globalLineChartConfig": {"xAxisKey": "step", "lineSmoothness": 0, "selectedXAxisMetricKey": ""},
-    }
-
-
-VIEW_NAME = "qpp: runs by preset"
-"""The saved view's name in the UI's *Views* list."""
-
-
-def saved_view(state: dict[str, Any], current: str | None) -> str | None:
-    """The saved-view tag value for `state` (MLflow's envelope: name, createdAt, updatedAt in ms, and the view
-    state as a JSON string), or None when `current` already holds that state."""
-    import time
-
-    text = json.dumps(state, sort_keys=True)
-    created = None
-    if current:
-        try:
-            old = json.loads(current)
-            if old.get("state") == text:
-                return None
-            created = int(old["createdAt"])
-        except (ValueError, TypeError, KeyError, AttributeError):
-            pass
-    now = int(time.time() * 1000)
-    return json.dumps({"name": VIEW_NAME, "createdAt": created or now, "updatedAt": now, "state": text})
-
-
 @dataclass
 class Prepared:
+    """One experiment of the store, prepared: its links (each with its URL) and what was written."""
+
     experiment_id: str
     name: str
     runs: int
-    url: str
+    links: list[tuple[Link, str]] = field(default_factory=list)
+    labelled: int = 0
+    """Runs that got their ``qpp.variant_label`` tag now (logged before labels existed)."""
+
+    @property
+    def url(self) -> str:
+        """The first link's URL (the only one of an experiment of at most `PAGE` runs)."""
+        return self.links[0][1]
 
 
-def prepare_store(uri: str, base: str) -> list[Prepared]:
-    """Give every active experiment of the store at `uri` its kind, saved view and description; its URL.
+def prepare_store(uri: str, base: str, conf_dir: str | None = None) -> list[Prepared]:
+    """Give every active experiment of the store at `uri` its kind, saved view, description and labels; its links
+    (`base`: the UI's address, or its opener page). MLflow's ``Default`` experiment is deleted when it has no run.
 
-    Idempotent: a second call writes nothing new. The Default experiment is listed only when it has runs.
+    Idempotent: a second call writes nothing new. `conf_dir`: the conf/ folder that labels are read from.
     """
     from mlflow.entities import ViewType
 
     client = tracking_client(uri)
     done = []
     for exp in client.search_experiments(view_type=ViewType.ACTIVE_ONLY, order_by=["name ASC"]):
-        facts = collect(client, exp.experiment_id)
-        if exp.name == "Default" and facts.runs == 0:
+        facts = collect(client, exp.experiment_id, conf_dir)
+        if (exp.experiment_id, exp.name) == MLFLOW_DEFAULT and facts.runs == 0:
+            client.delete_experiment(exp.experiment_id)
             continue
+        for run_id, label in facts.unlabelled.items():
+            client.set_tag(run_id, schema.VARIANT_LABEL, label)
         tags = exp.tags
         wanted = {}
-        view = saved_view(view_state(facts), tags.get(VIEW_TAG))
-        if view is not None:
-            wanted[VIEW_TAG] = view
+        found = links(facts)
+        for link in found:
+            view = saved_view(view_state(facts, link.search), tags.get(link.tag), link.name)
+            if view is not None:
+                wanted[link.tag] = view
         if KIND_TAG not in tags:
             wanted[KIND_TAG] = KIND
-        note = description(exp.name, facts)
+        note = description(exp.name, facts, grouping_text(facts))
         if tags.get(NOTE_TAG) in (None, "", tags.get(AUTO_NOTE_TAG)):
             wanted[NOTE_TAG] = note
             wanted[AUTO_NOTE_TAG] = note
         for key, value in wanted.items():
             if tags.get(key) != value:
                 client.set_experiment_tag(exp.experiment_id, key, value)
-        done.append(Prepared(exp.experiment_id, exp.name, facts.runs, runs_url(base, exp.experiment_id)))
+        current = {link.tag for link in found}
+        for key in tags:
+            if is_qpp_view(key) and key not in current:  # a view of an earlier split of the runs
+                client.delete_experiment_tag(exp.experiment_id, key)
+        urls = [(link, runs_url(base, exp.experiment_id, link.key)) for link in found]
+        done.append(Prepared(exp.experiment_id, exp.name, facts.runs, urls, len(facts.unlabelled)))
     return done
 
 
@@ -273,18 +135,21 @@ def check_port_free(host: str, port: int) -> None:
             raise UIError(f"cannot listen on {host}:{port}: {e.strerror or e}") from None
 
 
-def server_command(uri: str, host: str, port: int, workers: int = 1) -> list[str]:
+def server_command(uri: str, host: str, port: int, workers: int = 1, opener: bool = True) -> list[str]:
     """The command line of the venv's MLflow UI: ``mlflow server`` (what ``mlflow ui`` runs, but with a worker
-    count: ``mlflow ui`` starts 4 uvicorn workers, ~1 minute on a loaded 2-core machine, for one browser)."""
+    count: ``mlflow ui`` starts 4 uvicorn workers, ~1 minute on a loaded 2-core machine, for one browser), with
+    the opener page (``--app-name qpp-ui``, `qpp.tracking.ui_app`) when `opener`."""
     exe = shutil.which("mlflow", path=os.path.dirname(sys.executable)) or shutil.which("mlflow") or "mlflow"
-    return [exe, "server", "--host", host, "--port", str(port), "--backend-store-uri", uri,
+    app = ["--app-name", ui_app.APP_NAME] if opener else []
+    return [exe, "server", *app, "--host", host, "--port", str(port), "--backend-store-uri", uri,
             "--workers", str(workers)]
 
 
-def prepare(store: str | None, host: str, port: int, workers: int = 1, check_port: bool = True
-            ) -> tuple[str, str, list[Prepared]]:
+def prepare(store: str | None, host: str, port: int, workers: int = 1, check_port: bool = True,
+            conf_dir: str | None = None) -> tuple[str, str, list[Prepared]]:
     """Check the arguments, resolve `store` (None: the default store) and `prepare_store` it: (the store's URI,
-    the UI's base URL, its experiments). A store not created yet has none. UIError or TrackingError (one line)."""
+    the UI's base URL, its experiments). A store not created yet has none. UIError or TrackingError (one line).
+    The links go through the opener page when the installed qpp has it (`qpp.tracking.ui_app.available`)."""
     if not 0 < port < 65536:
         raise UIError(f"--port {port}: must be 1..65535")
     if not 1 <= workers <= 64:
@@ -298,24 +163,29 @@ def prepare(store: str | None, host: str, port: int, workers: int = 1, check_por
     db = sqlite_path(uri)
     if db is not None and not db.exists():
         return uri, base, []
+    opener = base + ui_app.OPEN_PATH if ui_app.available() else base
     try:
-        return uri, base, prepare_store(uri, base)
+        return uri, base, prepare_store(uri, opener, conf_dir)
     except Exception as e:  # noqa: BLE001 - a store MLflow cannot open (locked, foreign, newer schema)
         raise UIError(f"tracking store {uri}: {store_message(e)}") from None
 
 
 def listing(uri: str, base: str, prepared: Sequence[Prepared]) -> str:
-    """What ``make mlflow-ui`` prints: one line per experiment with its run count and URL."""
+    """What ``make mlflow-ui`` prints: each experiment's run count and link (or links, `ui_view.link_lines`)."""
     if not prepared:
         return f"no experiments in {uri} yet (make reproduce, or python -m pipelines.train ...); UI at {base}"
     width = max(len(p.name) for p in prepared)
-    lines = [f"MLflow UI on {uri}; each experiment opens on its runs table, grouped by preset (and variant):"]
-    lines += [f"  {p.name:<{width}}  {p.runs:>5} runs  {p.url}" for p in prepared]
+    lines = [f"MLflow UI on {uri}; each link opens an experiment's runs table, grouped by variant (and map):"]
+    for p in prepared:
+        lines += link_lines(p.name, p.runs, p.links, width)
+    labelled = sum(p.labelled for p in prepared)
+    if labelled:
+        lines.append(f"({labelled} runs logged before variant labels existed got their qpp.variant_label tag)")
     return "\n".join(lines)
 
 
 def serve(uri: str, host: str, port: int, workers: int = 1) -> None:
     """Replace this process with the MLflow UI server on the store (`server_command`); does not return."""
-    command = server_command(uri, host, port, workers)
+    command = server_command(uri, host, port, workers, opener=ui_app.available())
     os.environ.setdefault("MLFLOW_SERVER_ENABLE_JOB_EXECUTION", "false")  # the GenAI job runner: not used here
     os.execv(command[0], command)
