@@ -39,7 +39,8 @@ SWEEPS = {
     "readings": ["map=env1", "algorithm=sspfq_geo,dyna_sspfq", "algorithm.epsilon.mid=inverse",
                  "convergence.criterion=identical", "seed=2"],
 }
-IGNORED_PARAMS = ("qpp.version", "tracking.uri", "tracking.artifacts")  # where the store is, not what ran
+IGNORED_PARAMS = ("qpp.version", "tracking.uri", "tracking.artifacts",  # where the store is, not what ran
+                  "tracking.figures")  # which pictures a run draws, not what it computes
 ADDED_PARAMS = {"algorithm.count_bonus.enabled": "false", "algorithm.count_bonus.beta": "0.1"}
 """Config keys added since the record, with their default (a switch off): a run that has one at this value and
 is otherwise identical is the recorded run (at any other value, or missing, it is a difference)."""

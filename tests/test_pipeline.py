@@ -63,7 +63,9 @@ SUMMARY = (*(f"{m}{c}" for c in CRITERIA_SUFFIXES for m in ("episodes_to_converg
            "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
            "share_set_size", "share_set_length", "n_subtargets", "free_cells")
 ARTIFACTS = {"config.yaml", "command.txt", "episodes.csv.gz", "q_table.npy"}
-"""A run's artifacts by default (tracking.figures=none); tracking.figures=all adds path.png."""
+"""A run's artifacts without pictures (a later seed of a sweep, tracking.figures=none)."""
+PICTURES = {"path.png", "q_values.png"}
+"""What the first seed of each variant and map adds by default (tracking.figures=first), and tracking.figures=all."""
 
 
 def episodes_text(folder: Path, name: str = "episodes.csv.gz") -> str:
@@ -471,12 +473,12 @@ def test_tiny_sweep_summary_metrics(tiny_sweep):
 
 
 def test_tiny_sweep_artifacts(tiny_sweep):
-    """Each run has config, command, episodes.csv.gz (RECORD_FIELDS), a Q table loadable without pickle, and no
-    figure (tracking.figures=none: the report draws from the Q table)."""
+    """Each run has config, command, episodes.csv.gz (RECORD_FIELDS), a Q table loadable without pickle, and its
+    pictures (seed 0 is the first seed of each variant: tracking.figures=first)."""
     uri, _, _, _ = tiny_sweep
     for run in all_runs(uri, "table2"):
         folder = artifact_dir(run)
-        assert {p.name for p in folder.iterdir()} == ARTIFACTS
+        assert {p.name for p in folder.iterdir()} == ARTIFACTS | PICTURES
         q = np.load(folder / "q_table.npy", allow_pickle=False)
         assert q.shape == (400, 4) and q.dtype == np.float64
         rows = list(csv.reader(io.StringIO(episodes_text(folder))))
@@ -500,14 +502,17 @@ def test_tiny_sweep_job_folders(tiny_sweep):
         assert (path.parent / "episodes.csv").is_file()
 
 
-def test_tiny_sweep_hides_the_launcher_lines(tiny_sweep):
-    """Without -v, Hydra's "Launching 2 jobs locally" and its "#0 : ..." line per job are not shown; qpp's sweep
-    line, its per-job result lines and its summary are."""
-    _, _, proc, _ = tiny_sweep
+def test_tiny_sweep_hides_the_launcher_and_per_run_lines(tiny_sweep):
+    """Without -v, Hydra's "Launching 2 jobs locally", its "#0 : ..." line per job and each job's INFO result line
+    are not shown (the result line is in the job's log file); qpp's sweep line and its summary are."""
+    _, sweep_dir, proc, _ = tiny_sweep
     out = proc.stdout + proc.stderr
     assert "Launching 2 jobs" not in out and "#0 : " not in out, out[-3000:]
     assert "qpp sweep: 2 jobs into MLflow experiment 'table2'" in proc.stderr
-    assert "q[train.max_episodes=120]-env1-s0: converged at episode" in out and "qpp sweep done: 2 jobs: 2 run" in proc.stderr
+    assert "converged at episode" not in out and "[INFO]" not in out, out[-3000:]
+    assert "qpp sweep done: 2 jobs: 2 run" in proc.stderr
+    logs = "".join(p.read_text() for p in sweep_dir.glob("*/*.log"))
+    assert "q[train.max_episodes=120]-env1-s0: converged at episode" in logs
 
 
 def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
@@ -518,6 +523,7 @@ def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert sweep_done(proc.stderr).items() >= {"run": 0, "skipped": 2}.items()
     assert "Launching 2 jobs locally" in proc.stdout + proc.stderr and "#1 : " in proc.stdout + proc.stderr
+    assert "-env1-s0: skipped, FINISHED run" in proc.stdout + proc.stderr  # -v: the per-run lines too
     assert {r.info.run_id for r in all_runs(uri)} == before
 
 
@@ -778,7 +784,7 @@ def test_sweep_into_a_real_mlflow_server(tmp_path):
         runs = c.search_runs([exp.experiment_id])
         assert sorted(r.data.tags["qpp.preset"] for r in runs) == ["q", "sspfq"]
         assert {r.info.status for r in runs} == {"FINISHED"}
-        assert {a.path for a in c.list_artifacts(runs[0].info.run_id)} == ARTIFACTS
+        assert {a.path for a in c.list_artifacts(runs[0].info.run_id)} == ARTIFACTS | PICTURES
         again = run_pipeline(["-m", "experiment=table2", "seed=0", "train.max_episodes=30", f"tracking.uri={uri}",
                               f"hydra.sweep.dir={tmp_path / 'sw2'}"], cwd=tmp_path, timeout=600)
         assert again.returncode == 0 and sweep_done(again.stderr).items() >= {"run": 0, "skipped": 2}.items()

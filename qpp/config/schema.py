@@ -106,13 +106,14 @@ class TrackingConfig:
     """MLflow experiment name; null means the experiment config's name (or 'default' for a single run)."""
     artifacts: Optional[str] = None
     """Artifact root for a new experiment on the embedded store; null means <project root>/mlartifacts."""
-    figures: str = "none"
-    """Per-run figure artifacts: none (default; the report draws what it shows from q_table.npy) | all (path.png)."""
+    figures: str = "first"
+    """Per-run pictures path.png and q_values.png: first (default: the lowest seed of each variant and map of a
+    sweep, and every single run) | all | none (python -m pipelines.show RUN_ID draws them for any run later)."""
     series: str = "charted"
     """MLflow metric series: charted (train/steps, train/greedy_path_length; default) | all (every record)."""
 
 
-FIGURES = ("none", "all")
+FIGURES = ("first", "all", "none")
 """Choices of tracking.figures."""
 
 SERIES_CHOICES = ("charted", "all")

@@ -148,10 +148,35 @@ def logged_series(result: Any, every: bool = False) -> dict[str, Any]:
     return {"steps": result.episodes["steps"], "greedy_path_length": np.where(run_ends(greedy), greedy, np.nan)}
 
 
+def draws_figures(cfg: Any, hydra: Any = None) -> bool:
+    """Whether the run draws its pictures (`save_figures`): ``tracking.figures`` all, none, or first (the default):
+    a job of a multirun when the sweep recorded it as the lowest seed of its variant and map
+    (`qpp.sweep.first_seeds`), and every run outside a multirun. `hydra` is the job's Hydra config (None: Hydra's,
+    if any)."""
+    figures = cfg.tracking.get("figures", "first")
+    if figures in ("all", "none"):
+        return figures == "all"
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if hydra is None:
+        hydra = HydraConfig.get() if HydraConfig.initialized() else None
+    try:
+        multirun = hydra is not None and hydra.mode == RunMode.MULTIRUN
+        sweep_dir, num = (hydra.sweep.dir, hydra.job.num) if multirun else (None, None)
+    except Exception:  # noqa: BLE001 - a Hydra config without mode or job number: a run by itself
+        return True
+    if not multirun:
+        return True
+    from qpp.sweep.first_seeds import is_first
+
+    return is_first(sweep_dir, num)
+
+
 def save_figures(art: Path, plan: Any, result: Any, source: Any) -> None:
     """``path.png`` (and ``source_path.png`` for a transfer run): the learned greedy path against the optimal one;
-    ``q_values.png``: max_a Q per cell with the greedy path.
-    Drawn only with ``tracking.figures=all``; the report draws the figures it shows from ``q_table.npy``."""
+    ``q_values.png``: max_a Q per cell with the greedy path. Drawn when `draws_figures`, or later by
+    ``python -m pipelines.show RUN_ID``; the report draws the figures it shows from ``q_table.npy``."""
     from qpp.planning import scored_plan
     from qpp.plots import save_path_png, save_q_heatmap_png
 

@@ -20,8 +20,8 @@ from omegaconf import DictConfig, OmegaConf
 from qpp import tracking, variant
 from qpp.tracking import lease
 from qpp.console import say
-from qpp.run.artifacts import (EPISODES_FILE, command_text, episodes_csv, logged_series, save_figures,
-                               write_episodes_csv, write_summary_json)
+from qpp.run.artifacts import (EPISODES_FILE, command_text, draws_figures, episodes_csv, logged_series,
+                               save_figures, write_episodes_csv, write_summary_json)
 from qpp.run.checks import check_writable, local_folder, writing
 from qpp.run.lifecycle import TrackedRun, claim_run, held_key, tracked_run
 from qpp.run.plan import RunPlan, open_experiment, prepare, run_description
@@ -162,7 +162,7 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
         np.save(art / S.Q_TABLE_ARTIFACT, np.ascontiguousarray(result.q_table, dtype=np.float64), allow_pickle=False)
         if source is not None:
             write_episodes_csv(art / S.SOURCE_EPISODES_ARTIFACT, source.episodes)
-        if cfg.tracking.get("figures", "none") == "all":
+        if draws_figures(cfg):
             save_figures(art, plan, result, source)
         with writing(artifacts, "run's artifacts"):
             client.log_artifacts(run_id, str(art))

@@ -21,6 +21,9 @@ Then every job's composed config goes through qpp's own checks (`job_check`: unk
 the map, `qpp.run.check_config`), so that a bad value in any job stops the sweep before its first job; the
 jobs then skip those checks (`qpp.sweep.task.sweep_job`): each job's config is checked once.
 
+Before the first batch it records which jobs draw the run's pictures by default (the lowest seed of each
+variant and map, `qpp.sweep.first_seeds`) in the sweep folder, for the jobs to read.
+
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
 sweeper's, except that a set ``maps.dir`` turns the sweep's maps into the folder's Moving AI files
 (`qpp.sweep.expand_maps_dir`). Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
@@ -52,6 +55,7 @@ class QppSweeper(BasicSweeper):
     Moving AI maps when ``maps.dir`` is set (`expand_maps_dir`)."""
 
     _arguments: list[str] | None = None
+    _firsts_recorded: bool = False
 
     def setup(self, *, hydra_context: Any, task_function: Any, config: DictConfig) -> None:
         from hydra.types import HydraContext
@@ -75,6 +79,11 @@ class QppSweeper(BasicSweeper):
         assert self.hydra_context is not None and self.config is not None
         loader = self.hydra_context.config_loader
         validate_batch(getattr(loader, "inner", loader), self.config, batch, check=job_check())
+        if not self._firsts_recorded:  # every batch is known by now (BasicSweeper.sweep split them first)
+            from qpp.sweep.first_seeds import record
+
+            record(self.config.hydra.sweep.dir, [job for chunk in self.overrides for job in chunk])
+            self._firsts_recorded = True
 
 
 def _is_value_override(override: Any, is_group: Any) -> bool:
