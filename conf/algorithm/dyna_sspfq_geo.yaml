@@ -1,3 +1,4 @@
+# dyna_sspfq, map-aware and oracle-informed (beyond the paper): sspfq_geo + D.
 # dyna_sspfq, map-aware and ORACLE-INFORMED (information class oracle, docs/fair-comparisons.md; beyond the paper,
 # docs/readings.md §8): sspfq_geo + D (the paper's modified Dyna-2, 2 rollouts x depth 10). Its reward is minus k_d
 # times the planner's exact cost-to-go: compared with the controls (the planner, memoriser_geo), not ranked with

@@ -1,3 +1,4 @@
+# sspfq, map-aware and oracle-informed (beyond the paper): distances by the planner's shortest path, epsilon 1/episode.
 # sspfq, map-aware and ORACLE-INFORMED (information class oracle, docs/fair-comparisons.md; beyond the paper,
 # docs/readings.md §8): R (Eq. 9-10) and P/PT (Eq. 4, 6-7) measure d by the planner's shortest-path distance on the
 # known map (a distance field computed before episode 1) instead of the straight line, so its reward is minus k_d

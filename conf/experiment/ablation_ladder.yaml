@@ -1,4 +1,5 @@
 # @package _global_
+# Ablation ladder: q with the paper's switches added one at a time (11 rungs) on env1 and room-32-32-4, 50 seeds.
 # python -m pipelines.train -m experiment=ablation_ladder
 # The ablation ladder (SPEC 5): Q-learning with the paper's switches added one at a time, in the order
 # L, B (side branch), C, S, T, P, PT, E, R, D (conf/ablation/ladder_*.yaml): 11 rungs.

@@ -1,4 +1,5 @@
 # @package _global_
+# Leave-one-out ablation: dyna_sspfq with each switch removed in turn (10 variants) on env1 and room-32-32-4, 50 seeds.
 # python -m pipelines.train -m experiment=ablation_loo
 # Leave-one-out ablation (SPEC 5): the full algorithm dyna_sspfq, then dyna_sspfq with each switch
 # removed in turn (conf/ablation/loo_*.yaml: C, D, E, L, P, PT, R, S, T): 10 variants.

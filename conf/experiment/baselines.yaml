@@ -1,4 +1,5 @@
 # @package _global_
+# Classical baselines (Dyna-Q, prioritized sweeping, Watkins's Q(lambda)) beside q and dyna_sspfq on env1, 50 seeds.
 # python -m pipelines.train -m experiment=baselines
 # Classical baselines beside the paper's variants (SPEC 5): q and dyna_sspfq against Dyna-Q (Sutton &
 # Barto 8.2), prioritized sweeping (8.4) and Watkins's Q(lambda) (12.10), in the same loop with the same

@@ -1,4 +1,5 @@
 # @package _global_
+# Beyond the paper, Moving AI part: 8 presets on the 3 packaged Moving AI maps, 4 and 8 moves, 5 scenarios, 3 seeds.
 # python -m pipelines.train -m experiment=beyond
 # (then experiment=beyond_env1 and experiment=beyond_random)
 # Beyond the paper (issue 15), Moving AI part: the map-aware, oracle-informed presets sspfq_geo and dyna_sspfq_geo

@@ -1,4 +1,5 @@
 # @package _global_
+# Beyond the paper, env1 part: the 8 presets of experiment beyond on env1, 50 seeds.
 # python -m pipelines.train -m experiment=beyond_env1
 # Beyond the paper (issue 15), env1 part: the eight presets of experiment beyond and its control memoriser_geo
 # on env1, seeds 0..49 (450 runs);

@@ -1,4 +1,5 @@
 # @package _global_
+# Beyond the paper, random maps: the 8 presets of experiment beyond on random maps 16, 32 and 64 cells a side.
 # python -m pipelines.train -m experiment=beyond_random
 # Beyond the paper (issue 15), random maps: the eight presets of experiment beyond and its control memoriser_geo
 # on seeded random maps (conf/map/random.yaml, 20 % obstacles) of 16 x 16, 32 x 32 and 64 x 64, map seeds 0..2,

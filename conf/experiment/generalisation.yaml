@@ -1,4 +1,5 @@
 # @package _global_
+# Held-out test: the 8 presets of experiment beyond on generated maze, rooms and random maps none was tuned on.
 # python -m pipelines.train -m experiment=generalisation
 # python -m pipelines.train -m experiment=generalisation maps.dir=/data/my-maps    # your own Moving AI files
 # The held-out test of the presets (issue 15): every preset of experiment beyond (and its control memoriser_geo,

@@ -1,4 +1,5 @@
 # @package _global_
+# Moving AI benchmark: the presets on the 3 packaged Moving AI maps over a fixed sample of scenarios, 4 and 8 moves.
 # python -m pipelines.train -m experiment=movingai
 # The Moving AI benchmark experiment (not in the paper): the presets on the project's three Moving AI maps
 # over a fixed, seeded sample of their scenario lines (map.scen_sample=k takes the k-th line of

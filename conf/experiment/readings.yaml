@@ -1,4 +1,5 @@
 # @package _global_
+# Alternative readings of the paper's ambiguous formulas: q_pathnum, sspfq, dyna_sspfq under each reading, 50 seeds.
 # python -m pipelines.train -m experiment=readings
 # SPEC 8's readings as sensitivities: the improved presets of Tables 1-3 (q_pathnum, sspfq, dyna_sspfq) on
 # env1 under each alternative reading of conf/reading/, one at a time, seeds 0..49 (900 runs). The baseline

@@ -1,4 +1,5 @@
 # @package _global_
+# Scaling study: 5 presets on random maps of 16 to 128 cells a side, 3 seeds (log-log slopes).
 # python -m pipelines.train -m experiment=scaling
 # Scaling study (not in the paper): seeded random square maps of growing size (20 % obstacles, start and
 # goal in opposite corners, always solvable) for q, sspfq, dyna_sspfq, dynaq_classic and prioritized

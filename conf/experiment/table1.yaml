@@ -1,4 +1,5 @@
 # @package _global_
+# Paper Table 1: q vs q_pathnum (switch E) on env1, 50 seeds.
 # python -m pipelines.train -m experiment=table1
 # Paper Table 1 and Figure 2 (SPEC 6): env1, baseline Q-learning vs Q-learning with the path-number
 # exploration rate (switch E), seeds 0..49 (100 runs).

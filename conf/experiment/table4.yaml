@@ -1,4 +1,5 @@
 # @package _global_
+# Paper Table 4: transfer from env1 to env2, q vs dyna_q, 50 seeds.
 # python -m pipelines.train -m experiment=table4
 # Paper Table 4 and Figure 5 (SPEC 6), the transfer experiment: each run first trains on the source map
 # (env1) until convergence, keeps the Q table, then trains on env2 with the episode counter, epsilon and

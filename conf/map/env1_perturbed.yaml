@@ -1,3 +1,4 @@
+# env1 with a few cells flipped by a seed (map.perturb.seed, map.perturb.cells): a family of env2 for Table 4.
 # env1 with `perturb.cells` cells flipped (blocked <-> free; never start or goal), drawn from
 # `perturb.seed` and redrawn until the start still reaches the goal and the optimal path changes
 # (qpp.maps.perturb.PERTURB_RULE): a seeded family of env2 for Table 4 (issue 11, experiment table4_family).

@@ -1,3 +1,4 @@
+# Generated random obstacles at 10 % (a kind of the generalisation experiment).
 # A generated map (conf/map/generated.yaml, qpp.maps.generate) of kind random with density: 0.1, one of the five
 # kinds of the held-out generalisation experiment (conf/experiment/generalisation.yaml):
 #   python -m pipelines.train map=gen_random10 map.seed=100 map.pair=2

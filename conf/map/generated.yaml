@@ -1,3 +1,4 @@
+# A generated map of a Moving AI kind (maze, rooms or random), deterministic in its keys.
 # A generated map of a Moving AI kind (qpp.maps.generate), deterministic in every key below, for the
 # held-out generalisation experiment (issue 15):
 #   python -m pipelines.train map=generated map.kind=maze map.corridor=2 map.size=32 map.seed=7 map.pair=3

@@ -1,3 +1,4 @@
+# One Moving AI .map file of a folder, with its .scen beside it: what maps.dir=DIR sweeps over.
 # One Moving AI .map file of a folder with its scenario file beside it (<file>.scen, as the benchmark
 # names them), one sampled scenario line: what `maps.dir=DIR` sweeps over (see conf/config.yaml):
 #   python -m pipelines.train -m experiment=generalisation maps.dir=/data/my-maps
