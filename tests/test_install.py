@@ -23,6 +23,16 @@ def _declared() -> tuple[set[str], dict[str, str]]:
     return set(tool["packages"]), dict(tool.get("package-dir", {}))
 
 
+def _folder(package: str, mapped: dict[str, str]) -> Path:
+    """A package's folder, through the package-dir mapping of it or of its nearest mapped parent."""
+    parts = package.split(".")
+    for n in range(len(parts), 0, -1):
+        head = ".".join(parts[:n])
+        if head in mapped:
+            return ROOT / mapped[head] / Path(*parts[n:])
+    return ROOT / Path(*parts)
+
+
 def test_every_package_of_the_checkout_is_installed():
     """pyproject.toml lists every package of qpp/ and pipelines/ (a package left out is missing from a
     non-editable install only), and conf/ is installed as the package pipelines.conf with its YAML files."""
@@ -31,8 +41,21 @@ def test_every_package_of_the_checkout_is_installed():
     folders = {"/".join(p.parent.relative_to(ROOT).parts) for d in ("qpp", "pipelines", "conf")
                for p in (ROOT / d).rglob("__init__.py") if "__pycache__" not in p.parts}
     assert {names.get(f, f.replace("/", ".")) for f in folders} <= packages  # and data-only folders (maps)
-    assert all((ROOT / mapped.get(p, p.replace(".", "/"))).is_dir() for p in packages)
+    assert all(_folder(p, mapped).is_dir() for p in packages)
     assert mapped["pipelines.conf"] == "conf" and (ROOT / "conf" / "__init__.py").is_file()
+
+
+def test_every_folder_of_conf_is_a_declared_package_with_its_yaml():
+    """Each folder of conf/ is a package of pyproject.toml with its YAML files as package data: setuptools then
+    installs them and prints no "Package would be ignored" box for it (as it does for a folder left out)."""
+    packages, mapped = _declared()
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    for folder in sorted({p.parent for p in (ROOT / "conf").rglob("*") if p.is_file() and "__pycache__" not in
+                          p.parts} | {d for d in (ROOT / "conf").rglob("*") if d.is_dir() and d.name != "__pycache__"}):
+        name = ".".join(["pipelines", *folder.relative_to(ROOT).parts])
+        assert name in packages and _folder(name, mapped) == folder, name
+        if any(folder.glob("*.yaml")):
+            assert data.get(name) == ["*.yaml"], name
 
 
 @pytest.mark.slow
@@ -55,6 +78,7 @@ def test_a_non_editable_install_runs_a_job_and_the_report_outside_the_checkout(t
     pip = subprocess.run([python, "-m", "pip", "install", "--quiet", str(src)], env=env, capture_output=True,
                          text=True, timeout=2400)
     assert pip.returncode == 0, pip.stderr[-3000:]
+    assert "Package would be ignored" not in pip.stdout + pip.stderr  # setuptools' box for an undeclared folder
 
     work = tmp_path / "work"
     work.mkdir()

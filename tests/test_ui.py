@@ -1,26 +1,20 @@
 """`make mlflow-ui` (pipelines/ui.py, qpp/tracking/ui.py): every experiment opens on its runs table, grouped, with its
 description.
 
-The fast tests check what the entry writes into a store and its errors; the slow ones start the real MLflow
-UI server through the entry, call the API the printed page calls, and open the page in headless Chromium.
+These tests check what the entry writes into a store, its links and its errors; tests/test_ui_browser.py starts
+the real MLflow UI server through the entry and opens its pages in headless Chromium.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
 import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import free_port, stop_mlflow_server
 from pipelines import ui as ui_cli
 from qpp import tracking
 from qpp.tracking import ui
@@ -31,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _fake_runs(uri: str, experiment: str, presets=("q", "sspfq"), seeds=(0, 1, 2), variant: bool = False) -> str:
     """Runs with the tags, params and metrics a training run logs (no training: the UI reads only these)."""
-    from mlflow.entities import Metric, Param, RunTag
+    from mlflow.entities import Metric, Param
 
     eid = tracking.ensure_experiment(uri, experiment)
     c = tracking.client(uri)
@@ -243,123 +237,6 @@ def test_default_host_is_localhost_and_the_makefile_passes_host_and_port():
     command = ui.server_command("sqlite:////x.db", "127.0.0.1", 5000)
     assert command[1:] == ["server", "--app-name", "qpp-ui", "--host", "127.0.0.1", "--port", "5000",
                            "--backend-store-uri", "sqlite:////x.db", "--workers", "1"]
-
-
-# ------------------------------------------------------------------------------------------------
-# the real server and a real browser
-
-
-@pytest.fixture(scope="module")
-def ui_server(tmp_path_factory):
-    """`python -m pipelines.ui` on a store with 2 presets x 2 seeds of real training runs; (base, urls, uri)."""
-    from conftest import compose_config
-    from qpp.run import run_job
-
-    tmp = tmp_path_factory.mktemp("ui")
-    uri = "sqlite:///" + str(tmp / "mlflow.db")
-    for preset in ("q", "q_pathnum"):
-        for seed in (0, 1):
-            cfg = compose_config([f"algorithm={preset}", f"seed={seed}", "experiment=table1", f"tracking.uri={uri}"])
-            assert run_job(cfg, output_dir=tmp / f"{preset}-{seed}")["status"] == "FINISHED"
-    port = free_port()
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
-    server = subprocess.Popen([sys.executable, "-m", "pipelines.ui", "--store", uri, "--port", str(port)], cwd=tmp,
-                              env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                              start_new_session=True)
-    import requests
-
-    lines = []
-    try:
-        while True:  # the links come first, before the server starts
-            line = server.stdout.readline()
-            assert line, f"pipelines.ui exited early: {lines}"
-            lines.append(line)
-            if "table1" in line:
-                break
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline:
-            try:
-                if requests.get(f"http://127.0.0.1:{port}/health", timeout=2).status_code == 200:
-                    break
-            except requests.RequestException:
-                pass
-            assert server.poll() is None, "the MLflow UI server exited"
-            time.sleep(0.5)
-        else:
-            raise AssertionError("the MLflow UI server did not start")
-        urls = dict(re.findall(r"^\s+(\S+)\s+\d+ runs\s+(http://\S+)$", "".join(lines), re.M))
-        yield f"http://127.0.0.1:{port}", urls, uri
-    finally:
-        stop_mlflow_server(server)
-
-
-@pytest.mark.slow
-def test_real_ui_server_serves_the_runs_table_the_printed_url_asks_for(ui_server):
-    """The calls the runs page makes: the experiment (with the saved view the URL names), then runs/search;
-    every column of the view and the grouping tag are on every run."""
-    import requests
-
-    base, urls, uri = ui_server
-    url = urls["table1"]
-    m = re.fullmatch(re.escape(base) + r"/#/experiments/(\w+)/runs\?viewStateShareKey=(\w+)&workflowType=machine_learning",
-                     url)
-    assert m, url
-    eid, key = m.groups()
-    listed = requests.post(f"{base}/ajax-api/2.0/mlflow/experiments/search", json={"max_results": 100}, timeout=30)
-    assert "table1" in [e["name"] for e in listed.json()["experiments"]]
-    exp = requests.get(f"{base}/ajax-api/2.0/mlflow/experiments/get", params={"experiment_id": eid},
-                       timeout=30).json()["experiment"]
-    tags = {t["key"]: t["value"] for t in exp["tags"]}
-    assert tags["mlflow.experimentKind"] == "custom_model_development"
-    assert tags["mlflow.note.content"].startswith("Table 1: q vs q_pathnum on env1")
-    state = json.loads(json.loads(tags[f"mlflow.sharedViewState.{key}"])["state"])
-    group = state["groupBy"]["groupByKeys"][0]["groupByData"]
-    body = {"experiment_ids": [eid], "filter": f"tags.`{group}` = 'q_pathnum'", "max_results": 100,
-            "run_view_type": "ACTIVE_ONLY"}
-    runs = requests.post(f"{base}/ajax-api/2.0/mlflow/runs/search", json=body, timeout=30).json()["runs"]
-    assert sorted(r["info"]["run_name"] for r in runs) == ["q_pathnum-env1-s0", "q_pathnum-env1-s1"]
-    for run in runs:
-        data = {"tags": {t["key"]: t["value"] for t in run["data"]["tags"]},
-                "params": {p["key"]: p["value"] for p in run["data"]["params"]},
-                "metrics": {m["key"]: m["value"] for m in run["data"]["metrics"]}}
-        for column in state["selectedColumns"]:
-            kind, name = re.fullmatch(r"(tags|params|metrics)\.`(.+)`", column).groups()
-            assert name in data[kind], (column, run["info"]["run_name"])
-        assert data["tags"]["mlflow.note.content"].startswith("q_pathnum (E) on env1, seed ")
-    assert {"metrics.`episodes_to_convergence`", "tags.`qpp.preset`", "params.`seed`"} <= set(state["selectedColumns"])
-
-
-def _chromium() -> str | None:
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-@pytest.mark.slow
-def test_headless_chromium_opens_the_runs_table_grouped_by_preset(ui_server, tmp_path):
-    """A real browser on the printed URL: the model-training runs table, the saved view, groups and run names.
-    A screenshot is left in the test's tmp folder (and QPP_UI_SCREENSHOT=FILE copies it there)."""
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("no Chromium: install the Debian packages chromium and chromium-driver (.ci/run does)")
-    base, urls, _ = ui_server
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-             "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=2400,900",
-             "--virtual-time-budget=30000"]
-    dom = subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile'}", "--dump-dom", urls["table1"]],
-                         capture_output=True, text=True, timeout=300).stdout
-    # grouped by variant label: MLflow names a group by its label
-    for text in ("q-env1-s0", "q_pathnum-env1-s1", "Group: q_pathnum", ui.VIEW_NAME,
-                 "Model training", "Table 1: q vs q_pathnum on env1"):
-        assert text in dom, text
-    assert "Send your first trace" not in dom  # not the GenAI view
-    shot = tmp_path / "runs.png"
-    subprocess.run([exe, *flags, f"--user-data-dir={tmp_path / 'profile2'}", f"--screenshot={shot}", urls["table1"]],
-                   capture_output=True, timeout=300)
-    assert shot.stat().st_size > 10_000
-    if os.environ.get("QPP_UI_SCREENSHOT"):
-        shutil.copyfile(shot, os.environ["QPP_UI_SCREENSHOT"])
 
 
 # ------------------------------------------------------------------------------------------------

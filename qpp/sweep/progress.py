@@ -30,14 +30,47 @@ class _Quiet(logging.Filter):
 
 _QUIET = _Quiet()
 
+VERBOSE_VAR = "QPP_VERBOSE"
+"""Environment variable the training CLI sets to 1 for ``-v`` (worker processes inherit it): a sweep's jobs then
+show their per-run result lines on the console."""
+
+JOB_LOGGER = "qpp.train"
+"""The logger of each job's result line (``q-env1-s0: converged at episode 232, ...``)."""
+
+
+class _JobLines(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.name == JOB_LOGGER and record.levelno == logging.INFO)
+
+
+_JOB_LINES = _JobLines()
+
 
 def quiet_launchers(quiet: bool) -> None:
-    """Hide (or show again) the INFO lines of `LAUNCHER_LOGGERS`; their warnings and errors always show."""
+    """Hide (or show again) the INFO lines of `LAUNCHER_LOGGERS`, and tell the sweep's jobs (`VERBOSE_VAR`) to
+    keep their result lines off the console (`quiet_job_lines`); warnings and errors always show."""
+    import os
+
     for name in LAUNCHER_LOGGERS:
         logger = logging.getLogger(name)
         logger.removeFilter(_QUIET)
         if quiet:
             logger.addFilter(_QUIET)
+    os.environ[VERBOSE_VAR] = "0" if quiet else "1"
+
+
+def quiet_job_lines() -> None:
+    """In a sweep's job: keep its INFO result line off the console unless ``-v`` (`VERBOSE_VAR`): the sweep's
+    progress line or bar says how far it is, and the job's log file (Hydra's) still has the line. Called in each
+    job: Hydra sets up the job's logging handlers anew for every job."""
+    import os
+
+    quiet = os.environ.get(VERBOSE_VAR, "0") != "1"
+    for handler in logging.getLogger().handlers:
+        if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
+            handler.removeFilter(_JOB_LINES)
+            if quiet:
+                handler.addFilter(_JOB_LINES)
 
 
 class SweepState:

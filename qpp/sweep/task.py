@@ -20,7 +20,7 @@ from qpp.errors import EXIT_USER_ERROR, QppError
 from qpp.run import FOLDER_ERRNOS, Terminated, progress_enabled, run_job
 from qpp.sweep.callback import reap_sweep, summarize_sweep
 from qpp.sweep.markers import write_marker
-from qpp.sweep.progress import SWEEP
+from qpp.sweep.progress import SWEEP, quiet_job_lines
 from qpp.tracking import lease
 
 log = logging.getLogger("qpp.train")
@@ -55,6 +55,7 @@ def sweep_job(cfg: DictConfig) -> dict[str, Any]:
     checked = str(hc.sweeper.get("_target_", "")).endswith(CHECKING_SWEEPER)
     num, sweep_dir = hc.job.num, hc.sweep.dir
     show = progress_enabled() and in_process  # parallel workers: the sweep line only
+    quiet_job_lines()
     try:
         outcome = run_job(cfg, output_dir=hc.runtime.output_dir, overrides=overrides, show_progress=show,
                           progress_position=1, watch_parent=not in_process,
