@@ -53,23 +53,40 @@ def run(cmd: list[str]) -> int:
     return subprocess.call(cmd, cwd=ROOT)
 
 
+REFUSAL = "error: not replacing the report"
+"""How the report stage's refusal to replace a fuller report begins (exit status 2)."""
+
+
 def report(out: str, force: bool) -> tuple[int, Path | None]:
     """The report stage into `out`; when it refuses to replace a fuller report there (a fresh clone's store
-    lacks the committed report's other sweeps), the report goes to its own outputs/report/<time>/ instead.
-    Returns (exit status, REPORT.md written or None)."""
+    lacks the committed report's other sweeps), the report goes to its own outputs/report/<time>/ instead, and
+    the refusal is said as a note, not as an ``error:`` line (the reproduction succeeded). The first try's Hydra
+    folder is a temporary one, so a refused try leaves no empty folder behind. Returns (exit status, REPORT.md
+    written or None)."""
+    import tempfile
+
     cmd = [sys.executable, "-m", "pipelines.report", f"report.out={out}", *(["report.force=true"] if force else [])]
     print("+ " + " ".join(cmd), flush=True)
-    proc = subprocess.run(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    sys.stderr.write(proc.stderr)
-    if proc.returncode == 2 and "error: not replacing the report" in proc.stderr:
-        print(f"{out}/ kept (see the line above; --force replaces it); writing this report to its own folder",
-              flush=True)
+    with tempfile.TemporaryDirectory(prefix="qpp-report-") as scratch:  # Hydra's .hydra/ and log of this try
+        proc = subprocess.run([*cmd, f"hydra.run.dir={scratch}"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    refusal = [line for line in proc.stderr.splitlines() if line.startswith(REFUSAL)]
+    if proc.returncode == 2 and refusal:
+        sys.stderr.writelines(line + "\n" for line in proc.stderr.splitlines() if not line.startswith(REFUSAL))
+        print(f"{out}/ kept: {kept_reason(refusal[0])}; writing this report to its own folder (--force replaces "
+              f"{out}/)", flush=True)
         cmd = cmd[:3]
         print("+ " + " ".join(cmd), flush=True)
         proc = subprocess.run(cmd, cwd=ROOT, stderr=subprocess.PIPE, text=True)
-        sys.stderr.write(proc.stderr)
+    sys.stderr.write(proc.stderr)
     written = [line.split()[1] for line in proc.stderr.splitlines() if line.startswith("report: ")]
     return proc.returncode, Path(written[-1]) if written and proc.returncode == 0 else None
+
+
+def kept_reason(line: str) -> str:
+    """The report stage's refusal line as the reason a fuller report is kept: what it has that this one would
+    not (``it has results that this one would not (Table 2: ...)``)."""
+    reason = line.removeprefix("error: ").split(": ", 1)[-1]
+    return reason.split("; write elsewhere", 1)[0]
 
 
 def stage_table(timings: list[tuple[str, float, int]]) -> str:

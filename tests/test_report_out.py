@@ -96,24 +96,30 @@ def test_the_cli_writes_a_folder_of_its_own_by_default_and_refuses_report_out_do
 
 
 def test_reproduce_passes_report_out_reports_and_keeps_a_fuller_report(monkeypatch, capsys):
-    """pipelines.reproduce asks for reports/; refused (a fresh clone's partial store), it writes its own folder."""
+    """pipelines.reproduce asks for reports/ (Hydra's files of that try in a temporary folder); refused (a fresh
+    clone's partial store), it says why in a note, not an error: line, and writes its own folder."""
     import subprocess
     from types import SimpleNamespace
 
     from pipelines import reproduce
 
     calls = []
+    refusal = ("error: not replacing the report in /x/reports: it has results that this one would not (Table 2: "
+               "T2); write elsewhere (report.out=...), or add report.force=true to replace it\n")
 
     def fake_run(cmd, **kwargs):
-        calls.append(cmd[3:])
+        calls.append([a for a in cmd[3:] if not a.startswith("hydra.run.dir=")])
         if any(a.startswith("report.out=") for a in cmd) and "report.force=true" not in cmd:
-            return SimpleNamespace(returncode=2, stderr="error: not replacing the report in /x/reports: ...\n")
+            assert any(a.startswith("hydra.run.dir=") for a in cmd)
+            return SimpleNamespace(returncode=2, stderr=refusal)
         return SimpleNamespace(returncode=0, stderr="report: /x/outputs/report/t/REPORT.md (2 figures)\n")
 
     monkeypatch.setattr(subprocess, "run", fake_run)
     assert reproduce.report("reports", False) == (0, Path("/x/outputs/report/t/REPORT.md"))
     assert calls == [["report.out=reports"], []]
-    assert "reports/ kept" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "reports/ kept: it has results that this one would not (Table 2: T2); writing this report" in out
+    assert not [line for line in (out + err).splitlines() if line.startswith("error:")]
     calls.clear()
     reproduce.report("reports", True)
     assert calls == [["report.out=reports", "report.force=true"]]
