@@ -1,4 +1,5 @@
 # @package _global_
+# Transplant: each of the paper's improvements added alone to prioritized_sweeping and to dynaq_classic, 50 seeds.
 # python -m pipelines.train -m experiment=transplant
 # Transplant (docs/fair-comparisons.md): each of the paper's improvements added alone to each of the two strongest
 # classical methods that are told nothing (information class none), prioritized sweeping and Dyna-Q
