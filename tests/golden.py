@@ -114,7 +114,7 @@ def differences(expected: dict[str, Any], actual: dict[str, Any], limit: int = 2
             lines.append(f"{name}: not in the record")
             continue
         e, a = expected[name], actual[name]
-        for key in sorted(set(e["params"]) | set(a["params"])):
+        for key in sorted((set(e["params"]) | set(a["params"])) - set(IGNORED_PARAMS)):  # the record may hold them
             if key not in e["params"] and key in ADDED_PARAMS and a["params"].get(key) == ADDED_PARAMS[key]:
                 continue
             if e["params"].get(key) != a["params"].get(key):
