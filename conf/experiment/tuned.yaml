@@ -1,4 +1,5 @@
 # @package _global_
+# Tuned baselines: each preset of Tables 1-3 and the two classical planners beside its tuned twin, 50 seeds.
 # python -m pipelines.train -m experiment=tuned
 # Tuned baselines (docs/fair-comparisons.md): each preset of Tables 1-3 and the two classical planners beside its
 # tuned twin tuned_<preset> (conf/algorithm/tuned_*.yaml, written by `python -m pipelines.tune`: Optuna, 60 trials
