@@ -23,6 +23,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from qpp import switches
+from qpp.tracking.identity import param_value
+
 ROOT = Path(__file__).resolve().parent.parent
 RECORD = ROOT / "tests" / "data" / "golden.json"
 PRESETS = sorted(p.stem for p in (ROOT / "conf" / "algorithm").glob("*.yaml"))
@@ -41,9 +44,10 @@ SWEEPS = {
 }
 IGNORED_PARAMS = ("qpp.version", "tracking.uri", "tracking.artifacts",  # where the store is, not what ran
                   "tracking.figures")  # which pictures a run draws, not what it computes
-ADDED_PARAMS = {"algorithm.count_bonus.enabled": "false", "algorithm.count_bonus.beta": "0.1"}
-"""Config keys added since the record, with their default (a switch off): a run that has one at this value and
-is otherwise identical is the recorded run (at any other value, or missing, it is a difference)."""
+ADDED_PARAMS = {key: param_value(default) for key, default in switches.added_params().items()}
+"""Config keys added since the record (the keys of the switches the record does not know, `qpp.switches`), with
+their default (the switch off): a run that has one at this value and is otherwise identical is the recorded run (at
+any other value, or missing, it is a difference)."""
 
 
 def recorded_presets(expected: dict[str, Any]) -> list[str]:

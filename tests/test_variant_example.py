@@ -28,9 +28,10 @@ def readme_snippets() -> list[tuple[str, str]]:
 
 
 def test_the_readme_snippets_are_the_code_in_the_named_files():
-    """Each code block of the section that names a file occurs verbatim in that file (config, module, call)."""
+    """Each code block of the section that names a file occurs verbatim in that file (config, descriptor, module,
+    call)."""
     snippets = readme_snippets()
-    assert {f for f, _ in snippets} == {"qpp/config/algorithm.py", "qpp/learn/pieces/count_bonus.py",
+    assert {f for f, _ in snippets} == {"qpp/config/algorithm.py", "qpp/switches.py", "qpp/learn/pieces/count_bonus.py",
                                          "qpp/learn/episode.py"}
     for file, code in snippets:
         assert code in (ROOT / file).read_text(), f"README snippet not in {file}:\n{code}"

@@ -154,6 +154,12 @@ class CountBonusConfig:
 
 
 @dataclass
+class ExpectedSarsaConfig:
+    enabled: bool = False
+    """Y: expected SARSA's target in every Q update, the episode's epsilon-greedy policy's mean of Q(s', .) (beyond the paper)."""
+
+
+@dataclass
 class AlgorithmConfig:
     name: str = "q"
     """Preset name, as typed on the command line (conf/algorithm/<name>.yaml)."""
@@ -173,6 +179,7 @@ class AlgorithmConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     traces: TracesConfig = field(default_factory=TracesConfig)
     count_bonus: CountBonusConfig = field(default_factory=CountBonusConfig)
+    expected_sarsa: ExpectedSarsaConfig = field(default_factory=ExpectedSarsaConfig)
 
 
 

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from qpp.config.schema import FIGURES, SERIES_CHOICES, Config
 from qpp.errors import QppError
+from qpp.switches import SWITCHES, by_letter, switches_on
 
 
 class ConfigError(QppError, ValueError):
@@ -61,51 +62,15 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
         bad("algorithm.alpha", a.alpha, "in (0, 1]")
     if not 0.0 <= a.gamma <= 1.0:
         bad("algorithm.gamma", a.gamma, "in [0, 1]")
-    if not 0.0 < a.learning_rate.lambda_a <= 1.0:
-        bad("algorithm.learning_rate.lambda_a", a.learning_rate.lambda_a, "in (0, 1]")
-    choices = {
-        "algorithm.epsilon.schedule": (a.epsilon.schedule, ("inverse", "constant", "pathnum")),
-        "algorithm.learning_rate.schedule": (a.learning_rate.schedule, ("constant", "paper")),
-        "algorithm.backtrack.when": (a.backtrack.when, ("step", "episode")),
-        "algorithm.apf.per": (a.apf.per, ("state", "successor")),
-        "algorithm.apf.metric": (a.apf.metric, ("euclidean", "geodesic")),
-        "algorithm.distance_reward.metric": (a.distance_reward.metric, ("euclidean", "geodesic")),
-        "algorithm.distance_reward.form": (a.distance_reward.form, ("paper", "shaping")),
-        "algorithm.model.kind": (a.model.kind, ("none", "dynaq", "prioritized")),
-        "algorithm.epsilon.mid": (a.epsilon.mid, ("hold", "inverse")),
-        "algorithm.epsilon.count": (a.epsilon.count, ("chains", "episodes")),
-    }
-    if not isinstance(a.distance_reward.gamma_clip, bool):
-        bad("algorithm.distance_reward.gamma_clip", a.distance_reward.gamma_clip, "true or false")
-    for key, (value, allowed) in choices.items():
-        if value not in allowed:
-            bad(key, value, "one of " + ", ".join(allowed))
+    if a.learning_rate.schedule not in ("constant", "paper"):
+        bad("algorithm.learning_rate.schedule", a.learning_rate.schedule, "one of constant, paper")
+    if a.epsilon.schedule not in ("inverse", "constant", "pathnum"):
+        bad("algorithm.epsilon.schedule", a.epsilon.schedule, "one of inverse, constant, pathnum")
     if not 0.0 <= a.epsilon.initial <= 1.0:
         bad("algorithm.epsilon.initial", a.epsilon.initial, "in [0, 1]")
     if a.epsilon.n_min < 0 or a.epsilon.n_max < a.epsilon.n_min:
         bad("algorithm.epsilon.n_max", a.epsilon.n_max, f">= n_min ({a.epsilon.n_min}) >= 0")
-    if a.epsilon.f_e <= 0:
-        bad("algorithm.epsilon.f_e", a.epsilon.f_e, "> 0")
-    if not 0.0 <= a.subtargets.value_th <= 1.0:
-        bad("algorithm.subtargets.value_th", a.subtargets.value_th, "in [0, 1]")
-    if a.subtargets.start_episode < 1:
-        bad("algorithm.subtargets.start_episode", a.subtargets.start_episode, ">= 1")
-    if a.apf.d_0 <= 0:
-        bad("algorithm.apf.d_0", a.apf.d_0, "> 0")
-    if a.distance_reward.k_phi < 0:
-        bad("algorithm.distance_reward.k_phi", a.distance_reward.k_phi, ">= 0")
-    for key, value in (("algorithm.dyna2.rollouts", a.dyna2.rollouts), ("algorithm.dyna2.depth", a.dyna2.depth),
-                       ("algorithm.model.n", a.model.n)):
-        if value < 0:
-            bad(key, value, ">= 0")
-    if a.model.theta < 0:
-        bad("algorithm.model.theta", a.model.theta, ">= 0")
-    if a.count_bonus.beta < 0:
-        bad("algorithm.count_bonus.beta", a.count_bonus.beta, ">= 0")
-    if not 0.0 <= a.traces.lam <= 1.0:
-        bad("algorithm.traces.lam", a.traces.lam, "in [0, 1]")
-    if a.traces.enabled and (a.model.kind != "none" or a.dyna2.enabled or a.backtrack.enabled):
-        bad("algorithm.traces.enabled", True, "used alone (not with model, dyna2 or backtrack)")
+    check_switches(a, bad)
     if train is not None:
         if not 1 <= train.max_episodes <= MAX_EPISODES:
             bad("train.max_episodes", train.max_episodes, f"in [1, {MAX_EPISODES:_}] (memory of the records)")
@@ -130,6 +95,23 @@ def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any
             value = getattr(tracking, key, None) if not hasattr(tracking, "get") else tracking.get(key)
             if value not in allowed:
                 bad(f"tracking.{key}", value, "one of " + ", ".join(allowed))
+
+
+def check_switches(algo: Any, bad: Any) -> None:
+    """The ranges of every switch's keys and the pairs of switches that may not run together (`qpp.switches`),
+    through bad(key, value, rule)."""
+    for sw in SWITCHES:
+        node = getattr(algo, sw.node)
+        for r in sw.ranges:
+            value = getattr(node, r.key)
+            if not r.holds(value):
+                bad(f"algorithm.{sw.node}.{r.key}", value, r.rule)
+    on = switches_on(algo)
+    for letter in on:
+        sw = by_letter(letter)
+        clash = [x for x in sw.excludes if x in on]
+        if clash:
+            bad(sw.gate_key, sw.on, f"used without {', '.join(clash)}")
 
 
 def _check_map_ranges(m: Any, bad: Any) -> None:

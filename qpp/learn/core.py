@@ -20,6 +20,8 @@ from numba import njit
 
 MAX = 0
 """`Update.kind` of Q-learning: the target bootstraps from max_a Q(s', a)."""
+EXPECTED = 1
+"""`Update.kind` of expected SARSA (switch Y): from the episode's epsilon-greedy policy's mean of Q(s', .)."""
 
 Update = namedtuple("Update", "kind gamma goal lr eps")
 """The update every kernel applies: the target's kind (`MAX`), the discount gamma(s') of each successor state,
@@ -28,7 +30,8 @@ the terminal goal, and the episode's learning rate and epsilon (`for_episode`; 0
 
 def alloc_update(tables, algo) -> Update:
     """The update of the variant `algo` on `tables` (the env's discount and goal)."""
-    return Update(MAX, tables.gamma, int(tables.goal), 0.0, 0.0)
+    kind = EXPECTED if algo.expected_sarsa.enabled else MAX
+    return Update(kind, tables.gamma, int(tables.goal), 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -45,6 +48,20 @@ def max_q(Q, s):
         if Q[s, a] > best:
             best = Q[s, a]
     return best
+
+
+@njit(cache=True)
+def expected_q(Q, s, eps):
+    """sum_a pi(a|s) Q(s, a) for the epsilon-greedy policy the kernels act by (`epsilon_greedy`): each action
+    eps / A, and the greedy mass 1 - eps shared by the tied greedy actions, all worth max_a Q(s, a)."""
+    n_actions = Q.shape[1]
+    total = 0.0
+    best = Q[s, 0]
+    for a in range(n_actions):
+        total += Q[s, a]
+        if Q[s, a] > best:
+            best = Q[s, a]
+    return eps * total / n_actions + (1.0 - eps) * best
 
 
 @njit(cache=True)
@@ -93,9 +110,12 @@ def break_tie(Q, s, u):
 
 @njit(cache=True, inline="always")
 def td_target(Q, u, s2, r):
-    """r + gamma(s2) max_a Q(s2, a); no bootstrap past the goal (SPEC 3)."""
+    """r + gamma(s2) max_a Q(s2, a), or under expected SARSA r + gamma(s2) sum_a pi(a|s2) Q(s2, a); no bootstrap
+    past the goal (SPEC 3)."""
     if s2 == u.goal:
         return r
+    if u.kind == EXPECTED:
+        return r + u.gamma[s2] * expected_q(Q, s2, u.eps)
     return r + u.gamma[s2] * max_q(Q, s2)
 
 

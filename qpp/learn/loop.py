@@ -40,7 +40,8 @@ _WARM = False
 
 
 def warmup() -> None:
-    """Compile (or load from cache) every kernel on a tiny map, so that train_seconds times learning only."""
+    """Compile (or load from cache) every kernel on a tiny map, so that train_seconds times learning only: a few
+    runs that together switch every switch on (`qpp.switches.warmup_overrides`)."""
     global _WARM
     if _WARM:
         return
@@ -48,18 +49,12 @@ def warmup() -> None:
     cache.refresh()
     from qpp.config import algorithm_config
     from qpp.maps import parse_layout
+    from qpp.switches import warmup_overrides
 
     grid = parse_layout("S.#\n...\n#.G", name="warmup")
     tiny = {"max_episodes": 3, "max_steps": 50}
     conv = {"patience": 1, "stop": True}
-    for overrides in (
-        {"backtrack": {"enabled": True}, "chains": {"enabled": True, "share": True},
-         "subtargets": {"enabled": True, "start_episode": 1, "potential": True}, "apf": {"enabled": True},
-         "dyna2": {"enabled": True}, "epsilon": {"schedule": "pathnum"}, "count_bonus": {"enabled": True}},
-        {"backtrack": {"enabled": True, "when": "episode"}, "model": {"kind": "dynaq"}},
-        {"model": {"kind": "prioritized"}},
-        {"traces": {"enabled": True}},
-    ):
+    for overrides in warmup_overrides():
         train(algorithm_config(overrides), grid, seed=0, train_cfg=tiny, convergence_cfg=conv)
     cache.mark_warm()
 

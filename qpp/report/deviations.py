@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from qpp import switches
+
 __all__ = ["READINGS", "Reading", "RUN_KEYS", "run_values"]
 
 
@@ -153,21 +155,12 @@ RUN_KEYS = (
     ("convergence.patience", "patience K"),
     ("train.max_episodes", "max_episodes"),
     ("train.max_steps", "max_steps (null: 10 x free cells)"),
-    ("algorithm.dyna2.rollouts", "Dyna-2 rollouts (runs with D)"),
-    ("algorithm.dyna2.depth", "Dyna-2 depth (runs with D)"),
-    ("algorithm.apf.per", "apf.per (runs with P)"),
-    ("algorithm.backtrack.when", "backtrack.when (runs with B)"),
-    ("algorithm.subtargets.start_episode", "sub-targets from episode (runs with T)"),
+    *((key, label) for key, label, _, _ in switches.run_keys()),
 )
-"""Config keys whose values in the runs are listed below the readings."""
+"""Config keys whose values in the runs are listed below the readings (a switch's: `qpp.switches`)."""
 
-_ONLY_WHEN = {
-    "algorithm.dyna2.rollouts": "algorithm.dyna2.enabled",
-    "algorithm.dyna2.depth": "algorithm.dyna2.enabled",
-    "algorithm.apf.per": "algorithm.apf.enabled",
-    "algorithm.backtrack.when": "algorithm.backtrack.enabled",
-    "algorithm.subtargets.start_episode": "algorithm.subtargets.enabled",
-}
+_ONLY_WHEN = {key: (gate, on) for key, _, gate, on in switches.run_keys()}
+"""A switch's key counts only in the runs with the switch on: key -> (its gate key, the gate's "on" text)."""
 
 
 def run_values(runs: pd.DataFrame) -> list[tuple[str, str]]:
@@ -178,11 +171,11 @@ def run_values(runs: pd.DataFrame) -> list[tuple[str, str]]:
         if col not in runs.columns:
             continue
         values = runs[col]
-        gate = _ONLY_WHEN.get(key)
-        if gate is not None:
+        if key in _ONLY_WHEN:
+            gate, on = _ONLY_WHEN[key]
             if f"params.{gate}" not in runs.columns:
                 continue
-            values = values[runs[f"params.{gate}"].astype(str).str.lower() == "true"]
+            values = values[runs[f"params.{gate}"].astype(str).str.lower() == on.lower()]
         counts = values.dropna().astype(str).value_counts()
         if counts.empty:
             continue

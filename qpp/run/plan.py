@@ -20,6 +20,7 @@ from qpp.config import ConfigError
 from qpp.console import error_text
 from qpp.maps import Grid
 from qpp.run.checks import _hydra_node, check_artifact_root, check_values, load_maps
+from qpp.switches import information_class, switches_on
 from qpp.tracking import schema as S
 
 
@@ -80,6 +81,7 @@ def prepare(cfg: DictConfig, checked: bool = False, hydra: Any = None) -> RunPla
         S.SOURCE_NAME: "pipelines.train",
         S.SOURCE_TYPE: "LOCAL",
         S.USER: _user(),
+        S.INFORMATION: information_class(cfg.algorithm),
     }
     if commit != "unknown":
         tags[S.SOURCE_COMMIT] = commit.removesuffix("-dirty")
@@ -152,24 +154,13 @@ def _user() -> str:
         return "unknown"
 
 
-def switches_on(algorithm: Any) -> list[str]:
-    """The paper's switches (README letters L, B, C, S, T, P, PT, E, R, D) that `algorithm` turns on, then the
-    classical baselines' pieces (``model=<kind>``, ``traces``)."""
-    a = algorithm
-    on = [("L", a.learning_rate.schedule == "paper"), ("B", a.backtrack.enabled), ("C", a.chains.enabled),
-          ("S", a.chains.enabled and a.chains.share), ("T", a.subtargets.enabled),
-          ("P", a.apf.enabled), ("PT", a.subtargets.enabled and a.subtargets.potential),
-          ("E", a.epsilon.schedule == "pathnum"), ("R", a.distance_reward.enabled), ("D", a.dyna2.enabled),
-          (f"model={a.model.kind}", a.model.kind != "none"), ("traces", a.traces.enabled)]
-    return [name for name, enabled in on if enabled]
-
-
 def run_description(cfg: Any, plan: RunPlan, summary: dict[str, Any] | None = None) -> str:
-    """The run's description (tag ``mlflow.note.content``, the run page's About text): preset, switches on, map,
-    seed and, once trained, the outcome."""
+    """The run's description (tag ``mlflow.note.content``, the run page's About text): preset, switches on and the
+    information class (`qpp.switches`), map, seed and, once trained, the outcome."""
     switches = switches_on(cfg.algorithm)
     where = f"on {plan.grid.name}" + (f" after {plan.source.name}" if plan.source is not None else "")
-    text = f"{cfg.algorithm.name} ({' '.join(switches) or 'no switches'}) {where}, seed {cfg.seed}"
+    told = f"information: {information_class(cfg.algorithm)}"
+    text = f"{cfg.algorithm.name} ({' '.join(switches) or 'no switches'}; {told}) {where}, seed {cfg.seed}"
     if summary is None:
         return text + ": training"
     e = summary.get("episodes_to_convergence")
