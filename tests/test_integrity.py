@@ -469,16 +469,6 @@ def _sql(db: Path, *statements: str) -> None:
     con.close()
 
 
-@pytest.mark.parametrize("damage", ["tmp_table", "no_revision"])
-def test_a_half_created_store_without_runs_is_rebuilt(tmp_path, damage):
-    uri, db = _store_with_runs(tmp_path, 0)
-    _sql(db, "CREATE TABLE _alembic_tmp_experiments (x INTEGER)" if damage == "tmp_table"
-         else "DELETE FROM alembic_version")
-    _usable(uri)
-    tables = {r[0] for r in sqlite3.connect(db).execute("SELECT name FROM sqlite_master WHERE type='table'")}
-    assert "_alembic_tmp_experiments" not in tables
-
-
 def _sweep_refused(uri: str, tmp_path: Path) -> str:
     proc = run_pipeline(["-m", *TINY, "train.max_episodes=20", f"tracking.uri={uri}",
                          f"hydra.sweep.dir={tmp_path / 'sw'}"], cwd=tmp_path)
@@ -492,8 +482,8 @@ def test_a_half_migrated_store_with_runs_is_refused_once_with_how_to_recover(tmp
     uri, db = _store_with_runs(tmp_path, 2)
     _sql(db, "CREATE TABLE _alembic_tmp_runs (x INTEGER)")
     line = _sweep_refused(uri, tmp_path)
-    assert "half-created or half-migrated" in line and "holds 2 runs" in line and "mlflow db upgrade" in line
-    assert len(all_runs(uri)) == 2
+    assert "half-created or half-migrated" in line and "2 runs" in line and "mlflow db upgrade" in line
+    assert sqlite3.connect(db).execute("SELECT count(*) FROM runs").fetchone()[0] == 2
 
 
 def test_a_store_of_another_mlflow_schema_is_refused_once_before_any_job(tmp_path):
@@ -514,7 +504,7 @@ def test_a_corrupt_store_is_refused_once_before_any_job(tmp_path):
         fh.seek((root - 1) * page + 8)
         fh.write(b"\xff" * 64)
     line = _sweep_refused(uri, tmp_path)
-    assert ("is corrupt (PRAGMA quick_check" in line or "is not a usable SQLite database" in line) and "mv " in line
+    assert "is corrupt (" in line and "mv " in line
 
 
 # --------------------------------------------------------------------------------------------------

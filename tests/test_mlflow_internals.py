@@ -1,7 +1,9 @@
-"""What qpp relies on of MLflow's internals (qpp/tracking/_mlflow.py) is still there, and nothing else uses them.
+"""What qpp relies on of MLflow's internals (qpp/tracking/_mlflow.py, _mlflow_sqlite.py) is still there, and nothing
+else uses them.
 
-Fails when an MLflow upgrade moves an import, an attribute or a table column that `qpp.tracking._mlflow` uses,
-and when code outside that module imports ``mlflow.store`` or runs SQL on MLflow's tables.
+Fails when an MLflow upgrade moves an import, an attribute or a table column that `qpp.tracking._mlflow` or
+`qpp.tracking._mlflow_sqlite` uses, and when code outside those modules imports ``mlflow.store`` or runs SQL on
+MLflow's tables.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from qpp import tracking
-from qpp.tracking import _mlflow
+from qpp.tracking import _mlflow, _mlflow_sqlite
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -37,7 +39,7 @@ def test_the_imports_and_attributes_used_exist():
         assert hasattr(SqlAlchemyStore, name), name
     for name in ("_initialize_tables", "create_sqlalchemy_engine", "_get_latest_schema_revision"):
         assert callable(getattr(db_utils, name)), name
-    assert _mlflow._schema_functions() == (db_utils.create_sqlalchemy_engine, db_utils._initialize_tables)
+    assert _mlflow_sqlite._schema_functions() == (db_utils.create_sqlalchemy_engine, db_utils._initialize_tables)
     assert SqlMetric.__tablename__ == "metrics"
     assert {"run_uuid", "key", "value", "timestamp", "step", "is_nan"} <= {c.name for c in SqlMetric.__table__.columns}
     assert SqlParam.__tablename__ == "params"
@@ -55,7 +57,7 @@ def test_a_sqlite_client_has_the_sql_store_with_a_session_maker(tmp_store):
 def test_the_tables_and_columns_queried_exist_in_a_fresh_store(tmp_path):
     """Every table and column `_mlflow`'s SQL reads (`TABLES`) is in a store the installed MLflow creates."""
     db = tmp_path / "fresh.db"
-    _mlflow.create_schema(db)
+    _mlflow_sqlite.create_schema(db)
     found = _tables(db)
     for table, columns in _mlflow.TABLES.items():
         assert table in found, table
@@ -67,23 +69,23 @@ def test_the_schema_revision_read_from_the_scripts_is_mlflows_own(tmp_path):
     store records."""
     from mlflow.store.db.utils import _get_latest_schema_revision
 
-    assert _mlflow.migrations_folder().is_dir()
-    assert _mlflow.head_revision() == _get_latest_schema_revision()
+    assert _mlflow_sqlite.migrations_folder().is_dir()
+    assert _mlflow_sqlite.head_revision() == _get_latest_schema_revision()
     db = tmp_path / "fresh.db"
-    _mlflow.create_schema(db)
-    assert _mlflow.sqlite_state(db)["revision"] == _mlflow.head_revision()
+    _mlflow_sqlite.create_schema(db)
+    assert _mlflow_sqlite.inspect(db).revision == _mlflow_sqlite.head_revision()
 
 
 def test_without_the_schema_internals_a_store_is_created_through_the_client(tmp_path, monkeypatch):
     """The fallback of `create_schema` (MLflow's client) makes the same tables, and leaves no engine cached."""
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 
-    monkeypatch.setattr(_mlflow, "_schema_functions", lambda: None)
+    monkeypatch.setattr(_mlflow_sqlite, "_schema_functions", lambda: None)
     db = tmp_path / "client.db"
-    _mlflow.create_schema(db)
+    _mlflow_sqlite.create_schema(db)
     reference = tmp_path / "internal.db"
     monkeypatch.undo()
-    _mlflow.create_schema(reference)
+    _mlflow_sqlite.create_schema(reference)
     assert _tables(db) == _tables(reference)
     assert not [u for u in SqlAlchemyStore._engine_map if str(db) in u]
 
@@ -139,16 +141,16 @@ def _sources() -> list[Path]:
 
 
 def test_no_module_but_mlflow_internals_touches_them(tmp_path):
-    """Outside qpp/tracking/_mlflow.py no module of qpp/ or pipelines/ imports mlflow.store, reaches into a
-    client's store or runs SQL on a table of MLflow's (every table a fresh store has)."""
+    """Outside qpp/tracking/_mlflow.py and _mlflow_sqlite.py no module of qpp/ or pipelines/ imports mlflow.store,
+    reaches into a client's store or runs SQL on a table of MLflow's (every table a fresh store has)."""
     db = tmp_path / "fresh.db"
-    _mlflow.create_schema(db)
+    _mlflow_sqlite.create_schema(db)
     tables = "|".join(sorted(map(re.escape, _tables(db)), key=len, reverse=True))
     forbidden = re.compile(rf"mlflow\.store|_tracking_client|SqlAlchemyStore|sqlite_master|"
                            rf"\b(?:FROM|JOIN|INTO|UPDATE|TABLE)\s+(?:{tables})\b|\{{table\}}")
-    own = ROOT / "qpp" / "tracking" / "_mlflow.py"
-    assert forbidden.search(own.read_text())  # the pattern finds what the module holds
-    found = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in _sources() if p != own
+    own = {ROOT / "qpp" / "tracking" / "_mlflow.py", ROOT / "qpp" / "tracking" / "_mlflow_sqlite.py"}
+    assert all(forbidden.search(p.read_text()) for p in own)  # the pattern finds what the modules hold
+    found = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in _sources() if p not in own
              for i, line in enumerate(p.read_text().splitlines(), 1) if forbidden.search(line)]
     assert not found, "\n".join(found)
 

@@ -1,8 +1,10 @@
-"""Every use of MLflow's internals, in one module, each beside the public API it stands in for.
+"""Every use of MLflow's internals behind a client, in one module, each beside the public API it stands in for.
 
 qpp goes below MLflow's public API (``MlflowClient``, ``mlflow.entities``) only where that API is too slow or
 has no equivalent. Nothing else in ``qpp/`` or ``pipelines/`` imports ``mlflow.store`` or runs SQL on MLflow's
-tables (tests/test_mlflow_internals.py greps for it, and fails when MLflow moves what is relied on here):
+tables but this module and `qpp.tracking._mlflow_sqlite` (a store's schema and what sqlite3 reads of its file
+before MLflow opens it); tests/test_mlflow_internals.py greps for it, and fails when MLflow moves what is relied
+on here:
 
 =====================================================  ============================  ===============================
 internal                                               what for                      fallback when it moved
@@ -18,27 +20,13 @@ SQL on ``runs`` (``SqlAlchemyStore.engine``)           `run_status`             
 SQL on ``runs``, ``params``, ``tags``,                 `read_runs`,                  None: ``search_runs`` pages,
 ``latest_metrics``, ``metrics``                        `read_histories`,             ``get_metric_history``,
 (``SqlAlchemyStore.engine``)                           `read_artifact_uris`          ``download_artifacts``
-sqlite3 on ``experiments``, ``experiment_tags``        `checked_experiment` (no      None: ``ensure_experiment``
-                                                       MLflow import, ~ms)
-sqlite3 on ``alembic_version``, ``runs``               `sqlite_state`: a store's     none: needed before MLflow
-                                                       revision and run count        opens (and breaks) a store
-``mlflow/store/db_migrations/versions/*.py``,          `head_revision`               MLflow's own function
-``mlflow.store.db.utils._get_latest_schema_revision``
-``mlflow.store.db.utils.create_sqlalchemy_engine``,    `create_schema` in a given    ``MlflowClient(...)`` on the
-``_initialize_tables``                                 file                          file (creates it too)
-``SqlAlchemyStore._engine_map``                        `forget_engines`              nothing cached to forget
 =====================================================  ============================  ===============================
 """
 
 from __future__ import annotations
 
-import functools
-import importlib.util
 import posixpath
 import re
-import sqlite3
-import sys
-from pathlib import Path
 from typing import Any
 
 QUIET_LOGGERS = ("alembic", "mlflow.store.db.utils", "mlflow.store.tracking.sqlalchemy_store")
@@ -55,8 +43,6 @@ TABLES = {
     "alembic_version": ("version_num",),
 }
 """MLflow's tables and the columns of each that the SQL here reads."""
-
-SQLITE_PREFIX = "sqlite:///"
 
 METRIC_KEY = re.compile(r"^[\w\-. /:]{1,250}$")
 """Metric names MLflow accepts (alphanumerics, ``_ - . / :`` and spaces, at most 250 characters), when
@@ -267,118 +253,3 @@ def read_artifact_uris(client: Any) -> dict[str, str] | None:
     except SQLAlchemyError:
         return None
     return {str(r[0]): r[1] for r in rows}
-
-
-# --------------------------------------------------------------------------------------------------
-# SQLite stores read with sqlite3, before (or without) MLflow
-
-
-def checked_experiment(db: Path, name: str, tag: str, value: str) -> tuple[str, str] | None:
-    """(id, artifact location) of the active experiment `name` of SQLite store `db` whose experiment tag `tag`
-    is `value`, read read-only with sqlite3 (no MLflow import); None when there is none. sqlite3.Error
-    propagates (a locked or foreign database)."""
-    con = sqlite3.connect(f"{db.as_uri()}?mode=ro", uri=True, timeout=5)
-    try:
-        row = con.execute(
-            "SELECT e.experiment_id, e.artifact_location FROM experiments e JOIN experiment_tags t "
-            "ON t.experiment_id = e.experiment_id WHERE e.name = ? AND e.lifecycle_stage = 'active' "
-            "AND t.key = ? AND t.value = ?", (name, tag, value)).fetchone()
-    finally:
-        con.close()
-    return (str(row[0]), str(row[1])) if row else None
-
-
-def sqlite_state(db: Path) -> dict:
-    """What sqlite3 says of store `db`: ``ok`` and ``verdict`` (PRAGMA quick_check), ``tables``, ``revision``
-    (alembic's, None without one) and ``runs`` (their number). sqlite3.DatabaseError propagates.
-
-    Read-write: a process killed mid-transaction leaves a hot journal, which only a writer can roll back."""
-    con = sqlite3.connect(str(db), timeout=30)
-    try:
-        verdict = [row[0] for row in con.execute("PRAGMA quick_check(5)").fetchall()]
-        tables = {row[0] for row in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        revision = None
-        if "alembic_version" in tables:
-            row = con.execute("SELECT version_num FROM alembic_version").fetchone()
-            revision = row[0] if row else None
-        runs = con.execute("SELECT count(*) FROM runs").fetchone()[0] if "runs" in tables else 0
-    finally:
-        con.close()
-    return {"ok": verdict == ["ok"], "verdict": "; ".join(verdict), "tables": tables, "revision": revision,
-            "runs": runs}
-
-
-# --------------------------------------------------------------------------------------------------
-# Schema: its version, its creation, MLflow's engine cache
-
-
-def migrations_folder() -> Path:
-    """MLflow's alembic migration scripts (found without importing MLflow)."""
-    spec = importlib.util.find_spec("mlflow")
-    root = Path(next(iter(spec.submodule_search_locations or []), "")) if spec is not None else Path()
-    return root / "store" / "db_migrations" / "versions"
-
-
-@functools.lru_cache(maxsize=1)
-def head_revision() -> str:
-    """The alembic revision of the schema the installed MLflow creates and expects.
-
-    Read from MLflow's migration scripts (``revision`` and ``down_revision`` of each) without importing MLflow
-    (~1.6 s, which a sweep's launching process avoids); MLflow's own function when that fails."""
-    revisions, parents = set(), set()
-    for path in migrations_folder().glob("*.py"):
-        text = path.read_text()
-        rev = re.search(r"^revision\s*=\s*['\"](\w+)['\"]", text, re.M)
-        if rev:
-            revisions.add(rev.group(1))
-            down = re.search(r"^down_revision\s*=\s*(.+)$", text, re.M)
-            parents.update(re.findall(r"['\"](\w+)['\"]", down.group(1)) if down else ())
-    heads = revisions - parents
-    if len(heads) == 1:
-        return heads.pop()
-    from mlflow.store.db.utils import _get_latest_schema_revision
-
-    return _get_latest_schema_revision()
-
-
-def _schema_functions() -> tuple[Any, Any] | None:
-    """MLflow's (create_sqlalchemy_engine, _initialize_tables), or None where they moved."""
-    try:
-        from mlflow.store.db.utils import _initialize_tables, create_sqlalchemy_engine
-    except ImportError:
-        return None
-    return create_sqlalchemy_engine, _initialize_tables
-
-
-def create_schema(path: Path) -> None:
-    """MLflow's full schema in the new SQLite file `path` (no engine of it left cached)."""
-    found = _schema_functions()
-    if found is None:  # moved: MLflow's client creates the schema of a new file itself
-        from mlflow import MlflowClient
-
-        MlflowClient(tracking_uri=SQLITE_PREFIX + str(path)).search_experiments(max_results=1)
-        forget_engines(path)
-        return
-    create_engine, initialize = found
-    engine = create_engine(SQLITE_PREFIX + str(path))
-    try:
-        initialize(engine)
-    finally:
-        engine.dispose()
-
-
-def forget_engines(db: Path) -> None:
-    """Dispose of MLflow's cached SQLAlchemy engines on `db` (their pooled connections would go on reading and
-    writing a replaced file)."""
-    if "mlflow.store.tracking.sqlalchemy_store" not in sys.modules:
-        return
-    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
-
-    engines = getattr(SqlAlchemyStore, "_engine_map", {})
-    for uri in [u for u in list(engines) if _sqlite_file(u) == db]:
-        engines.pop(uri).dispose()
-
-
-def _sqlite_file(uri: str) -> Path | None:
-    """The file of a ``sqlite:///`` URI (query dropped), else None."""
-    return Path(uri[len(SQLITE_PREFIX):].split("?", 1)[0]) if uri.startswith(SQLITE_PREFIX) else None

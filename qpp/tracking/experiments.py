@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 from urllib.parse import unquote, urlparse
 
-from qpp.tracking import _mlflow, schema, store
+from qpp.tracking import _mlflow_sqlite, schema, store
 from qpp.tracking.environment import configure_environment
-from qpp.tracking.store import (check_sqlite, check_store_folder, client, creation_lock, mlflow_version,
-                                remove_database, store_message)
+from qpp.tracking.locks import creation_lock, file_identity, store_message
+from qpp.tracking.store import check_store, client, mlflow_version, remove_database
 from qpp.tracking.uri import TrackingError, check_server, is_server, resolve_uri, sqlite_path
 
 log = logging.getLogger(__name__)
@@ -129,17 +129,15 @@ def _ensure(uri: str, name: str, artifact_location: str | None) -> str:
         artifact_location = artifact_location_for(uri, name)
     db = sqlite_path(uri)
     lock = creation_lock(db) if db is not None else contextlib.nullcontext()
+    new_db = db is not None and not db.exists()
     if db is not None:
-        check_store_folder(uri, db)
+        check_store(uri)  # created whole, or refused before a lock file is made beside another program's file
     from mlflow.exceptions import MlflowException
     from sqlalchemy.exc import SQLAlchemyError
 
     try:
         with lock:
-            new_db = db is not None and not db.exists()
             try:
-                if db is not None:
-                    check_sqlite(db)
                 c = client(uri)
                 exp = c.get_experiment_by_name(name)
                 if exp is None:
@@ -171,20 +169,14 @@ def _ensure(uri: str, name: str, artifact_location: str | None) -> str:
     return exp.experiment_id
 
 
-_OPENED: dict[Target, tuple[str, tuple[int, int] | None]] = {}
+_OPENED: dict[Target, tuple[str, tuple[str, int, int] | None]] = {}
 _LOCATIONS: dict[tuple, str] = {}
 """Artifact locations of the experiments this process asked for (`experiment_artifact_location`)."""
 """Experiments this process has opened (:func:`open_experiment`): their id and the SQLite file's identity."""
 
 
-def _file_identity(db: Path | None) -> tuple[int, int] | None:
-    if db is None:
-        return None
-    try:
-        st = db.stat()
-    except OSError:
-        return None
-    return st.st_dev, st.st_ino
+def _file_identity(db: Path | None) -> tuple[str, int, int] | None:
+    return None if db is None else file_identity(db)
 
 
 def open_experiment(t: Target) -> str:
@@ -233,7 +225,7 @@ def known_experiment(uri: str, name: str) -> tuple[str, str] | None:
     if db is None or not db.is_file() or not (os.access(db, os.W_OK) and os.access(db.parent, os.W_OK)):
         return None  # ensure_experiment names what is wrong
     try:
-        return _mlflow.checked_experiment(db, name, CHECKED_TAG, mlflow_version())
+        return _mlflow_sqlite.checked_experiment(db, name, CHECKED_TAG, mlflow_version())
     except (sqlite3.Error, PackageNotFoundError):
         return None
 

@@ -34,6 +34,7 @@ from typing import Any
 
 from qpp.tracking import schema, slurm
 from qpp.tracking.identity import find_runs
+from qpp.tracking.locks import real_path
 
 __all__ = ["HEARTBEAT_SECONDS", "STALE_AFTER", "Heartbeat", "ParentWatch", "claim", "hold_key", "owner_gone",
            "owner_tags", "pid_alive", "process_start", "reap"]
@@ -142,8 +143,9 @@ def owner_gone(tags: dict[str, str], now: float | None = None, host: str | None 
 
 
 def lock_path(db: Path, key: str) -> Path:
-    """The lock file of run key `key` of the SQLite store `db`."""
-    return Path(f"{db}-leases") / f"{key}.lock"
+    """The lock file of run key `key` of the SQLite store `db` (beside its resolved file: every name of the store
+    shares it)."""
+    return Path(f"{real_path(db)}-leases") / f"{key}.lock"
 
 
 @contextlib.contextmanager

@@ -98,11 +98,17 @@ def sqlite_path(uri: str) -> Path | None:
     return Path(path)
 
 
+def _real(path: Path) -> str:
+    """`path` absolute, every symlink followed (as far as it exists)."""
+    return os.path.realpath(path.expanduser().absolute())
+
+
 def resolve_uri(uri: str | None) -> str:
     """The absolute tracking URI for ``tracking.uri`` (None: the default store, `default_store_uri`).
 
     A relative SQLite path, or a bare ``*.db``/``*.sqlite`` path, is made absolute against the current
-    directory (so that every job, whatever its working directory, writes to the same file). MLflow's file
+    directory (so that every job, whatever its working directory, writes to the same file), with its symlinks
+    followed (two names of one file are one store: the same locks, leases and artifact folder). MLflow's file
     store (a directory, ``file:``) is refused: MLflow 3 deprecates it and this project does not use it.
     """
     if uri is None or str(uri).strip() == "":
@@ -115,9 +121,9 @@ def resolve_uri(uri: str | None) -> str:
         path = sqlite_path(uri)
         assert path is not None
         query = uri.split("?", 1)[1] if "?" in uri else ""
-        return "sqlite:///" + str(path.expanduser().absolute()) + (f"?{query}" if query else "")
+        return "sqlite:///" + _real(path) + (f"?{query}" if query else "")
     if scheme in ("", "file") and Path(uri.removeprefix("file://")).suffix in (".db", ".sqlite", ".sqlite3"):
-        return "sqlite:///" + str(Path(uri.removeprefix("file://")).expanduser().absolute())
+        return "sqlite:///" + _real(Path(uri.removeprefix("file://")))
     if scheme in ("", "file"):
         raise TrackingError(
             f"tracking.uri={uri}: MLflow's file store is not supported; "
