@@ -30,10 +30,12 @@ MLflow run; tests call it directly); `qpp.sweep.SweepCallback` does the once-per
 What a run logs (the MLflow schema; the report stage reads exactly this):
 
 * tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
-  ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed),
+  ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed, and the maps'
+  contents),
   ``qpp.variant_label`` (`qpp.variant_label.readable_label`: ``q``, ``q[alpha=0.25]``),
   ``qpp.overrides`` (the job's overrides that its experiment does not declare, as typed), ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
-  ``qpp.version``, ``qpp.output_dir``, ``qpp.source_map`` (transfer only), ``qpp.error`` (FAILED/KILLED
+  ``qpp.version``, ``qpp.output_dir``, ``qpp.map_digest`` (the map's contents, `qpp.maps.Grid.digest`),
+  ``qpp.source_map`` and ``qpp.source_map_digest`` (transfer only), ``qpp.error`` (FAILED/KILLED
   only), ``qpp.superseded_by`` (on an older FINISHED run after a ``rerun=true``), ``mlflow.runName``
   (``<variant label>-<map>-s<seed>``, e.g. ``q-env1-s0``, ``q[alpha=0.25]-env1-s0``), ``mlflow.note.content`` (the run's description: preset, switches, map, seed,
   outcome; `qpp.run.run_description`), ``mlflow.source.git.commit``, ``mlflow.source.name``, ``mlflow.user``;

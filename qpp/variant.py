@@ -5,7 +5,9 @@ experiment's source map, ``experiment.transfer``), without the seed, the trackin
 ``rerun``. `variant_id` hashes the keys of the flattened config (`qpp.tracking.flatten_params`) whose value
 differs from the schema's default (`qpp.config`): a config field added later with its default (every new switch
 is off by default) leaves the id of every older run as it was, and a run logged before that field existed reads
-the same from its params.
+the same from its params. It hashes the maps' contents too (`maps_digest`: `qpp.maps.Grid.digest`, the digest
+the run key holds, tags ``qpp.map_digest`` and ``qpp.source_map_digest``), so a map file edited between two runs
+makes two variants; a run logged before those tags existed has an unknown digest and the id of its params alone.
 
 * The training pipeline tags every run with ``qpp.variant`` (`variant_id`) and ``qpp.overrides`` (the overrides
   as typed that change the config from what the experiment declares, `typed_overrides`), and a sweep that writes
@@ -27,8 +29,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["PAPER_EXPERIMENTS", "declared_values", "declared_variants", "differing", "is_variant_key", "label",
-           "readable_label", "schema_defaults", "sweep_warning", "typed_overrides", "variant_id", "variant_params"]
+__all__ = ["PAPER_EXPERIMENTS", "config_maps_digest", "declared_values", "declared_variants", "differing",
+           "is_variant_key", "label", "maps_digest", "readable_label", "schema_defaults", "sweep_warning",
+           "typed_overrides", "variant_id", "variant_params"]
 
 VARIANT_ROOTS = ("algorithm", "map", "train", "convergence")
 """Config nodes that make a variant (besides ``experiment.transfer``, the transfer experiment's source map)."""
@@ -75,11 +78,34 @@ def variant_params(params: Mapping[str, Any]) -> dict[str, str]:
             if v is not None and is_variant_key(k) and defaults.get(k) != str(v)}
 
 
-def variant_id(params: Mapping[str, Any]) -> str:
-    """Short sha256 of `variant_params` (canonical JSON): equal for two runs that compute the same but for
-    the seed."""
-    text = json.dumps(sorted(variant_params(params).items()), separators=(",", ":"))
+def maps_digest(map_digest: str | None, source_digest: str | None = None) -> str | None:
+    """The contents of a run's maps as one text: the map's digest, and a transfer run's source map's after a
+    ``/``; None when the map's is unknown (a run logged before the digest tags)."""
+    if not map_digest:
+        return None
+    return f"{map_digest}/{source_digest}" if source_digest else str(map_digest)
+
+
+def variant_id(params: Mapping[str, Any], maps: str | None = None) -> str:
+    """Short sha256 of `variant_params` (canonical JSON) and the maps' contents (`maps_digest`; None: unknown,
+    the params alone): equal for two runs that compute the same but for the seed."""
+    items: list[Any] = sorted(variant_params(params).items())
+    if maps:
+        items.append(["maps", maps])
+    text = json.dumps(items, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:ID_CHARS]
+
+
+def config_maps_digest(cfg: Mapping[str, Any]) -> str | None:
+    """`maps_digest` of a plain resolved config's maps (loaded as the run key loads them); None when its map does
+    not load."""
+    from qpp.maps import content_keyed
+
+    keyed = content_keyed(cfg)
+    transfer = (keyed.get("experiment") or {}).get("transfer") if isinstance(keyed.get("experiment"), Mapping) else None
+    source = transfer.get("source") if isinstance(transfer, Mapping) else None
+    return maps_digest((keyed.get("map") or {}).get("digest"),
+                       source.get("digest") if isinstance(source, Mapping) else None)
 
 
 def differing(params: Mapping[str, Any], reference: Mapping[str, Any]) -> dict[str, str]:
@@ -216,8 +242,9 @@ def _parse_value(text: str) -> Any:
 @functools.lru_cache(maxsize=64)
 def declared_variants(experiment: str, conf_dir: str) -> dict[str, dict[str, str]] | None:
     """variant id -> flattened config of every variant that `experiment`'s sweep declares (each combination
-    of its ``hydra.sweeper.params`` but the seed), composed from `conf_dir` as the sweep would; None when
-    conf/experiment/<experiment>.yaml does not exist or cannot be composed."""
+    of its ``hydra.sweeper.params`` but the seed), composed from `conf_dir` as the sweep would, each under its
+    id with the maps' contents of today (`config_maps_digest`) and its id without (a run of unknown digest);
+    None when conf/experiment/<experiment>.yaml does not exist or cannot be composed."""
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
     from omegaconf import OmegaConf, open_dict
@@ -247,7 +274,8 @@ def declared_variants(experiment: str, conf_dir: str) -> dict[str, dict[str, str
                         for key, text in setting:
                             OmegaConf.update(cfg, key, _parse_value(text), merge=False)
                     params = flatten_params(cfg)
-                    found[variant_id(params)] = params
+                    found[variant_id(params)] = params  # runs logged before the digest tags
+                    found[variant_id(params, config_maps_digest(OmegaConf.to_container(cfg, resolve=True)))] = params
     except Exception:  # noqa: BLE001 - an experiment config that does not compose declares nothing we can use
         return None
     finally:

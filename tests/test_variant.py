@@ -81,7 +81,7 @@ def test_every_run_is_tagged_with_its_variant(tmp_store):
                   declared=variant.declared_values({"algorithm": "q,q_pathnum", "map": "env1", "seed": "range(0,50)"}))
     tags = tracking.client(tmp_store).get_run(out["run_id"]).data.tags
     assert tags["qpp.variant"] == variant.variant_id(_params("experiment=table1", "algorithm=q",
-                                                              "train.max_episodes=20"))
+                                                              "train.max_episodes=20"), tags["qpp.map_digest"])
     assert tags["qpp.overrides"] == "train.max_episodes=20"
 
 

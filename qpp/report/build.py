@@ -21,7 +21,7 @@ from qpp.report import figures
 from qpp.report.context import Context, Section
 from qpp.report.load import ReportError, Store, check_store, load_runs
 from qpp.report.md import esc, slug
-from qpp.report.owner import MARKER, check_owner, going, marker_text, write_atomically
+from qpp.report.owner import MARKER, check_owner, going, marker_text, recover, write_atomically
 from qpp.report.page import deviations, header, headline, run_counts, safe_uri
 from qpp.paper import TABLES
 from qpp.report.runs import normalize
@@ -162,6 +162,9 @@ def build_report(
     """
     from qpp import tracking
 
+    restored = recover(Path(out_dir))  # a report a killed one set aside is back before it is compared
+    if restored:
+        log.warning(restored)
     if not owned:
         check_owner(Path(out_dir))
 

@@ -108,6 +108,10 @@ class Context:
             cmds = "; ".join(self.command(e) for e in experiments)
             return Section(key, title, f"{heading} {title}\n\n**Not run:** {cmds}\n", status="not run")
         if not present["used"].any():
+            refusals = self.selection.refusals if self.selection is not None else {}
+            line = next((refusals[k] for k in refusals if k[0] in experiments), None)
+            if line is not None:  # every run refused as mixed: say why, not only how many
+                return self.refused(key, title, line, heading)
             counts = present["excluded"].value_counts()
             what = ", ".join(f"{n} {esc(s)}" for s, n in counts.items())
             cmds = "; ".join(self.command(e) for e in experiments)

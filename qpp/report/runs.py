@@ -10,7 +10,7 @@ Which runs are used: FINISHED runs only; FAILED, KILLED and RUNNING runs (and de
 hides) are excluded and counted; a FINISHED run tagged `schema.SUPERSEDED_BY` (an older run after a
 ``rerun=true``), or one of the same experiment, preset, map, scenario, variant and seed as a newer FINISHED
 run, is excluded and counted as superseded. A run's variant (column ``variant``) is read from its params
-(`qpp.report.variants.variant_ids`): runs of another config never supersede each other, and
+and maps' contents (`qpp.report.variants.variant_columns`): runs of another config or map never supersede each other, and
 `qpp.report.variants.select` then keeps one variant per experiment, preset and map.
 """
 
@@ -21,7 +21,7 @@ import math
 import numpy as np
 import pandas as pd
 
-from qpp.report.variants import variant_ids
+from qpp.report.variants import variant_columns
 from qpp.tracking import schema
 
 __all__ = ["IDENTITY_PARAMS", "OUTCOMES", "STATUSES", "map_params", "metric", "metric_column", "normalize", "param",
@@ -93,7 +93,8 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
       experiment id;
     * ``preset`` (tag qpp.preset, else param algorithm.name), ``map`` (tag qpp.map, else param map.name),
       ``seed`` (tag qpp.seed, else param seed; nullable integer); ``variant`` (the id of its config but the
-      seed, from its params; '' without params);
+      seed and its maps' contents, from its params and tags; '' without params), ``map_digest`` (the maps'
+      contents, None where unknown: `qpp.report.variants.map_digests`);
     * ``episodes``: episodes_to_convergence of converged runs (NaN otherwise); ``outcome``: one of OUTCOMES;
       ``censor_at``: metric n_episodes (else param train.max_episodes) of censored runs: where they stopped;
     * ``used``: FINISHED and not superseded; ``excluded``: why not ('' when used).
@@ -118,7 +119,7 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     df["map"] = _first(tag(df, schema.MAP), param(df, "map.name"), default="unknown")
     seed = tag(df, schema.SEED).where(lambda s: s.notna(), param(df, "seed"))
     df["seed"] = pd.to_numeric(seed, errors="coerce").astype("Int64")
-    df["variant"] = variant_ids(df)
+    df["map_digest"], df["variant"] = variant_columns(df)
 
     conv = metric(df, "converged")
     e = metric(df, "episodes_to_convergence")

@@ -1,7 +1,10 @@
 """Which variant of each experiment, preset and map the report uses, and which it shows apart or refuses.
 
-A run's variant is read from its params (`qpp.variant.variant_id`; runs without config params, such as older
-or synthetic ones, have the empty variant). For each experiment whose sections compare presets as one variant each
+A run's variant is read from its params and its maps' contents (`qpp.variant.variant_id`, `map_digests`; runs
+without config params, such as older or synthetic ones, have the empty variant). A run logged before the map
+digest tags has an unknown digest: it takes the one digest of the runs of its experiment, preset, map and config
+when they agree on one, and otherwise stays unknown (its params alone make its variant); the optimal length of
+every run is compared all the same (`mixed_maps`). For each experiment whose sections compare presets as one variant each
 (`SINGLE`: the paper's tables, the ablations, the baselines) and each preset and map in it (a *cell*), `select`
 keeps the runs of one variant:
 
@@ -28,8 +31,8 @@ import pandas as pd
 from qpp import variant
 from qpp.tracking import schema
 
-__all__ = ["OTHER", "REFUSED", "SINGLE", "Selection", "differing_keys", "mixed_keys", "mixed_reason", "run_params", "select",
-           "variant_ids"]
+__all__ = ["OTHER", "REFUSED", "SINGLE", "Selection", "differing_keys", "map_digests", "mixed_keys", "mixed_maps",
+           "mixed_reason", "run_params", "select", "variant_columns", "variant_ids"]
 
 OTHER = "other variant"
 """`excluded` of a FINISHED run of another variant than the one its cell uses."""
@@ -49,24 +52,84 @@ def run_params(row: Mapping) -> dict[str, str]:
     return {k[7:]: str(v) for k, v in row.items() if k.startswith("params.") and v is not None and not pd.isna(v)}
 
 
-def variant_ids(frame: pd.DataFrame) -> pd.Series:
-    """Each run's variant id from its params; for a run without config params its tag ``qpp.variant``, else ''."""
+DIGEST = "map.digest"
+"""The maps' contents (shortened) beside a run's params where the report names what differs among runs."""
+
+
+def _tag(frame: pd.DataFrame, name: str) -> pd.Series:
+    col = f"tags.{name}"
+    values = frame[col] if col in frame.columns else pd.Series(None, index=frame.index, dtype=object)
+    return values.where(values.notna() & (values.astype(str) != ""), None)
+
+
+def map_digests(frame: pd.DataFrame, config_ids: pd.Series) -> pd.Series:
+    """Each run's maps' contents (`qpp.variant.maps_digest` of its digest tags), None where unknown; a run without
+    the tags takes the one digest of the runs of its experiment, preset, map and `config_ids` (its params' variant)
+    when they agree on one."""
+    raw = pd.Series([variant.maps_digest(m, s) for m, s in zip(_tag(frame, schema.MAP_DIGEST),
+                                                                _tag(frame, schema.SOURCE_MAP_DIGEST))],
+                    index=frame.index, dtype=object)
+    if raw.isna().all() or raw.notna().all():
+        return raw
+    parts = [frame[c].astype(str) for c in ("experiment", "preset", "map") if c in frame.columns]
+    group = pd.concat([*parts, config_ids.astype(str)], axis=1).agg("\x1f".join, axis=1)
+    known = raw.dropna()
+    agreed = known.groupby(group[known.index]).agg(lambda x: x.iloc[0] if x.nunique() == 1 else None)
+    return raw.where(raw.notna(), group.map(agreed.to_dict()))
+
+
+def variant_columns(frame: pd.DataFrame) -> tuple[pd.Series, pd.Series]:
+    """(maps' contents, variant id) of each run (`map_digests`, `qpp.variant.variant_id`); for a run without config
+    params its tag ``qpp.variant``, else ''."""
     col = f"tags.{schema.VARIANT}"
     tag = frame[col] if col in frame.columns else pd.Series(None, index=frame.index)
     fallback = tag.where(tag.notna(), _NO_PARAMS).astype(str)
     cols = [c for c in frame.columns if c.startswith("params.")]
     if "params.algorithm.name" not in cols:
-        return fallback.astype(object)
-    ids = []
-    for (_, row), other in zip(frame[cols].iterrows(), fallback):
-        ids.append(variant.variant_id(run_params(row)) if pd.notna(row.get("params.algorithm.name")) else other)
-    return pd.Series(ids, index=frame.index, dtype=object)
+        return map_digests(frame, fallback), fallback.astype(object)
+    params = [run_params(row) if pd.notna(row.get("params.algorithm.name")) else None
+              for _, row in frame[cols].iterrows()]
+    config = pd.Series([variant.variant_id(p) if p is not None else o for p, o in zip(params, fallback)],
+                       index=frame.index, dtype=object)
+    digests = map_digests(frame, config)
+    ids = [variant.variant_id(p, d) if p is not None else o for p, d, o in zip(params, digests, fallback)]
+    return digests, pd.Series(ids, index=frame.index, dtype=object)
+
+
+def variant_ids(frame: pd.DataFrame) -> pd.Series:
+    """Each run's variant id (`variant_columns`)."""
+    return variant_columns(frame)[1]
 
 
 def _cell(params: Mapping[str, str]) -> str:
-    """The map part of a variant (map keys and a transfer source) that tells the cells of a preset apart."""
+    """The map part of a variant (map keys and a transfer source, not their contents) that tells the cells of a
+    preset apart."""
     own = variant.variant_params(params)
-    return repr(sorted((k, v) for k, v in own.items() if k.startswith(("map.", "experiment.transfer."))))
+    return repr(sorted((k, v) for k, v in own.items() if k.startswith(("map.", "experiment.transfer.")) and k != DIGEST))
+
+
+def _with_digest(params: dict[str, str], digest: object) -> dict[str, str]:
+    return {**params, DIGEST: str(digest)[:12]} if isinstance(digest, str) and digest else params
+
+
+def mixed_maps(runs: pd.DataFrame, experiment: str, by: Sequence[str] = ("map",)) -> str | None:
+    """Why `runs`, pooled per `by`, cannot be one table (None when they can): runs of one map name made on
+    different contents of it (their known map digests differ) or scored against different optimal lengths."""
+    from qpp.report.runs import metric
+
+    for key, part in runs.groupby(list(by), sort=True) if len(runs) else ():
+        where = "/".join(str(k) for k in (key if isinstance(key, tuple) else (key,)))
+        digests = part["map_digest"].dropna().map(lambda d: str(d)[:12]) if "map_digest" in part else pd.Series([])
+        if digests.nunique() > 1:
+            return (f"the runs of {experiment} on {where} were made on {digests.nunique()} different contents of the "
+                    f"map (map digest {_counts(digests)}); rerun them on one map (rerun=true), or keep the others "
+                    "in another experiment (tracking.experiment=...)")
+        optimum = metric(part, "optimal_length").dropna().round(9)
+        if optimum.nunique() > 1:
+            return (f"the runs of {experiment} on {where} disagree on the optimal length ({_counts(optimum)}): the map "
+                    "changed between them; rerun them on one map (rerun=true), or keep the others in another "
+                    "experiment (tracking.experiment=...)")
+    return None
 
 
 def _counts(values: pd.Series) -> str:
@@ -106,8 +169,12 @@ def differing_keys(runs: pd.DataFrame, most: int = 6) -> list[str]:
 
 
 def mixed_reason(runs: pd.DataFrame, presets: Sequence[str], experiment: str) -> str | None:
-    """Why a table's runs cannot be compared (None when they can): a preset with runs of two variants, or
-    presets that differ in a shared key (train, convergence, map, transfer source)."""
+    """Why a table's runs cannot be compared (None when they can): runs of one map on different contents or
+    optimal lengths (`mixed_maps`), a preset with runs of two variants, or presets that differ in a shared key
+    (train, convergence, map, transfer source)."""
+    maps = mixed_maps(runs, experiment)
+    if maps is not None:
+        return maps
     firsts, counts, by = [], [], []
     for p in presets:
         part = runs[runs["preset"] == p]
@@ -147,7 +214,9 @@ def select(runs: pd.DataFrame, conf_dir: str | Path | None) -> Selection:
         return sel
     col = f"tags.{schema.OVERRIDES}"
     typed = live[col] if col in live.columns else pd.Series(None, index=live.index)
-    params = {i: run_params(row) for i, row in live.filter(like="params.").to_dict("index").items()}
+    digests = live["map_digest"] if "map_digest" in live.columns else pd.Series(None, index=live.index)
+    params = {i: _with_digest(run_params(row), digests[i])
+              for i, row in live.filter(like="params.").to_dict("index").items()}
     cells = pd.Series({i: _cell(params[i]) for i in live.index}, dtype=object)
     for (experiment, preset, _), part in live.groupby([live["experiment"], live["preset"], cells], sort=False):
         vids = list(dict.fromkeys(part["variant"]))

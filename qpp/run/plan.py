@@ -85,13 +85,15 @@ def prepare(cfg: DictConfig, checked: bool = False, hydra: Any = None) -> RunPla
     }
     if commit != "unknown":
         tags[S.SOURCE_COMMIT] = commit.removesuffix("-dirty")
+    tags[S.MAP_DIGEST] = grid.digest()
     if source is not None:
         tags[S.SOURCE_MAP] = source.name
+        tags[S.SOURCE_MAP_DIGEST] = source.digest()
     if "family" in grid.meta:
         tags[S.MAP_FAMILY] = str(grid.meta["family"])
     if "perturb.blocks_route" in grid.meta:
         tags[S.BLOCKS_ROUTE] = str(grid.meta["perturb.blocks_route"]).lower()
-    tags[S.VARIANT] = variant.variant_id(params)
+    tags[S.VARIANT] = variant.variant_id(params, variant.maps_digest(tags[S.MAP_DIGEST], tags.get(S.SOURCE_MAP_DIGEST)))
     label = tags[S.VARIANT_LABEL] = variant.readable_label(params, conf_dir=conf_dir_of(cfg, hydra))
     return RunPlan(grid=grid, source=source, target=target, key=key, run_name=f"{label}-{grid.name}-s{seed}",
                    params=params, tags=tags)

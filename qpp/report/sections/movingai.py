@@ -14,6 +14,7 @@ from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
 from qpp.report.runs import metric, param, tag_column
 from qpp.report.summary import converged_text, known_text, optimal_text, seeds_text, variant_stats
+from qpp.report.variants import mixed_maps
 from qpp.tracking import schema
 
 __all__ = ["movingai_section", "optimum_kind"]
@@ -35,6 +36,9 @@ def movingai_section(ctx: Context) -> Section:
     runs["_scen"] = param(runs, "map.scen_index").fillna(sample).fillna("–").astype(str)
     runs["_moves"] = param(runs, "map.moves").fillna("–").astype(str)
     runs["_optimum"] = optimum_kind(runs)
+    mixed = mixed_maps(runs, MOVINGAI, by=("map", "_scen", "_moves"))
+    if mixed is not None:  # a row would pool runs of an edited map: one line, no numbers
+        return ctx.refused(MOVINGAI, title, mixed)
     header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
               "optimal length", "mean path / optimal", "optimal path"]
     rows, records = [], []
