@@ -84,10 +84,16 @@ def register_configs() -> None:
 
 
 def take_credentials() -> None:
-    """A password on the command line never reaches Hydra's config or files (`qpp.tracking.take_credentials`)."""
+    """A password on the command line never reaches Hydra's config or files (`qpp.tracking.take_credentials`):
+    moved into the environment before Hydra parses the command line, or one line and SystemExit 2 when it cannot
+    be."""
+    from qpp.tracking import TrackingError
     from qpp.tracking import take_credentials as take
 
-    sys.argv[1:] = take(sys.argv[1:])
+    try:
+        sys.argv[1:] = take(sys.argv[1:])
+    except TrackingError as e:
+        exit_user_error(e)
 
 
 def take_flags(names: Sequence[str]) -> bool:

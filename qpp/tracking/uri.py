@@ -34,7 +34,14 @@ class TrackingError(QppError, RuntimeError):
 # Credentials
 
 
-_USERINFO = re.compile(r"(?P<scheme>\b[A-Za-z][A-Za-z0-9+.-]*://)[^/\s@'\"`]+@")
+_USERINFO = re.compile(r"(?P<scheme>\b[A-Za-z][A-Za-z0-9+.-]*://)(?![/\s])[^\s'\"`<>]*@")
+"""A URI's user info: after ``scheme://`` (not ``scheme:///``, a path), everything up to its last ``@`` (a password
+may hold ``/``, ``@`` and ``:``, percent-encoded or not)."""
+
+_AUTHORITY = re.compile(r"([A-Za-z][A-Za-z0-9+.-]*://)(?!/)(.*)")
+
+_QUOTES = ("'", '"')
+"""Hydra's quotes of an override's value (``tracking.uri='http://...'``)."""
 
 
 def scrub(text: str) -> str:
@@ -42,22 +49,58 @@ def scrub(text: str) -> str:
     return _USERINFO.sub(lambda m: m.group("scheme"), text)
 
 
+def split_userinfo(uri: str) -> tuple[str, str | None]:
+    """(`uri` without its user info, the user info): everything between ``scheme://`` and the last ``@`` (None:
+    `uri` has none)."""
+    m = _AUTHORITY.fullmatch(uri)
+    at = m.group(2).rfind("@") if m else -1
+    if m is None or at < 0:
+        return uri, None
+    return m.group(1) + m.group(2)[at + 1:], m.group(2)[:at]
+
+
+def _refuse(key: str, value: str, why: str) -> TrackingError:
+    return TrackingError(f"{key}={scrub(value)}: {why} would reach Hydra's files; give the URI without it and "
+                         "the credentials in the environment (MLFLOW_TRACKING_USERNAME and MLFLOW_TRACKING_PASSWORD "
+                         "for an http(s) server, the database driver's own, e.g. PGPASSWORD, for a database)")
+
+
 def take_credentials(args: Iterable[str]) -> list[str]:
-    """Command-line `args` with the user info of a ``tracking.uri=http(s)://user:password@host`` removed; the
+    """Command-line `args` with the user info of a ``tracking.uri=http(s)://user:password@host`` removed, in every
+    spelling (Hydra's quotes, ``+``/``++``, a password holding ``/``, ``@``, ``:`` or percent-escapes); the
     credentials go into ``MLFLOW_TRACKING_USERNAME`` and ``MLFLOW_TRACKING_PASSWORD`` instead (what MLflow's
     client and :func:`check_server` authenticate with), so that neither Hydra's files, the config, the params
-    nor a command line written anywhere ever holds the password."""
+    nor a command line written anywhere ever holds the password. Called before Hydra sees the command line.
+
+    A password that cannot be moved so (in a sweep over several URIs, or in a database URI) is a TrackingError
+    whose text holds no password."""
     out = []
     for arg in args:
         key, sep, value = arg.partition("=")
-        parsed = urlparse(value) if sep and key.lstrip("+~") == "tracking.uri" else None
-        if parsed is not None and parsed.scheme in ("http", "https") and "@" in parsed.netloc:
-            if parsed.username is not None:
-                os.environ["MLFLOW_TRACKING_USERNAME"] = unquote(parsed.username)
-            if parsed.password is not None:
-                os.environ["MLFLOW_TRACKING_PASSWORD"] = unquote(parsed.password)
-            arg = f"{key}={scrub(value)}"
-        out.append(arg)
+        if not sep or key.lstrip("+~") != "tracking.uri":
+            out.append(arg)
+            continue
+        quote = value[0] if len(value) > 1 and value[0] in _QUOTES and value[-1] == value[0] else ""
+        inner = value[1:-1] if quote else value.strip()
+        if not quote and (re.match(r"\w+\(|\[", inner) or "," in inner):  # a Hydra sweep or list
+            if _USERINFO.search(inner):
+                raise _refuse(key, inner, "user info in a sweep over several URIs")
+            out.append(arg)
+            continue
+        uri, userinfo = split_userinfo(inner)
+        if userinfo is None:
+            out.append(arg)
+            continue
+        user, colon, password = userinfo.partition(":")
+        if urlparse(uri).scheme.lower() not in ("http", "https"):
+            if colon:
+                raise _refuse(key, inner, "a password in a database URI")
+            out.append(arg)
+            continue
+        os.environ["MLFLOW_TRACKING_USERNAME"] = unquote(user)
+        if colon:
+            os.environ["MLFLOW_TRACKING_PASSWORD"] = unquote(password)
+        out.append(f"{key}={quote}{uri}{quote}")
     return out
 
 
