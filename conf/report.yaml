@@ -10,8 +10,8 @@ report:
   experiments: null     # experiments to report, e.g. [table1,table2]; null: every experiment found in the store
   out: null             # output folder; null: outputs/report/<time>/ (printed). reports/ only with report.out=reports
   force: false          # replace a report that has sections this one would lose (e.g. a partial store over reports/)
-  bootstrap: 10000      # bootstrap resamples of every 95% interval
-  seed: 0               # seed of the bootstrap draws
+  bootstrap: 10000      # bootstrap resamples of every 95% interval; in [1, 100_000] (qpp.config.bounds.REPORT_BOUNDS)
+  seed: 0               # seed of the bootstrap draws; in [0, 2**63 - 1]
 
 hydra:
   job:

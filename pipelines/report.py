@@ -39,6 +39,8 @@ def _experiments(value) -> list[str] | None:
 def main(cfg: DictConfig) -> None:
     """Hydra task function: one `build_report` call; a ReportError is one line and exit status 2."""
     from qpp import tracking
+    from qpp.config import ConfigError
+    from qpp.config.bounds import REPORT_BOUNDS, check_bounds
     from qpp.console import say
     from qpp.errors import QppError
     from qpp.report import ReportError, build_report
@@ -49,6 +51,7 @@ def main(cfg: DictConfig) -> None:
     fresh = r.get("out") is None  # this run's own folder, outputs/report/<time>/ (Hydra made it)
     out = Path(hc.runtime.output_dir if fresh else str(r.out)).expanduser().absolute()
     try:
+        check_bounds(cfg, REPORT_BOUNDS, ConfigError)  # report.bootstrap, report.seed: before any work
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
                               seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh,

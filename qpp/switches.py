@@ -23,6 +23,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from qpp.config.bounds import MAX_EPISODES, MAX_SIDE, REWARD, number_text
+
 __all__ = ["CLASSES", "GEOMETRY", "Ladder", "NONE", "ORACLE", "Range", "SWITCHES", "Switch", "added_params", "by_letter",
            "information_class", "ladder", "leave_one_out", "run_keys", "switches_on", "warmup_overrides"]
 
@@ -61,11 +63,12 @@ class Range:
             if all(isinstance(c, bool) for c in self.choices):
                 return "true or false"
             return "one of " + ", ".join(str(c) for c in self.choices)
+        low, high = number_text(self.low), number_text(self.high)
         if self.low is not None and self.high is not None:
-            return f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+            return f"in {'(' if self.low_open else '['}{low}, {high}{')' if self.high_open else ']'}"
         if self.low is not None:
-            return f"{'>' if self.low_open else '>='} {self.low:g}"
-        return f"{'<' if self.high_open else '<='} {self.high:g}"
+            return f"{'>' if self.low_open else '>='} {low}"
+        return f"{'<' if self.high_open else '<='} {high}"
 
 
 @dataclass(frozen=True)
@@ -149,43 +152,47 @@ SWITCHES: tuple[Switch, ...] = (
            "§4 S", requires=("C",), ladder=Ladder(4, "ladder_04_LCS", "q + L + C + S"), loo="episode's chains only"),
     Switch("T", "subtargets", "enabled", True,
            "sub-targets from the shared library, with a distance bonus on first entry", "3.4, Eq. 2-3", "§4 T",
-           information=GEOMETRY, ranges=(Range("value_th", 0.0, 1.0), Range("start_episode", 1)),
+           information=GEOMETRY, ranges=(Range("value_th", 0.0, 1.0), Range("start_episode", 1, MAX_EPISODES),
+                   Range("basic_reward", -REWARD, REWARD)),
            ladder=Ladder(5, "ladder_05_T", "+ T"), loo="no sub-targets",
            run_keys=(("start_episode", "sub-targets from episode (runs with T)"),), warmup={"start_episode": 1}),
     Switch("P", "apf", "enabled", True, "the potential-field initial Q table", "4.1, Eq. 4-5", "§4 P",
            information=GEOMETRY, information_if=(("apf.metric", "geodesic", ORACLE),),
            ranges=(Range("per", choices=("state", "successor")), Range("metric", choices=("euclidean", "geodesic")),
-                   Range("d_0", 0.0, low_open=True)),
+                   Range("d_0", 0.0, float(MAX_SIDE), low_open=True), Range("C_sc", -REWARD, REWARD),
+                   Range("p_f", -REWARD, REWARD), Range("m", 0.0, 16.0), Range("p_r", -REWARD, REWARD)),
            ladder=Ladder(6, "ladder_06_P", "+ P"), loo="Q starts at 0", run_keys=(("per", "apf.per (runs with P)"),)),
     Switch("PT", "subtargets", "potential", True, "the potential field of each new sub-target", "4.2, Eq. 6-7",
            "§4 PT", information=GEOMETRY, information_if=(("apf.metric", "geodesic", ORACLE),), requires=("T",),
            ladder=Ladder(7, "ladder_07_PT", "+ PT"), loo="no sub-target field"),
     Switch("E", "epsilon", "schedule", "pathnum", "the path-number exploration rate", "5.1, Eq. 8", "§4 E",
            ranges=(Range("mid", choices=("hold", "inverse")), Range("count", choices=("chains", "episodes")),
-                   Range("f_e", 0.0, low_open=True)),
+                   Range("f_e", 0.0, REWARD, low_open=True), Range("step_renew", 0.0, 1.0),
+                   Range("n_min", 0, MAX_EPISODES), Range("n_max", 0, MAX_EPISODES)),
            ladder=Ladder(8, "ladder_08_E", "+ E"), loo="epsilon = 1/episode"),
     Switch("R", "distance_reward", "enabled", True,
            "the distance reward and discount (or potential-based shaping of the paper's rewards)", "5.2, Eq. 9-10",
            "§4 R", information=GEOMETRY, information_if=(("distance_reward.metric", "geodesic", ORACLE),),
            ranges=(Range("gamma_clip", choices=(True, False)), Range("metric", choices=("euclidean", "geodesic")),
-                   Range("form", choices=("paper", "shaping")), Range("k_phi", 0.0)),
+                   Range("form", choices=("paper", "shaping")), Range("k_phi", 0.0, REWARD),
+                   Range("k_d", -REWARD, REWARD), Range("C_gamma", 0.0, 1.0), Range("k_gamma", 0.0, 1.0)),
            ladder=Ladder(9, "ladder_09_R", "+ R (= sspfq)"), loo="paper rewards, constant gamma"),
     Switch("D", "dyna2", "enabled", True, "the modified Dyna-2: rollouts in the known model before each real action",
-           "6, Algorithm 6.1", "§4 D", information=GEOMETRY, ranges=(Range("rollouts", 0), Range("depth", 0)),
+           "6, Algorithm 6.1", "§4 D", information=GEOMETRY, ranges=(Range("rollouts", 0, 100), Range("depth", 0, 1000)),
            ladder=Ladder(10, "ladder_10_D", "+ D (= dyna_sspfq)"), loo="= sspfq",
            run_keys=(("rollouts", "Dyna-2 rollouts (runs with D)"), ("depth", "Dyna-2 depth (runs with D)"))),
     Switch("X", "count_bonus", "enabled", True,
            "a count-based exploration bonus beta / sqrt(n(s, a)) on each real step's reward (MBIE-EB)", "", "§8",
-           ranges=(Range("beta", 0.0),), recorded=False),
+           ranges=(Range("beta", 0.0, REWARD),), recorded=False),
     Switch("Y", "expected_sarsa", "enabled", True,
            "expected SARSA's target, r + gamma sum_a pi(a|s') Q(s', a) under the episode's epsilon-greedy policy, in "
            "every Q update (Sutton & Barto 6.6)", "", "§8", excludes=("traces",), recorded=False),
     Switch("model=dynaq", "model", "kind", "dynaq",
            "Dyna-Q: a learned model and n planning updates a real step (Sutton & Barto 8.2)", "", "§8",
-           ranges=(Range("kind", choices=("none", "dynaq", "prioritized")), Range("n", 0))),
+           ranges=(Range("kind", choices=("none", "dynaq", "prioritized")), Range("n", 0, 1000))),
     Switch("model=prioritized", "model", "kind", "prioritized",
            "prioritized sweeping: a learned model and a queue of updates by priority (Sutton & Barto 8.4)", "", "§8",
-           ranges=(Range("theta", 0.0),)),
+           ranges=(Range("theta", 0.0, REWARD),)),
     Switch("traces", "traces", "enabled", True,
            "Watkins's Q(lambda) with replacing traces, cut on exploratory actions (Sutton & Barto 12.10)", "", "§8",
            excludes=("B", "D", "model=dynaq", "model=prioritized"), ranges=(Range("lam", 0.0, 1.0),)),

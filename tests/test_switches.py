@@ -112,7 +112,7 @@ def test_the_ablation_experiments_sweep_the_descriptors_members():
 
 
 @pytest.mark.parametrize("letter,key,value,rule", [
-    ("X", "beta", -0.1, ">= 0"), ("D", "rollouts", -1, ">= 0"), ("L", "lambda_a", 0.0, "in (0, 1]"),
+    ("X", "beta", -0.1, "in [0, 1e6]"), ("D", "rollouts", -1, "in [0, 100]"), ("L", "lambda_a", 0.0, "in (0, 1]"),
     ("B", "when", "never", "one of step, episode")])
 def test_the_range_checks_come_from_the_descriptors(letter, key, value, rule):
     """A value outside a descriptor's range is refused naming the key and the descriptor's rule."""

@@ -15,6 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from qpp.config.bounds import BOUNDS, MAX_EPISODES, MAX_STEPS, MAX_TOTAL_STEPS, check_bounds  # noqa: F401
 from qpp.config.schema import FIGURES, SERIES_CHOICES, Config
 from qpp.errors import QppError
 from qpp.switches import SWITCHES, by_letter, switches_on
@@ -22,16 +23,6 @@ from qpp.switches import SWITCHES, by_letter, switches_on
 
 class ConfigError(QppError, ValueError):
     """A user's mistake in a config: one line naming the key."""
-
-
-MAX_EPISODES = 1_000_000
-"""Upper bound of train.max_episodes: the run keeps ~15 float64 records per episode (~120 MB at the bound)."""
-
-MAX_STEPS = 10_000_000
-"""Upper bound of train.max_steps: an episode's trajectory buffers take 24 bytes a step (~240 MB at the bound)."""
-
-MAX_TOTAL_STEPS = 2**62
-"""Upper bound of train.max_total_steps: the kernels count steps in int64, with room for one more episode."""
 
 
 def check_finite(node: Any, prefix: str = "") -> None:
@@ -51,42 +42,30 @@ def check_finite(node: Any, prefix: str = "") -> None:
 
 def check_ranges(algo: Any, train: Any = None, convergence: Any = None, map: Any = None,  # noqa: A002
                  tracking: Any = None) -> None:
-    """Raise ConfigError naming the first key whose value is out of range (`map`: its diagonal cost and the
-    generated-map and perturbation keys; the map loader checks the rest of a map; `tracking`: its choices)."""
+    """Raise ConfigError naming the first key whose value is out of range: every numeric key outside its bound
+    (`qpp.config.bounds.BOUNDS`, and a switch's keys their descriptor's `qpp.switches.Range`), every choice, and the
+    rules between keys (the map loader checks the rest of a map; `tracking`: its choices)."""
 
     def bad(key: str, value: Any, rule: str) -> None:
         raise ConfigError(f"config key {key}={value!r}: must be {rule}")
 
     a = algo
-    if not 0.0 < a.alpha <= 1.0:
-        bad("algorithm.alpha", a.alpha, "in (0, 1]")
-    if not 0.0 <= a.gamma <= 1.0:
-        bad("algorithm.gamma", a.gamma, "in [0, 1]")
+    check_bounds({"algorithm": algo, "train": train, "convergence": convergence, "map": map}, BOUNDS, ConfigError)
     if a.learning_rate.schedule not in ("constant", "paper"):
         bad("algorithm.learning_rate.schedule", a.learning_rate.schedule, "one of constant, paper")
     if a.epsilon.schedule not in ("inverse", "constant", "pathnum"):
         bad("algorithm.epsilon.schedule", a.epsilon.schedule, "one of inverse, constant, pathnum")
-    if not 0.0 <= a.epsilon.initial <= 1.0:
-        bad("algorithm.epsilon.initial", a.epsilon.initial, "in [0, 1]")
-    if a.epsilon.n_min < 0 or a.epsilon.n_max < a.epsilon.n_min:
-        bad("algorithm.epsilon.n_max", a.epsilon.n_max, f">= n_min ({a.epsilon.n_min}) >= 0")
     check_switches(a, bad)
-    if train is not None:
-        if not 1 <= train.max_episodes <= MAX_EPISODES:
-            bad("train.max_episodes", train.max_episodes, f"in [1, {MAX_EPISODES:_}] (memory of the records)")
-        if train.max_steps is not None and not 1 <= train.max_steps <= MAX_STEPS:
-            bad("train.max_steps", train.max_steps, f"in [1, {MAX_STEPS:_}] (memory of a trajectory) or null")
-        budget = getattr(train, "max_total_steps", None)
-        if budget is not None and not 1 <= budget <= MAX_TOTAL_STEPS:
-            bad("train.max_total_steps", budget, "in [1, 2**62] (an int64 step counter) or null")
+    if a.epsilon.n_max < a.epsilon.n_min:
+        bad("algorithm.epsilon.n_max", a.epsilon.n_max, f">= n_min ({a.epsilon.n_min})")
     if map is not None:
         cost = getattr(map, "diagonal_cost", "1")
         if cost not in ("1", "sqrt2"):
             bad("map.diagonal_cost", cost, "one of 1, sqrt2")
-        _check_map_ranges(map, bad)
+        kind = map.get("kind") if hasattr(map, "get") else getattr(map, "kind", None)
+        if kind is not None and kind not in ("maze", "rooms", "random"):
+            bad("map.kind", kind, "one of maze, rooms, random")
     if convergence is not None:
-        if convergence.patience < 1:
-            bad("convergence.patience", convergence.patience, ">= 1")
         criterion = getattr(convergence, "criterion", "length")
         if criterion not in ("length", "identical", "optimal"):
             bad("convergence.criterion", criterion, "one of length, identical, optimal")
@@ -112,28 +91,6 @@ def check_switches(algo: Any, bad: Any) -> None:
         clash = [x for x in sw.excludes if x in on]
         if clash:
             bad(sw.gate_key, sw.on, f"used without {', '.join(clash)}")
-
-
-def _check_map_ranges(m: Any, bad: Any) -> None:
-    """The ranges of MapConfig's generator and perturbation keys (None: not used)."""
-    get = m.get if hasattr(m, "get") else (lambda k, d=None: getattr(m, k, d))
-    kind = get("kind")
-    if kind is not None and kind not in ("maze", "rooms", "random"):
-        bad("map.kind", kind, "one of maze, rooms, random")
-    lows = {"map.size": (get("size"), 4), "map.seed": (get("seed"), 0), "map.room": (get("room"), 1)}
-    perturb = get("perturb")
-    if perturb is not None:
-        lows.update({"map.perturb.seed": (perturb.seed, 0), "map.perturb.cells": (perturb.cells, 1)})
-    for key, (value, low) in lows.items():
-        if value is not None and value < low:
-            bad(key, value, f">= {low}")
-    if get("pair") is not None and not 0 <= get("pair") <= 4:
-        bad("map.pair", get("pair"), "in 0..4")
-    if get("corridor") is not None and get("corridor") not in (1, 2):
-        bad("map.corridor", get("corridor"), "1 or 2")
-    if get("density") is not None and not 0.0 <= get("density") <= 0.5:
-        bad("map.density", get("density"), "in [0, 0.5]")
-
 
 
 @functools.lru_cache(maxsize=1)

@@ -13,19 +13,19 @@ from qpp.config.algorithm import AlgorithmConfig
 @dataclass
 class RandomMapConfig:
     size: int = 16
-    """Side of the square map."""
+    """Side of the square map; in [2, 1024]."""
     density: float = 0.2
-    """Fraction of blocked cells."""
+    """Fraction of blocked cells; in [0, 0.5]."""
     seed: int = 0
-    """Seed of the obstacle draw (independent of the run seed)."""
+    """Seed of the obstacle draw (independent of the run seed); in [0, 2**63 - 1]."""
 
 
 @dataclass
 class PerturbConfig:
     seed: int = 0
-    """Seed of the cell draw (qpp.maps.perturb; independent of the run seed)."""
+    """Seed of the cell draw (qpp.maps.perturb; independent of the run seed); in [0, 2**63 - 1]."""
     cells: int = 2
-    """Cells flipped (blocked <-> free; never start or goal), redrawn until the optimal path changes."""
+    """Cells flipped (blocked <-> free; never start or goal), redrawn until the optimal path changes; in [1, 1000]."""
 
 
 @dataclass
@@ -49,11 +49,11 @@ class MapConfig:
     scen: Optional[str] = None
     """Moving AI .scen file giving start, goal and optimal length."""
     scen_index: Optional[int] = None
-    """Scenario line of `scen`, counted from 0."""
+    """Scenario line of `scen`, counted from 0; in [0, 10_000_000]."""
     scen_sample: Optional[int] = None
-    """Instead of scen_index: the k-th line of a fixed seeded sample of the scenario file (qpp.maps.scenario_sample)."""
+    """Instead of scen_index: the k-th line of a fixed seeded sample of the scenario file (qpp.maps.scenario_sample); in [0, 10_000_000]."""
     moves: int = 4
-    """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting)."""
+    """4 (up, right, down, left) or 8 (adds diagonals, no corner cutting); in [4, 8]."""
     diagonal_cost: str = "1"
     """8 moves: '1' (Eq. 11's reward per move; scored against the fewest moves) or 'sqrt2' (move reward times the move's length; scored against the octile optimum). No effect with 4 moves."""
     random: Optional[RandomMapConfig] = None
@@ -63,15 +63,15 @@ class MapConfig:
     kind: Optional[str] = None
     """A generated map (map=generated): maze, rooms or random (instead of layout, file or random)."""
     size: Optional[int] = None
-    """Side of a generated map (>= 4; a maze or rooms map needs 2 corridors or rooms per side)."""
+    """Side of a generated map (a maze or rooms map needs 2 corridors or rooms per side); in [4, 1024]."""
     seed: Optional[int] = None
-    """Seed of a generated map (independent of the run seed)."""
+    """Seed of a generated map (independent of the run seed); in [0, 2**63 - 1]."""
     pair: Optional[int] = None
-    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.maps.generated.PAIR_RULE)."""
+    """Start-goal pair of a generated map, 0..4, drawn from Moving AI-like length buckets (qpp.maps.generated.PAIR_RULE); in [0, 4]."""
     corridor: Optional[int] = None
-    """Corridor width of a generated maze: 1 or 2."""
+    """Corridor width of a generated maze; in [1, 2]."""
     room: Optional[int] = None
-    """Side (free cells) of a generated rooms map's rooms, >= 1 (3 as in room-32-32-4)."""
+    """Side (free cells) of a generated rooms map's rooms (3 as in room-32-32-4); in [1, 1024]."""
     density: Optional[float] = None
     """Blocked fraction of a generated random map (exact to one cell), in [0, 0.5]."""
 
@@ -79,12 +79,12 @@ class MapConfig:
 @dataclass
 class TrainConfig:
     max_episodes: int = 2000
-    """Episodes before a run that has not converged stops (censored)."""
+    """Episodes before a run that has not converged stops (censored); in [1, 1_000_000]."""
     max_steps: Optional[int] = None
-    """Steps before an episode is truncated; null means 10 x free cells."""
+    """Steps before an episode is truncated; null means 10 x free cells; in [1, 10_000_000]."""
     max_total_steps: Optional[int] = None
     """Budget of environment steps for the whole run (the episode that crosses it is the last); null: none.
-    A run stopped by the budget before converging is censored, like one that reaches max_episodes."""
+    A run stopped by the budget before converging is censored, like one that reaches max_episodes; in [1, 2**62]."""
 
 
 @dataclass
@@ -92,7 +92,7 @@ class ConvergenceConfig:
     criterion: str = "length"
     """Headline criterion (SPEC 2): 'length' (K goal-reaching greedy paths of equal length), 'identical' (the same path) or 'optimal' (oracle: the optimal length); all three are always reported."""
     patience: int = 10
-    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (SPEC 2)."""
+    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (SPEC 2); in [1, 1_000_000]."""
     stop: bool = True
     """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 
@@ -125,7 +125,7 @@ class Config:
     """The primary config composed by `conf/config.yaml`."""
 
     seed: int = 0
-    """Seed of the run's own np.random.Generator."""
+    """Seed of the run's own np.random.Generator; in [0, 2**63 - 1]."""
     algorithm: AlgorithmConfig = field(default_factory=AlgorithmConfig)
     map: MapConfig = field(default_factory=MapConfig)
     train: TrainConfig = field(default_factory=TrainConfig)

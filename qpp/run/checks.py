@@ -20,9 +20,34 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from qpp.config import ConfigError, check_finite, check_keys, check_ranges
+from qpp.config.bounds import BOUNDS, check_bound
 from qpp.console import error_text
 from qpp.errors import QppError
 from qpp.maps import Grid, load_map
+
+
+class DivergedError(QppError, ArithmeticError):
+    """A run's Q table turned NaN or infinite during training: the run ends FAILED with this line as its reason
+    (exit status 1: the config passed every check, the learning diverged)."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, run_id: str | None = None):
+        super().__init__(message)
+        self.run_id = run_id
+
+
+def check_q_finite(q_table: Any, phase: str = "") -> None:
+    """DivergedError naming how many of the Q table's values are NaN or infinite, if any."""
+    import numpy as np
+
+    q = np.asarray(q_table, dtype=float)
+    bad = ~np.isfinite(q)
+    if bad.any():
+        where = f" of the {phase}" if phase else ""
+        raise DivergedError(f"the Q table{where} turned non-finite during training ({int(np.isnan(q).sum())} NaN, "
+                            f"{int(np.isinf(q).sum())} infinite of {q.size} values): the rewards, gains or discount "
+                            "make the values diverge")
 
 
 class OutputError(QppError, RuntimeError):
@@ -62,9 +87,7 @@ def check_values(cfg: DictConfig) -> None:
         check_finite({k: OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v
                       for k, v in ((k, cfg[k]) for k in cfg if k not in ("hydra", "tracking"))})
         check_ranges(cfg.algorithm, cfg.train, cfg.convergence, cfg.map, cfg.tracking)
-        seed = cfg.seed
-        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            raise ConfigError(f"config key seed={seed!r}: must be an integer in [0, 2**63)")
+        check_bound("seed", cfg.seed, BOUNDS["seed"], ConfigError)
     except OmegaConfBaseException as e:
         raise ConfigError(error_text(e)) from None
 

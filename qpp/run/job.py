@@ -22,7 +22,7 @@ from qpp.tracking import lease
 from qpp.console import say
 from qpp.run.artifacts import (EPISODES_FILE, command_text, draws_figures, episodes_csv, logged_series,
                                save_figures, write_episodes_csv, write_summary_json)
-from qpp.run.checks import check_writable, local_folder, writing
+from qpp.run.checks import check_q_finite, check_writable, local_folder, writing
 from qpp.run.lifecycle import TrackedRun, claim_run, held_key, tracked_run
 from qpp.run.plan import RunPlan, open_experiment, prepare, run_description
 from qpp.tracking import schema as S
@@ -135,12 +135,14 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
             source = train(cfg.algorithm, plan.source, seed, cfg.train, conv, progress=update)
         finally:
             close()
+        check_q_finite(source.q_table, "source phase")
     update, close = episode_bar(plan.run_name, int(cfg.train.max_episodes), show, position)
     try:
         result = train(cfg.algorithm, plan.grid, seed, cfg.train, cfg.convergence,
                        init_q=source.q_table if source is not None else None, progress=update)
     finally:
         close()
+    check_q_finite(result.q_table)  # a diverged run ends FAILED with the reason, never FINISHED with NaN values
 
     all_series = cfg.tracking.get("series", "charted") == "all"
     metrics = dict(result.summary())

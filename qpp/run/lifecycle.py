@@ -22,7 +22,7 @@ from typing import Any
 from qpp import tracking
 from qpp.console import error_text
 from qpp.run.artifacts import write_summary_json, write_summary_quietly
-from qpp.run.checks import OutputError, writing
+from qpp.run.checks import DivergedError, OutputError, writing
 from qpp.tracking import lease
 from qpp.tracking import schema as S
 
@@ -157,8 +157,8 @@ def tracked_run(client: Any, run: Any, out: Path | None, outcome: dict[str, Any]
         error = f"{type(e).__name__}: {error_text(e)}"
         end_run(client, run_id, "FAILED", error)
         write_summary_quietly(out, {**outcome, "status": "FAILED", "error": error})
-        if isinstance(e, OutputError):
-            raise OutputError(f"{e} (MLflow run {run_id} marked FAILED)", run_id=run_id) from e
+        if isinstance(e, (OutputError, DivergedError)):
+            raise type(e)(f"{e} (MLflow run {run_id} marked FAILED)", run_id=run_id) from e
         raise
     finally:
         if isinstance(watch, lease.ParentWatch):

@@ -22,7 +22,7 @@ from qpp.console import error_text, say
 from qpp.errors import QppError
 from qpp.run import check_artifact_root, check_writable, open_experiment, prepare, progress_enabled, warm_kernels
 from qpp.sweep.markers import count_outcomes, marker_dir, read_markers
-from qpp.sweep.overrides import check_maps_dir, check_sweep_names, count_jobs
+from qpp.sweep.overrides import check_launcher, check_maps_dir, check_sweep_names, check_sweep_size, count_jobs
 from qpp.sweep.progress import SWEEP
 
 log = logging.getLogger("qpp.train")
@@ -55,6 +55,8 @@ class SweepCallback(Callback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = SWEEP.folder = Path(str(config.hydra.sweep.dir)).absolute()
         try:
+            check_sweep_size(config)  # before the sweeper lists every job
+            check_launcher(config)
             check_sweep_names(config)  # before any folder is made of them
             check_maps_dir(config, multirun=True)
             target = _target(config)

@@ -7,6 +7,7 @@ public override parser (`hydra.core.override_parser`).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from qpp.config import ConfigError
+from qpp.config.bounds import MAX_JOBS, MAX_WORKERS
 from qpp.run.checks import NAME_KEYS, check_name, check_names
 
 MAPS_DIR_KEPT = ("map.moves", "map.diagonal_cost", "map.scen_sample")
@@ -46,6 +48,47 @@ def count_jobs(config: DictConfig) -> int | None:
         return math.prod(sizes.values())
     except Exception:  # noqa: BLE001 - a progress total is a nicety
         return None
+
+
+def _sweep_size(override: Any) -> int:
+    """How many values a parsed override sweeps over, counted without listing a range."""
+    if not override.is_sweep_override():
+        return 1
+    value = override.value()
+    if type(value).__name__ == "RangeSweep":
+        step = value.step or 1
+        return max(0, math.ceil((value.stop - value.start) / step))
+    return len(list(override.sweep_string_iterator()))
+
+
+def check_sweep_size(config: DictConfig) -> None:
+    """ConfigError (one line) for a sweep of more than `MAX_JOBS` jobs (its config's params and the command line;
+    ranges counted, not listed), before the sweeper lists them."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(_arguments(config))
+    except Exception:  # noqa: BLE001 - Hydra reports a bad override itself
+        return
+    sizes = {o.get_key_element(): _sweep_size(o) for o in parsed}
+    total = math.prod(sizes.values())
+    if total > MAX_JOBS:
+        biggest = max(sizes, key=lambda k: sizes[k])
+        raise ConfigError(f"the sweep has {total:_} jobs ({biggest}: {sizes[biggest]:_} values): at most "
+                          f"{MAX_JOBS:_} (split it into several sweeps)")
+
+
+def check_launcher(config: DictConfig) -> None:
+    """ConfigError for a joblib launcher's ``hydra.launcher.n_jobs`` that joblib cannot start workers with: 0, not
+    an integer, beyond `MAX_WORKERS`, or below -(cores)."""
+    launcher = config.hydra.get("launcher") or {}
+    if "n_jobs" not in launcher:
+        return
+    n = launcher.get("n_jobs")
+    cores = os.cpu_count() or 1
+    if isinstance(n, bool) or not isinstance(n, int) or n == 0 or not -cores <= n <= MAX_WORKERS:
+        raise ConfigError(f"config key hydra.launcher.n_jobs={n!r}: must be an integer in [1, {MAX_WORKERS}] "
+                          f"(workers), or in [-{cores}, -1] (all {cores} cores but |n| - 1)")
 
 
 def check_sweep_names(config: DictConfig) -> None:
