@@ -31,8 +31,7 @@ What a run logs (the MLflow schema; the report stage reads exactly this):
 
 * tags ``qpp.preset`` (algorithm.name), ``qpp.map``, ``qpp.experiment`` (experiment config name or
   ``none``), ``qpp.seed``, ``qpp.variant`` (`qpp.variant.variant_id`: the config but the seed, and the maps'
-  contents),
-  ``qpp.variant_label`` (`qpp.variant_label.readable_label`: ``q``, ``q[alpha=0.25]``),
+  contents), ``qpp.variant_label`` (`qpp.variant_label.readable_label`: ``q``, ``q[alpha=0.25]``),
   ``qpp.overrides`` (the job's overrides that its experiment does not declare, as typed), ``qpp.git_commit`` (``<sha>[-dirty]`` or ``unknown``), ``qpp.run_key``,
   ``qpp.version``, ``qpp.output_dir``, ``qpp.map_digest`` (the map's contents, `qpp.maps.Grid.digest`),
   ``qpp.source_map`` and ``qpp.source_map_digest`` (transfer only), ``qpp.error`` (FAILED/KILLED
@@ -88,10 +87,10 @@ def cli() -> int:
     (`qpp.sweep.LAUNCHER_LOGGERS`). Exit status: 0 on success (a multirun: every job FINISHED or SKIPPED), 1
     when a multirun job failed (or a single run raised), 2 for a user mistake (bad config, map, override or
     tracking store; an output, sweep or artifact folder that is read-only or full), 130 on Ctrl-C, 143 on
-    SIGTERM during a run.
+    SIGTERM, 129 on SIGHUP.
     """
     from qpp import sweep
-    from qpp.run import command_argv
+    from qpp.run import command_argv, sigterm_as_interrupt
 
     shell.take_credentials()
     os.environ.setdefault("QPP_ARGV", shlex.join(command_argv()))
@@ -99,8 +98,9 @@ def cli() -> int:
     logging.raiseExceptions = False  # a log file on a full disk: no "--- Logging error ---" tracebacks
     sweep.SWEEP.reset()
     shell.register_configs()
-    return shell.run(main, hydra_message=shell.hydra_message, interrupted=sweep.interrupted,
-                     os_error=sweep.folder_error, status=sweep.exit_status, cleanup=sweep.SWEEP.stop)
+    with sigterm_as_interrupt():  # SIGTERM and SIGHUP stop a sweep as Ctrl-C does: its runs end KILLED
+        return shell.run(main, hydra_message=shell.hydra_message, interrupted=sweep.interrupted,
+                         os_error=sweep.folder_error, status=sweep.exit_status, cleanup=sweep.SWEEP.stop)
 
 
 if __name__ == "__main__":

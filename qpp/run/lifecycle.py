@@ -2,7 +2,7 @@
 
 `held_key` holds the run key (one job per key at a time, `qpp.tracking.lease`); `claim_run` finds a FINISHED run of
 the key (the job is then skipped) or creates the run; `tracked_run` is the context manager around the run's
-body: SIGTERM raises `Terminated` (an interrupt, like Ctrl-C), a launching process that dies ends the run
+body: SIGTERM and SIGHUP raise `Terminated` (an interrupt, like Ctrl-C), a launching process that dies ends the run
 KILLED (`watch_parent`), and on the way out the run ends FINISHED (its ``summary.json`` written first),
 FAILED (tag ``qpp.error``) or KILLED.
 """
@@ -29,25 +29,40 @@ from qpp.tracking import schema as S
 log = logging.getLogger("qpp.train")
 
 
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+"""Signals that stop a run like Ctrl-C does (a scheduler's or `kill`'s SIGTERM, a closed terminal's SIGHUP)."""
+
+
 class Terminated(KeyboardInterrupt):
-    """SIGTERM during a run (a scheduler or `kill`): handled like Ctrl-C, the run ends KILLED."""
+    """SIGTERM or SIGHUP during a run (a scheduler, `kill`, a closed terminal): handled like Ctrl-C, the run ends
+    KILLED. `signum` is the signal's number."""
+
+    def __init__(self, message: str = "", signum: int = signal.SIGTERM):
+        super().__init__(message)
+        self.signum = int(signum)
+
+    @property
+    def name(self) -> str:
+        """The signal's name (``SIGTERM``)."""
+        return signal.Signals(self.signum).name
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated(f"signal {signum}", signum)
 
 
 @contextmanager
 def sigterm_as_interrupt() -> Iterator[None]:
-    """Within the block SIGTERM raises `Terminated` (main thread only; elsewhere nothing changes)."""
+    """Within the block SIGTERM and SIGHUP raise `Terminated` (main thread only; elsewhere nothing changes)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-
-    def handler(signum: int, frame: Any) -> None:
-        raise Terminated(f"signal {signum}")
-
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous = {s: signal.signal(s, _raise_terminated) for s in STOP_SIGNALS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def interrupt_behind(e: BaseException) -> KeyboardInterrupt | None:
@@ -146,7 +161,7 @@ def tracked_run(client: Any, run: Any, out: Path | None, outcome: dict[str, Any]
     except BaseException as e:
         interrupt = interrupt_behind(e)
         if interrupt is not None:
-            reason = f"interrupted ({'SIGTERM' if isinstance(interrupt, Terminated) else 'KeyboardInterrupt'})"
+            reason = f"interrupted ({interrupt.name if isinstance(interrupt, Terminated) else 'KeyboardInterrupt'})"
             if getattr(watch, "gone", False):
                 reason = "interrupted (the launching process died)"
             end_run(client, run_id, "KILLED", reason)

@@ -56,10 +56,13 @@ def sweep_job(cfg: DictConfig) -> dict[str, Any]:
     num, sweep_dir = hc.job.num, hc.sweep.dir
     show = progress_enabled() and in_process  # parallel workers: the sweep line only
     quiet_job_lines()
+    if not in_process:
+        lease.watch_launcher(launcher)  # between jobs: an orphaned worker exits at once
     try:
-        outcome = run_job(cfg, output_dir=hc.runtime.output_dir, overrides=overrides, show_progress=show,
-                          progress_position=1, watch_parent=not in_process,
-                          declared=variant.declared_values(hc.sweeper.get("params")), checked=checked)
+        with lease.job_running():
+            outcome = run_job(cfg, output_dir=hc.runtime.output_dir, overrides=overrides, show_progress=show,
+                              progress_position=1, watch_parent=not in_process,
+                              declared=variant.declared_values(hc.sweeper.get("params")), checked=checked)
     except QppError as e:
         # refused before any run (INVALID), or a folder found full during the run (its run ended FAILED)
         outcome = {"status": "FAILED" if getattr(e, "run_id", None) else "INVALID", "error": error_text(e)}
@@ -77,7 +80,7 @@ def sweep_job(cfg: DictConfig) -> dict[str, Any]:
         # the launching process died after this job's run ended (its watch ends only a run it sees running): no
         # one will send this worker another job, so it exits now rather than idle until the pool's timeout
         log.error("the launching process %d is gone: this worker exits", launcher)
-        os._exit(70)
+        os._exit(lease.EXIT_ORPHANED)
     return outcome
 
 
@@ -96,12 +99,13 @@ def log_outcome(outcome: dict[str, Any]) -> None:
 
 
 def interrupted(e: KeyboardInterrupt) -> int:
-    """Ctrl-C or SIGTERM of the command: the interrupted sweep's runs end KILLED; one line; 130 or 143."""
+    """Ctrl-C, SIGTERM or SIGHUP of the command: the interrupted sweep's runs end KILLED; one line; 128 + the
+    signal's number (130, 143, 129)."""
     SWEEP.stop()
     if SWEEP.config is not None:
         reap_sweep(SWEEP.config)
-    say(f"error: interrupted ({'SIGTERM' if isinstance(e, Terminated) else 'Ctrl-C'})")
-    return 143 if isinstance(e, Terminated) else 130
+    say(f"error: interrupted ({e.name if isinstance(e, Terminated) else 'Ctrl-C'})")
+    return 128 + e.signum if isinstance(e, Terminated) else 130
 
 
 def folder_error(e: OSError) -> int | None:

@@ -15,8 +15,8 @@ A run resolves its destination once, ``t = target(cfg)``, and opens its experime
 module                 concern
 =====================  ======================================================================================
 ``environment``        `configure_environment`: the one place MLflow's environment defaults are set
-``uri``                `resolve_uri` (symlinks followed), `check_server`, `scrub` and `take_credentials` (no
-                       password in any text)
+``uri``                `resolve_uri` (symlinks followed), `check_server`, `scrub`, `take_credentials` (no password
+                       in any text or file)
 ``store``              `client`, `check_store`: every SQLite file checked once before MLflow opens it
 ``storefile``          what a file at a store's path is: created whole, refused unless a whole store
 ``locks``              the creation lock and file identity (resolved path, inode), `retry_busy`
@@ -24,6 +24,9 @@ module                 concern
 ``identity``           `run_key`, `flatten_params`, `git_commit`, `find_runs`
 ``log``                `log_params`, `metric_rows`, `series_rows`, `log_rows`
 ``lease``              run ownership: one job per run key, stale RUNNING runs
+``processes``          a run's owner (its tags) and whether it is provably gone
+``watch``              a job's threads: heartbeat, the watch on the launching process (a worker never outlives it)
+``slurm``              what SLURM says of a run's owner
 ``schema``             every tag, series, metric and artifact name a run writes
 ``_mlflow``,           every use of MLflow's internals (behind a client; a store's schema and what sqlite3 reads of
 ``_mlflow_sqlite``     its file), each with its fallback
