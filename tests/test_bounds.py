@@ -7,6 +7,8 @@ import ast
 import dataclasses
 import inspect
 import math
+import os
+import re
 import subprocess
 import sys
 import typing
@@ -88,8 +90,6 @@ def test_each_bound_takes_its_ends_and_refuses_beyond_them(key):
         check_bound(key, b.lo - 1 if integer else (b.lo if b.open_lo else b.lo - 1.0), b, ConfigError)
 
 
-import re  # noqa: E402
-
 
 def test_a_bound_refuses_nan_floats_for_integers_and_booleans():
     b = Bound(1, 10)
@@ -134,17 +134,23 @@ def test_sweep_size_workers_and_values_are_one_line_exit_2_before_any_work(tmp_p
     assert "Traceback" not in proc.stderr and not (tmp_path / "s.db").exists()
 
 
-@pytest.mark.parametrize("value,needle", [("nan", "must be an integer in [1, 100_000]"),
-                                          ("-1", "must be in [1, 100_000]"),
-                                          ("1000000000000", "must be in [1, 100_000]")])
-def test_a_bootstrap_outside_its_bound_is_one_line_exit_2(tmp_path, value, needle):
-    proc = subprocess.run([sys.executable, "-m", "pipelines.report", f"report.bootstrap={value}",
+def test_a_bootstrap_outside_its_bound_is_one_line_exit_2(tmp_path):
+    """python -m pipelines.report report.bootstrap=nan: one line naming the key, exit 2, no report."""
+    proc = subprocess.run([sys.executable, "-m", "pipelines.report", "report.bootstrap=nan",
                            f"tracking.uri=sqlite:///{tmp_path}/none.db"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=600, env={**__import__("os").environ, "MLFLOW_DISABLE_TELEMETRY": "true"})
+                          timeout=600, env={**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"})
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error: ")]
-    assert proc.returncode == 2 and len(errors) == 1 and f"report.bootstrap={value}" in errors[0].replace(
-        "nan", "nan") and needle in errors[0], proc.stderr[-3000:]
-    assert not list((tmp_path / "outputs").rglob("REPORT.md")) if (tmp_path / "outputs").exists() else True
+    assert proc.returncode == 2 and len(errors) == 1, proc.stderr[-3000:]
+    assert "report.bootstrap=nan: must be an integer in [1, 100_000]" in errors[0]
+    assert not list(tmp_path.rglob("REPORT.md"))
+
+
+@pytest.mark.parametrize("value,needle", [(-1, "must be in [1, 100_000]"), (10**12, "must be in [1, 100_000]"),
+                                          (1e12, "must be an integer in [1, 100_000]")])
+def test_negative_or_huge_bootstraps_are_refused(value, needle):
+    """-1 would drop every interval silently, 1e12 exhaust memory: refused naming the key."""
+    with pytest.raises(ConfigError, match=re.escape(f"config key report.bootstrap={value!r}: {needle}")):
+        check_bounds({"report": {"bootstrap": value, "seed": 0}}, REPORT_BOUNDS, ConfigError)
 
 
 def test_check_bounds_skips_unset_keys_and_walks_nested_mappings():
