@@ -23,7 +23,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from qpp.config.bounds import MAX_EPISODES, MAX_SIDE, REWARD, number_text
+from qpp.limits import MAX_EPISODES, MAX_SIDE, REWARD, number_text
 
 __all__ = ["CLASSES", "GEOMETRY", "Ladder", "NONE", "ORACLE", "Range", "SWITCHES", "Switch", "added_params", "by_letter",
            "information_class", "ladder", "leave_one_out", "run_keys", "switches_on", "warmup_overrides"]

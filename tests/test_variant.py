@@ -66,9 +66,15 @@ def test_sweep_warning_names_the_keys_and_says_where_else_to_write():
 
 def test_declared_variants_are_the_experiments_sweep_composed():
     found = variant.declared_variants("table1", str(compose_config.__globals__["CONF_DIR"]))
-    assert sorted(p["algorithm.name"] for p in found.values()) == ["q", "q_pathnum"]
+    # each declared variant under its id with today's maps' contents and its id without (runs of unknown digest)
+    assert sorted(p["algorithm.name"] for p in found.values()) == ["q", "q", "q_pathnum", "q_pathnum"]
     q = next(p for p in found.values() if p["algorithm.name"] == "q")
     assert variant.variant_id(q) == variant.variant_id(_params("experiment=table1", "algorithm=q", "seed=5"))
+    cfg = compose_config(["experiment=table1", "algorithm=q"])
+    from omegaconf import OmegaConf
+
+    today = variant.config_maps_digest(OmegaConf.to_container(cfg, resolve=True))
+    assert today and variant.variant_id(q, today) in found and variant.variant_id(q) in found
     assert variant.declared_variants("no_such_experiment", str(compose_config.__globals__["CONF_DIR"])) is None
 
 
