@@ -144,6 +144,7 @@ def test_the_tuned_preset_composes_as_the_best_trials_values(tuned_twice, tmp_pa
         algo = compose("config", overrides=["algorithm=tuned_q"]).algorithm
     assert algo.name == "tuned_q" and (repr(algo.alpha), repr(algo.epsilon.initial)) == best[1:3]
     text = (root / "a" / "out" / "tuned_q.yaml").read_text()
+    assert text.startswith("# q tuned: the best of 3 Optuna trials on empty-8-8 (docs/fair-comparisons.md).\n")
     assert "# Tuned q: written by `python -m pipelines.tune --presets q`" in text and f"trial {best[0]}," in text
 
 

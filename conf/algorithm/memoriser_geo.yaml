@@ -1,3 +1,4 @@
+# Control, not a method: the one-step memoriser, oracle-informed (the geodesic reward, gamma 0, alpha 1).
 # Control, not a method (docs/fair-comparisons.md): the one-step memoriser, ORACLE-INFORMED (information class
 # oracle). q with the geodesic reward of R, -k_d times the planner's cost-to-go d(s', goal) (the distance field,
 # computed before episode 1), gamma 0 (Eq. 10 with C_gamma = k_gamma = 0: no bootstrapping) and alpha 1, so that

@@ -41,7 +41,8 @@ def preset_text(protocol: Protocol, trials: list[Trial], max_episodes: int) -> s
               f"run counted as {protocol.penalty:g} x {max_episodes} = {protocol.penalty * max_episodes:g}. Best: "
               f"trial {best.number}, objective {best.objective:.4g} (the preset's own values: {own.objective:.4g}); "
               f"MLflow experiment {protocol.experiment}.")
-    lines = [f"# {line}" for line in textwrap.wrap(header, 114)]
+    lines = [f"# {protocol.preset} tuned: the best of {protocol.trials} Optuna trials on {protocol.map} "
+             "(docs/fair-comparisons.md).", *(f"# {line}" for line in textwrap.wrap(header, 114))]
     lines += ["defaults:", f"  - {protocol.preset}", "  - _self_", f"name: tuned_{protocol.preset}"]
     nested: dict[str, dict[str, Any]] = {}
     for key in sorted(best.values):
