@@ -1,14 +1,16 @@
 """Report time on a large store: build a store of synthetic runs of Tables 1-4 through the real logging path,
 then time ``python -m pipelines.report`` on it.
 
-    python benchmarks/report.py [--runs 5000] [--store DIR] [--workers 2] [--real N]
+    python benchmarks/report.py [--runs 5000] [--store DIR] [--workers 2] [--real N] [--against CHECKOUT]
 
 Each synthetic run goes through the run's own body (`qpp.run.train_and_log`: params, config, the metric series
 and summary in one insert, episodes.csv.gz, q_table.npy) with `qpp.learn.train` replaced by a stand-in: the
 real result of seed 0 of the same preset and map (trained once per worker), its episode count and steps
 jittered by the run's seed. So the store holds what real runs log, row for row, without hours of training.
 The store is kept in DIR (default: a folder under the system's temporary folder) and reused when it already
-holds the runs; target (issue 17): the report in under 30 s for 5,000 runs.
+holds the runs; target: the report in under 30 s for 5,000 runs. ``--against CHECKOUT`` times the report of
+another checkout of qpp (e.g. an older commit: ``git worktree add /tmp/old COMMIT``) on the same store, the two
+alternating `--repeat` times, and prints the ratio of the medians.
 
 On a loaded machine the real path logs ~1 run a second; ``--real N`` logs only N runs that way (or uses the N
 FINISHED runs DIR already holds) and makes up the rest by copying those runs' rows in the database (`replicate`:
@@ -22,6 +24,7 @@ import dataclasses
 import multiprocessing
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -154,6 +157,8 @@ def main() -> None:
     parser.add_argument("--store", type=Path, default=Path(tempfile.gettempdir()) / "qpp-report-bench")
     parser.add_argument("--workers", type=int, default=2, help="processes building the store")
     parser.add_argument("--real", type=int, default=None, help="runs logged through the real path (default: all)")
+    parser.add_argument("--against", type=Path, default=None, help="another checkout whose report is timed beside")
+    parser.add_argument("--repeat", type=int, default=1, help="timings of each report (alternating with --against)")
     args = parser.parse_args()
     db = args.store.absolute() / "mlflow.db"
     uri = f"sqlite:///{db}"
@@ -177,18 +182,32 @@ def main() -> None:
         replicate(db, args.runs)
         print(f"{real} runs logged through the real path, copied up to {_count(db)}", flush=True)
     size = db.stat().st_size + sum(p.stat().st_size for p in (db.parent / "mlartifacts").rglob("*") if p.is_file())
-    out = args.store.absolute() / "report"
-    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true"}
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "pipelines.report", f"tracking.uri={uri}", f"report.out={out}"],
-                          cwd=ROOT, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise SystemExit(f"error: the report failed: {proc.stderr[-2000:]}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python {platform.python_version()}")
     print(f"store: {_count(db)} FINISHED runs of {', '.join(TABLES)}, {size / 2**20:.0f} MB "
           f"({size / _count(db) / 1024:.0f} KB a run) at {db}")
-    print(f"report: {wall:.1f} s wall (target < 30 s for 5,000 runs); {proc.stderr.strip().splitlines()[-1]}")
+    walls: dict[str, list[float]] = {"this checkout": [], "against": []}
+    for _ in range(max(1, args.repeat)):
+        walls["this checkout"].append(_time_report(ROOT, uri, args.store.absolute() / "report"))
+        if args.against is not None:
+            walls["against"].append(_time_report(args.against.absolute(), uri, args.store.absolute() / "report-against"))
+    mine = statistics.median(walls["this checkout"])
+    print(f"report: {mine:.1f} s wall, median of {len(walls['this checkout'])} (target < 30 s for 5,000 runs)")
+    if args.against is not None:
+        theirs = statistics.median(walls["against"])
+        print(f"report of {args.against}: {theirs:.1f} s wall, median of {len(walls['against'])}; this checkout / "
+              f"that one: {mine / theirs:.2f}x")
+
+
+def _time_report(checkout: Path, uri: str, out: Path) -> float:
+    """Wall seconds of ``python -m pipelines.report`` run in `checkout` (its own qpp and conf/) into `out`."""
+    env = {**os.environ, "MLFLOW_DISABLE_TELEMETRY": "true", "PYTHONPATH": str(checkout)}
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pipelines.report", f"tracking.uri={uri}", f"report.out={out}",
+                           "report.force=true"], cwd=checkout, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"error: the report of {checkout} failed: {proc.stderr[-2000:]}")
+    return wall
 
 
 if __name__ == "__main__":

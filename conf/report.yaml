@@ -2,16 +2,17 @@
 #   python -m pipelines.report report.experiments=[table1,table2] report.out=DIR tracking.uri=sqlite:////abs/mlflow.db
 # Reads the runs from the MLflow store and writes <out>/REPORT.md, <out>/figures/*.png and <out>/tables/*.csv
 # (<out> is replaced atomically; only a new or empty folder or a previous report's, never '.').
+# Its sections are the comparisons listed below (conf/report/comparisons/, docs/comparisons.md), in this order;
+# an experiment none of them names gets the default comparison against report.baseline.
 defaults:
+  - report_schema       # the typed schema (qpp/config/report.py)
   - tracking: sqlite    # where the runs are: the embedded SQLite store (default), or server
+  - report/comparisons: [maps, table1, table2, table3, table4, criteria, table4_family, readings, ablation,
+                         baselines, movingai, scaling, design_breaks, beyond, generalisation]
   - _self_
 
-report:
-  experiments: null     # experiments to report, e.g. [table1,table2]; null: every experiment found in the store
-  out: null             # output folder; null: outputs/report/<time>/ (printed). reports/ only with report.out=reports
-  force: false          # replace a report that has sections this one would lose (e.g. a partial store over reports/)
-  bootstrap: 10000      # bootstrap resamples of every 95% interval; in [1, 100_000] (qpp.config.bounds.REPORT_BOUNDS)
-  seed: 0               # seed of the bootstrap draws; in [0, 2**63 - 1]
+# report.experiments, out, force, bootstrap (10000, in [1, 100_000]), seed (0) and baseline: the schema's defaults
+# (qpp/config/report.py); `python -m pipelines.report --cfg job` shows them.
 
 hydra:
   job:

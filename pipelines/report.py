@@ -4,6 +4,11 @@
     python -m pipelines.report report.out=reports   # replaces the committed reports/ (make reproduce, make report)
     python -m pipelines.report report.experiments=[table1,table2] report.out=/tmp/rep tracking.uri=sqlite:////abs/mlflow.db
 
+The comparisons are declared in conf/report/comparisons/ (docs/comparisons.md), listed in conf/report.yaml and
+composed here by Hydra; an experiment that none names gets the default comparison against ``report.baseline``:
+
+    python -m pipelines.report report.experiments=[table1_alpha] report.baseline=q_pathnum
+
 ``report.out`` must be a folder the report owns (new, empty, or a previous report's); a report that would lose
 sections of the one it replaces is refused unless ``report.force=true``.
 
@@ -44,6 +49,7 @@ def main(cfg: DictConfig) -> None:
     from qpp.console import say
     from qpp.errors import QppError
     from qpp.report import ReportError, build_report
+    from qpp.report.compare import declared
 
     hc = HydraConfig.get()
     command = tracking.scrub(shlex.join(["python", "-m", "pipelines.report", *hc.overrides.task]))
@@ -55,7 +61,7 @@ def main(cfg: DictConfig) -> None:
         uri = tracking.resolve_uri(cfg.tracking.get("uri"))
         report = build_report(uri, out, experiments=_experiments(r.get("experiments")), bootstrap=int(r.bootstrap),
                               seed=int(r.seed), command=command, force=bool(r.get("force", False)), owned=fresh,
-                              conf_dir=shell.conf_dir())
+                              conf_dir=shell.conf_dir(), comparisons=declared(r), baseline=r.get("baseline"))
     except (ReportError, QppError) as e:
         if fresh:
             shutil.rmtree(out, ignore_errors=True)  # no half-made report folder
@@ -68,7 +74,10 @@ def main(cfg: DictConfig) -> None:
 
 def cli() -> int:
     """``python -m pipelines.report``: Hydra's main, with user mistakes as one line and exit status 2."""
+    from qpp.config import register_configs
+
     shell.take_credentials()
+    register_configs()  # the report's schema (qpp.config.report), which conf/report.yaml composes
     return shell.run(main, hydra_message=shell.plain_hydra_message)
 
 

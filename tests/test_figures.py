@@ -64,7 +64,7 @@ def test_steps_curve_is_cut_below_five_runs_and_counts_the_runs_still_training()
     (count,) = twin.lines
     assert count.get_ydata().max() == 6 and count.get_ydata().min() == 1
     labels = ax.get_legend().get_texts()
-    assert any(t.get_text() == "q: runs still training (of 6)" for t in labels)
+    assert any(t.get_text() == "q: runs not yet converged (of 6)" for t in labels)
 
 
 def test_scaling_draws_censored_runs_hollow_at_their_cap_and_share_set_is_log():

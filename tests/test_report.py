@@ -288,8 +288,8 @@ def test_transfer_table_shows_the_env1_phase_as_context(filled):
 
 
 def test_failed_and_running_runs_are_excluded_and_counted_in_the_header(filled):
-    """The FAILED and the RUNNING run are counted in the header and left out of Table 1."""
-    header = md_tables(filled.text.split("## Headline")[0])[0]
+    """The FAILED and the RUNNING run are counted in the metadata and left out of Table 1."""
+    header = md_tables(section(filled.text, "## Where these numbers come from"))[0]
     row = row_of(header, "experiment", "table1")
     assert (row["used (FINISHED)"], row["FAILED"], row["RUNNING"], row["KILLED"]) == ("6", "1", "1", "0")
     details = md_tables(section(filled.text, "## Table 1:"))[1]
@@ -337,8 +337,10 @@ def test_the_report_marks_experiments_missing_from_the_store(filled):
 
 
 def test_header_names_the_command_commit_store_and_date(filled):
-    """The header states the command, the git commit, the tracking URI and the date."""
-    head = filled.text.split("## Headline")[0]
+    """The metadata (after the headline and the contents) state the command, the git commit, the tracking URI
+    and the date."""
+    head = section(filled.text, "## Where these numbers come from")
+    assert filled.text.index("## Headline") < filled.text.index("## Contents") < filled.text.index(head)
     assert f"- Command: `python -m pipelines.report tracking.uri={filled.uri}" in head
     assert re.search(r"- Code: commit `([0-9a-f]{40}(-dirty)?|unknown)`", head)
     assert f"- MLflow tracking URI: `{filled.uri}`" in head

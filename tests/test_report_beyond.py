@@ -109,8 +109,8 @@ def test_generalisation_section_pools_each_kind_and_compares_with_the_tuned_maps
     the held-out target is missed, and the comparison line sets 75 % held out (3 of 4) beside 100 % tuned."""
     report = build_report(generalisation_frame(), tmp_path / "r", bootstrap=50)
     text = section(report.path.read_text(), "## Generalisation: held-out maps")
-    tables = md_tables(text)
-    assert len(tables) == 2
+    tables = md_tables(text.split("### Across maps")[0])  # the problems' tables; the across-maps part follows
+    assert len(tables) == 2 and "### Across maps" in text
     maze = next(t for t in tables if row_of(t, "preset", "q")["mean episodes"] == "200.00")
     assert row_of(maze, "preset", "sspfq_geo")["converged"] == "1/2 converged; 1 censored at 500"
     assert "**maze, corridor 2 (4 moves)**" in text and "**random 30 % (8 moves)**" in text

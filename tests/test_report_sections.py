@@ -27,20 +27,26 @@ def _runs(name: str, **params: str) -> pd.DataFrame:
                           "preset": "sspfq", "seed": 0, **{f"params.{k}": v for k, v in params.items()}}])
 
 
-def test_every_section_module_has_one_entry_function_in_the_build_order():
-    """Each module of qpp/report/sections/ defines one public ``*_section`` function, and SECTIONS calls it."""
+def test_every_section_module_is_one_renderer_that_a_declaration_names():
+    """Each module of qpp/report/sections/ defines one public ``*_section`` renderer, registered in RENDERERS and
+    named by a comparison of conf/report/comparisons/; every module is under 300 lines."""
     import importlib
 
-    build = (REPORT / "build.py").read_text()
-    order = build[build.index("SECTIONS: list"):build.index("]\n", build.index("SECTIONS: list"))]
+    from qpp.report.compare import read_declarations
+    from qpp.report.sections import RENDERERS
+
+    named = {c.renderer for c in read_declarations(REPORT.parent.parent / "conf")}
     for path in sorted((REPORT / "sections").glob("*.py")):
         if path.stem == "__init__":
             continue
         module = importlib.import_module(f"qpp.report.sections.{path.stem}")
         entries = [n for n in module.__all__ if n.endswith("_section") or n == "ablation_effects"]
         assert len(entries) == 1, (path.stem, entries)
-        assert path.stem in SUBSECTIONS or f"{entries[0]}(" in order or f"{entries[0]}," in order, path.stem
-        assert len(path.read_text().splitlines()) <= 300, path.stem
+        if path.stem not in SUBSECTIONS:
+            name = next(k for k, fn in RENDERERS.items() if fn is getattr(module, entries[0]))
+            assert name in named, path.stem
+    for path in sorted(REPORT.rglob("*.py")):
+        assert len(path.read_text().splitlines()) <= 300, path
 
 
 def test_the_report_never_locates_the_apps_conf_and_sets_nothing_at_import():
@@ -71,8 +77,11 @@ def test_figure_one_draws_the_map_of_a_runs_config_artifact_without_a_q_table(tm
     cfg_path = tmp_path / "config.yaml"
     OmegaConf.save(compose_config(["map=env1"]), cfg_path)
     files = {"config.yaml": cfg_path}
-    ctx = SimpleNamespace(runs=_runs("env1"), store=SimpleNamespace(artifact=lambda run_id, name: files.get(name)))
-    section = maps_section(ctx)
+    from qpp.report.compare import Comparison
+
+    ctx = SimpleNamespace(runs=_runs("env1"), store=SimpleNamespace(artifact=lambda run_id, name: files.get(name)),
+                          unselected=lambda *args: None)
+    section = maps_section(ctx, Comparison(key="maps", title="Figure 1", experiments=("table2",)))
     assert "- env1: no readable q\\_table.npy artifact; the map from the config.yaml of sspfq seed 0 (table2), " \
            "without a learned path." in section.markdown
     assert "- env2: no run on this map in the store, and no run's config rebuilds the map; not drawn." \

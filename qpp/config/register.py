@@ -9,6 +9,7 @@ import secrets
 from omegaconf import OmegaConf
 
 from qpp.config.algorithm import AlgorithmConfig
+from qpp.config.report import ReportAppConfig
 from qpp.config.schema import Config, MapConfig
 
 
@@ -30,6 +31,7 @@ def register_configs() -> None:
 
     cs = ConfigStore.instance()
     cs.store(name="base_config", node=Config)
+    cs.store(name="report_schema", node=ReportAppConfig)
     cs.store(group="algorithm", name="algorithm_schema", node=AlgorithmConfig)
     cs.store(group="map", name="map_schema", node=MapConfig)
 

@@ -1,8 +1,10 @@
 """`build_report`: runs (an MLflow store or a runs frame) -> ``<out>/REPORT.md``, ``figures/``, ``tables/``.
 
-The pure function the CLI (`pipelines.report`) and the tests call. It reads the runs, builds every section
-(`SECTIONS`, the build order: each a function of the `Context`, one module of `qpp.report.sections` each), puts
-the header, the headline and the deviations around them (`qpp.report.page`), and writes the report atomically
+The pure function the CLI (`pipelines.report`) and the tests call. It reads the runs, builds a section per
+comparison (`qpp.report.compare.plan`: the declared ones in order, drawn by their renderer of
+`qpp.report.sections.RENDERERS` or by the engine, then a default comparison per experiment no declaration
+names), puts the title, the headline, the contents, the metadata and the deviations around them
+(`qpp.report.page`), and writes the report atomically
 (`qpp.report.owner.write_atomically`), so an error never leaves a half-written report. User-facing failures
 (empty store, missing experiment, unwritable folder) raise `ReportError` with one line.
 """
@@ -18,38 +20,27 @@ from pathlib import Path
 import pandas as pd
 
 from qpp.report import figures
+from qpp.report.compare.declare import Comparison, plan, read_declarations
+from qpp.report.compare.section import comparison_section, extras
 from qpp.report.context import Context, Section
 from qpp.report.load import ReportError, Store, check_store, load_runs
 from qpp.report.md import esc, slug
 from qpp.report.owner import MARKER, check_owner, going, marker_text, recover, write_atomically
-from qpp.report.page import deviations, header, headline, run_counts, safe_uri
-from qpp.paper import TABLES
+from qpp.report.page import contents, deviations, header, headline, run_counts, safe_uri, title
 from qpp.report.runs import normalize
-from qpp.report.sections.ablation import ablation_section
-from qpp.report.sections.baselines import baselines_section
-from qpp.report.sections.beyond import beyond_section
-from qpp.report.sections.criteria import criteria_section
-from qpp.report.sections.design_breaks import design_breaks_section
-from qpp.report.sections.generalisation import generalisation_section
-from qpp.report.sections.maps import maps_section
-from qpp.report.sections.movingai import movingai_section
-from qpp.report.sections.paper_tables import paper_table_section
-from qpp.report.sections.readings import readings_section
-from qpp.report.sections.scaling import scaling_section
-from qpp.report.sections.table4_family import table4_family_section
+from qpp.report.sections import RENDERERS
 from qpp.report.variants import select as select_variants
 
-__all__ = ["Report", "SECTIONS", "build_report"]
+__all__ = ["Report", "build_report", "find_conf"]
 
 log = logging.getLogger("qpp.report")
 
-SECTIONS: list[Callable[[Context], Section]] = [
-    maps_section, *[lambda ctx, spec=spec: paper_table_section(ctx, spec) for spec in TABLES], criteria_section,
-    table4_family_section, readings_section, ablation_section, baselines_section, movingai_section, scaling_section,
-    design_breaks_section, beyond_section, generalisation_section,
-]
-"""The report's sections, in order: the build order (Figure 1, Tables 1-4, then the robustness sections, the
-ablations, the baselines, the extra studies, the map-aware variants and their held-out maps)."""
+
+def find_conf() -> Path | None:
+    """The conf/ folder of the checkout that holds this package, else None: where `build_report` reads the declared
+    comparisons from when its caller gives neither them nor a conf/ folder (tests, notebooks)."""
+    here = Path(__file__).resolve().parents[2] / "conf"
+    return here if (here / "report.yaml").is_file() else None
 
 
 @dataclass
@@ -108,14 +99,46 @@ def _check_selection(runs: pd.DataFrame, selected: list[str] | None, where: str)
                           f"({', '.join(f'{n} {s}' for s, n in runs['excluded'].value_counts().items())})")
 
 
-def _run_section(fn: Callable[[Context], Section], ctx: Context) -> Section:
+def _run_section(fn: Callable[[Context], Section], ctx: Context, name: str) -> Section:
     try:
         return fn(ctx)
     except Exception as e:  # noqa: BLE001 - one broken section must not lose the others; it says so
-        name = getattr(fn, "__name__", "section")
         log.exception("report section %s failed", name)
         return Section(name, name, f"## {esc(name)}\n\n**Could not be built:** {esc(type(e).__name__)}: "
                        f"{esc(str(e)[:300])}\n", status="failed")
+
+
+def _check_comparisons(comparisons: Sequence[Comparison]) -> None:
+    """ReportError naming the comparison and its key when a declaration names an unknown renderer or column."""
+    from qpp.report.compare.table import COLUMNS
+    from qpp.report.compare.section import FIGURES
+
+    for c in comparisons:
+        if c.renderer and c.renderer not in RENDERERS:
+            raise ReportError(f"report.comparisons.{c.key}.renderer={c.renderer}: no such renderer (one of: "
+                              f"{', '.join(sorted(RENDERERS))}; null draws it with the engine)")
+        for key, given, known in (("columns", c.columns, COLUMNS), ("figures", c.figures, FIGURES)):
+            bad = [x for x in given if x not in known]
+            if bad:
+                raise ReportError(f"report.comparisons.{c.key}.{key}: unknown {', '.join(bad)} (one of: "
+                                  f"{', '.join(known)})")
+
+
+def _section(ctx: Context, cmp: Comparison) -> Section:
+    """The section of one comparison: its renderer's (with the engine's declared figures and across-maps part
+    added) or the engine's own."""
+    if cmp.renderer is None:
+        return _run_section(lambda c: comparison_section(c, cmp), ctx, cmp.key)
+    section = _run_section(lambda c: RENDERERS[cmp.renderer](c, cmp), ctx, cmp.key)
+    if section.status == "failed":
+        return section
+    try:
+        return extras(ctx, cmp, section)
+    except Exception as e:  # noqa: BLE001 - the renderer's part stands; the engine's part says it failed
+        log.exception("the engine's part of comparison %s failed", cmp.key)
+        section.markdown += f"\n**The comparison's figures could not be built:** {esc(type(e).__name__)}: " \
+                            f"{esc(str(e)[:300])}\n"
+        return section
 
 
 def _write(tmp: Path, markdown: str, sections: list[Section]) -> tuple[list[Path], list[Path]]:
@@ -147,6 +170,8 @@ def build_report(
     force: bool = False,
     owned: bool = False,
     conf_dir: str | Path | None = None,
+    comparisons: Sequence[Comparison] | None = None,
+    baseline: str | None = None,
 ) -> Report:
     """Write the report of the runs in `source` into `out_dir`; return what was written.
 
@@ -158,7 +183,11 @@ def build_report(
     caller made it for this report), or one holding a report with sections that this one would lose (unless
     `force`). `conf_dir` is the app's conf/ folder, given by the entry point: the experiments' declared variants
     (`qpp.report.variants.select`, rule 3) and whether an experiment not run has a config; None: neither is
-    looked up. Everything else comes from the runs (their params, tags, metrics and artifacts).
+    looked up. `comparisons` are the declared comparisons in report order (`qpp.report.compare.declared` of the
+    composed ``report`` node); None: those conf/report.yaml lists, read from `conf_dir` (else from the checkout's
+    conf/, `find_conf`; none when there is none). Every experiment of the report that no comparison names gets
+    its default comparison, against `baseline` (report.baseline) unless it declares one. Everything else comes
+    from the runs (their params, tags, metrics and artifacts).
     """
     from qpp import tracking
 
@@ -182,17 +211,24 @@ def build_report(
     selection = select_variants(runs, conf) if not runs.empty else None
     _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
                      else "the given runs frame")
+    if comparisons is None:
+        where = conf if conf is not None else find_conf()
+        comparisons = read_declarations(where) if where is not None else []
+    found = sorted(runs["experiment"].unique()) if len(runs) else []
+    todo = plan(comparisons, [e for e in found if selected is None or e in selected])
+    _check_comparisons(todo)
     store = Store(uri) if uri else None
     try:
         ctx = Context(runs=runs, selected=selected, store=store, n_boot=int(bootstrap), seed=int(seed),
-                      selection=selection, conf_dir=conf)
-        sections = [_run_section(fn, ctx) for fn in SECTIONS]
+                      selection=selection, conf_dir=conf, baseline=baseline)
+        sections = [_section(ctx, cmp) for cmp in todo]
         counts = run_counts(runs)
         date = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y-%m-%d %H:%M UTC")
         cmd = command or "python -m pipelines.report"
-        parts = header(ctx, counts, cmd, uri, tracking.git_commit(), date, sections)
-        parts += headline(sections)
-        for s in sections:
+        shown = [s for s in sections if s.status != "not selected"]
+        parts = title() + headline(sections) + contents(shown)
+        parts += header(ctx, counts, cmd, uri, tracking.git_commit(), date, sections)
+        for s in shown:
             parts += [s.markdown.rstrip("\n"), ""]
         parts += deviations(ctx)
         markdown = "\n".join(parts).rstrip("\n") + "\n"

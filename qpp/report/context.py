@@ -59,6 +59,8 @@ class Context:
     """Which variant each experiment, preset and map uses (`qpp.report.variants.select`); None: not selected."""
     conf_dir: Path | None = None
     """The app's conf/ folder, given by the entry point (`build_report`'s `conf_dir`); None: not looked up."""
+    baseline: str | None = None
+    """report.baseline: the preset or variant label a comparison that names none compares with."""
 
     @property
     def used(self) -> pd.DataFrame:
@@ -97,6 +99,13 @@ class Context:
         if self.conf_dir is not None and not (Path(self.conf_dir) / "experiment" / f"{name}.yaml").is_file():
             return f"`{cmd}` (conf/experiment/{name}.yaml does not exist yet)"
         return f"`{cmd}`"
+
+    def unselected(self, key: str, title: str, experiments: Sequence[str]) -> Section | None:
+        """The placeholder of a section none of whose `experiments` is selected (report.experiments), else None."""
+        if self.selected is not None and not any(e in self.selected for e in experiments):
+            return Section(key, title, f"## {title}\n\nNot in this report (report.experiments="
+                           f"{esc(','.join(self.selected))}).\n", status="not selected")
+        return None
 
     def gate(self, key: str, title: str, experiments: Sequence[str], heading: str = "##") -> Section | None:
         """A placeholder section when none of `experiments` can be reported, else None."""

@@ -1,5 +1,6 @@
-"""The parts of REPORT.md around the sections: the header (command, commit, store, runs per experiment), the
-headline (the paper's four tables in one line each) and the closing "Deviations and readings".
+"""The parts of REPORT.md around the sections, in their order: the title, the headline (the paper's four tables in
+one line each, and each comparison's own line), the contents (a link to every section), the metadata (command,
+commit, store, runs per experiment) and the closing "Deviations and readings".
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from qpp.report.md import esc, esc_prose, table
 from qpp.report.runs import metric
 from qpp.report.variants import OTHER, REFUSED
 
-__all__ = ["EXPECTED_METRICS", "deviations", "header", "headline", "run_counts", "safe_uri"]
+__all__ = ["EXPECTED_METRICS", "anchor", "contents", "deviations", "header", "headline", "run_counts", "safe_uri",
+           "title"]
 
 EXPECTED_METRICS = ("converged", "optimal_length", "path_optimal", "train_seconds", "env_steps",
                     "q_updates", "n_episodes")
@@ -53,16 +55,53 @@ def run_counts(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+TITLE = "# Reproduction report: Chen & Wang, path planning with improved Q-learning"
+METADATA = "Where these numbers come from"
+
+
+def title() -> list[str]:
+    """The report's first lines: its title and that it is generated."""
+    return [TITLE, "", "Generated file; do not edit. Regenerate with the command under "
+            f"[{METADATA}](#{anchor(METADATA)}).", ""]
+
+
+def anchor(heading: str) -> str:
+    """The link target GitHub gives a heading: its text as shown, lower case, without punctuation but ``-`` and
+    ``_``, spaces as ``-`` (markdown escapes and entities are read as the characters they show)."""
+    import html
+    import re
+
+    text = html.unescape(re.sub(r"\\(.)", r"\1", heading)).strip().lower()
+    text = re.sub(r"[^\w\- ]", "", text)
+    return text.replace(" ", "-")
+
+
+def contents(sections: list[Section]) -> list[str]:
+    """The table of contents: a link to each section's heading (``## ...``), then to the metadata and readings."""
+    headings = []
+    for s in sections:
+        first = next((line for line in s.markdown.splitlines() if line.startswith("## ")), None)
+        if first is not None:
+            headings.append(first[3:].strip())
+    headings += [METADATA, "Deviations and readings"]
+    seen: dict[str, int] = {}
+    lines = ["## Contents", ""]
+    for h in headings:
+        a = anchor(h)
+        n = seen.get(a, 0)
+        seen[a] = n + 1
+        lines.append(f"- [{h}](#{a}{'-' + str(n) if n else ''})")
+    return lines + [""]
+
+
 def header(ctx: Context, counts: pd.DataFrame, command: str, uri: str | None, commit: str, date: str,
             sections: list[Section]) -> list[str]:
-    """The header's lines: command, commit, store, date, runs per experiment (`run_counts`), what is partial."""
+    """The metadata's lines: command, commit, store, date, runs per experiment (`run_counts`), what is partial."""
     shown = counts if ctx.selected is None else counts[counts["experiment"].isin(ctx.selected)]
     rows = [[esc(r.experiment), esc(r.mlflow), str(r.used), str(r.FAILED), str(r.KILLED), str(r.RUNNING),
              str(r.superseded), str(r.variants), esc(r.presets) or "–"] for r in shown.itertuples()]
     lines = [
-        "# Reproduction report: Chen & Wang, path planning with improved Q-learning",
-        "",
-        "Generated file; do not edit. Regenerate with the command below.",
+        f"## {METADATA}",
         "",
         f"- Command: `{command.replace('`', chr(39))}`",
         f"- Code: commit `{commit}`",
@@ -109,11 +148,16 @@ def _data_notes(used: pd.DataFrame) -> list[str]:
 
 
 def headline(sections: list[Section]) -> list[str]:
-    """One line per paper table (and Table 4's family), from the sections' headlines."""
-    lines = ["## Headline: the paper's four tables, paper versus ours", ""]
-    for s in sections:
-        if s.key.startswith("table"):
-            lines.append(f"- {s.headline}" if s.headline else f"- {esc(s.title.split(':')[0])}: {s.status}.")
+    """One line per paper table (and Table 4's family) and per comparison with a headline of its own."""
+    paper = [s for s in sections if s.key.startswith("table") and s.title.startswith("Table")
+             and s.status != "not selected"]
+    own = [s for s in sections if s.headline and s not in paper and s.status != "not selected"]
+    lines = ["## Headline: the paper's four tables, paper versus ours" if paper else "## Headline", ""]
+    for s in paper:
+        lines.append(f"- {s.headline}" if s.headline else f"- {esc(s.title.split(':')[0])}: {s.status}.")
+    lines += [f"- {s.headline}" for s in own]
+    if not paper and not own:
+        lines.append("- No comparison in this report has runs to compare.")
     return lines + [""]
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = [
     "Summary", "bootstrap_ci", "bootstrap_diff_ci", "bootstrap_ratio_ci", "loglog_slope", "mann_whitney",
-    "mann_whitney_censored", "rng", "summarize",
+    "mann_whitney_censored", "mann_whitney_ranked", "probability_of_improvement", "rng", "summarize",
 ]
 
 
@@ -152,3 +152,35 @@ def loglog_slope(x: Sequence[float], y: Sequence[float]) -> tuple[float, float, 
         return (math.nan, math.nan, int(xs.size))
     slope, intercept = np.polyfit(np.log10(xs), np.log10(ys), 1)
     return (float(slope), float(intercept), int(xs.size))
+
+
+def _scores(converged: Sequence[float], n_censored: int) -> np.ndarray:
+    """Higher-is-better scores of episodes to convergence for rliable: 1 / episodes, a censored run 0 (worse than
+    every converged run, tied with the other censored ones)."""
+    a = _finite(converged)
+    return np.concatenate([1.0 / np.maximum(a, 1e-12), np.zeros(int(n_censored))])
+
+
+def probability_of_improvement(a: Sequence[float], n_censored_a: int, b: Sequence[float], n_censored_b: int) -> float:
+    """P(a run of `a` needs fewer episodes than a run of `b`), ties counted half (rliable's
+    ``probability_of_improvement``, one task); censored runs are worse than every converged run and tie with
+    each other. NaN when a side has no run."""
+    from rliable import metrics
+
+    x, y = _scores(a, n_censored_a), _scores(b, n_censored_b)
+    if x.size == 0 or y.size == 0:
+        return math.nan
+    return float(metrics.probability_of_improvement(x[:, None], y[:, None]))
+
+
+def mann_whitney_ranked(a: Sequence[float], n_censored_a: int, b: Sequence[float], n_censored_b: int
+                        ) -> tuple[float, float]:
+    """Two-sided Mann-Whitney U over every run: converged runs by their episodes, censored runs ranked above all
+    of them (tied with each other), whatever their caps. (U of `a`, p); (nan, nan) when a side has no run."""
+    x, y = _finite(a), _finite(b)
+    if x.size + int(n_censored_a) == 0 or y.size + int(n_censored_b) == 0:
+        return (math.nan, math.nan)
+    if not (n_censored_a or n_censored_b):
+        return mann_whitney(x, y)
+    top = float(max([*x, *y, 0.0]))
+    return mann_whitney_censored(x, n_censored_a, y, n_censored_b, top)

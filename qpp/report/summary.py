@@ -23,8 +23,8 @@ from qpp.report.runs import metric, metric_column, param
 from qpp.report.variants import differing_keys
 
 __all__ = ["CRITERIA", "VariantStats", "converged_text", "differing_text", "known_text", "optimal_text",
-           "others_lines", "ratio", "representative_run", "seeds_text", "stats_cells", "table_runs", "variant_stats",
-           "with_criterion"]
+           "others_lines", "ratio", "representative_run", "seeds_text", "stats_cells", "stop_episodes", "table_runs",
+           "variant_stats", "with_criterion"]
 
 CRITERIA = ("length", "identical", "optimal")
 """SPEC 2's convergence criteria, the headline first."""
@@ -165,6 +165,14 @@ def representative_run(runs: pd.DataFrame) -> str | None:
                         _s=pd.to_numeric(runs["seed"], errors="coerce").fillna(np.inf))
     order = order.sort_values(["_c", "_e", "_s"])
     return str(order["run_id"].iloc[(len(order) - 1) // 2])
+
+
+def stop_episodes(runs: pd.DataFrame) -> dict[str, float]:
+    """run_id -> the episode each run stopped training at for the report's criterion: its episodes to convergence
+    (converged), its cap (censored); runs of unknown outcome are left out (`qpp.report.figures.still_training`)."""
+    stop = runs["episodes"].where(runs["outcome"] == "converged", runs["censor_at"])
+    stop = pd.to_numeric(stop, errors="coerce")
+    return {str(r): float(e) for r, e in zip(runs["run_id"], stop) if pd.notna(e)}
 
 
 def stats_cells(v: VariantStats) -> list[str]:

@@ -2,16 +2,18 @@
 
 `base` holds what they share (style, canvas, palette, `save`); `paper` the paper's Figures 1-5; `ablation` the
 ablation and switch-effect charts; `studies` scaling, share-set growth, Table 4's family and the map-aware
-presets. Every figure function returns a matplotlib Figure on its own canvas; nothing happens at import.
+presets; `compare` the comparison engine's facetted figures. Every figure function returns a matplotlib Figure
+on its own canvas; nothing happens at import.
 """
 
 from __future__ import annotations
 
 from qpp.report.figures.ablation import ablation, effects
 from qpp.report.figures.base import DPI, figure, mean_band, palette, panel_grid, save, style
+from qpp.report.figures.compare import across_figure, curves_panels, episodes_panels
 from qpp.report.figures.paper import MIN_RUNS, maps, per_run, steps_curve, table_figure
 from qpp.report.figures.studies import beyond_episodes, ratio_family, scaling, share_set
 
-__all__ = ["DPI", "MIN_RUNS", "ablation", "beyond_episodes", "effects", "figure", "maps", "mean_band", "palette",
-           "panel_grid", "per_run", "ratio_family", "save", "scaling", "share_set", "steps_curve", "style",
-           "table_figure"]
+__all__ = ["DPI", "MIN_RUNS", "ablation", "across_figure", "beyond_episodes", "curves_panels", "effects",
+           "episodes_panels", "figure", "maps", "mean_band", "palette", "panel_grid", "per_run", "ratio_family", "save",
+           "scaling", "share_set", "steps_curve", "style", "table_figure"]

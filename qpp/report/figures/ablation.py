@@ -62,7 +62,8 @@ def _interval_panel(ax: Any, rows: pd.DataFrame, horizontal: bool, title: str, c
         ax.legend(handles=[Line2D([], [], color="0.55", marker="o", linestyle="", label="converged run"),
                            Line2D([], [], color="#d62728", marker="x", linestyle="", label="censored run (at its cap)"),
                            Line2D([], [], color=colour, marker="o", label="mean, 95% CI")],
-                  fontsize=7.5, framealpha=0.85)
+                  fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14 if horizontal else -0.2), ncol=3,
+                  frameon=False)
     ax.set_title(title, fontsize=10)
 
 
@@ -122,6 +123,6 @@ def effects(frame: pd.DataFrame, title: str) -> Any:
             ax.set_xscale("symlog", linthresh=10)
             ax.set_xlabel("effect on episodes to convergence (Δ mean; symlog)")
             ax.set_title(kind)
-            ax.legend(fontsize=7, loc="best")
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06), ncol=2, frameon=False)
         fig.suptitle(title)
     return fig

@@ -3,6 +3,7 @@ same beside steps per episode), SPEC 6."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -11,7 +12,7 @@ import pandas as pd
 
 from qpp.report.figures.base import figure, mean_band, palette, style
 
-__all__ = ["MIN_RUNS", "maps", "per_run", "steps_curve", "table_figure"]
+__all__ = ["MIN_RUNS", "maps", "per_run", "steps_curve", "still_training", "table_figure"]
 
 
 def _nudged(values: Sequence[float], span: float, gap: float = 0.045) -> list[float]:
@@ -23,6 +24,17 @@ def _nudged(values: Sequence[float], span: float, gap: float = 0.045) -> list[fl
             mid = (out[a] + out[b]) / 2
             out[a], out[b] = mid - gap * span / 2, mid + gap * span / 2
     return out
+
+
+def _wrapped(name: str, width: int = 14) -> str:
+    """A long preset or label on several lines, broken after an underscore or a space (tick labels side by side)."""
+    lines, line = [], ""
+    for piece in re.split(r"(?<=[_ ])", name):
+        if line and len(line) + len(piece) > width:
+            lines.append(line.rstrip())
+            line = ""
+        line += piece
+    return "\n".join([*lines, line.rstrip()])
 
 
 def per_run(ax: Any, runs: pd.DataFrame, order: Sequence[str], title: str,
@@ -90,7 +102,8 @@ def per_run(ax: Any, runs: pd.DataFrame, order: Sequence[str], title: str,
     labels = []
     for p in order:
         n = int((data["preset"] == p).sum())
-        labels.append(f"{p}\n{values[p].size}/{n} converged" + (f", {caps[p].size} censored" if caps[p].size else ""))
+        name = _wrapped(p)
+        labels.append(f"{name}\n{values[p].size}/{n} converged" + (f"\n{caps[p].size} censored" if caps[p].size else ""))
     ax.set_xticks(pos, labels)
     ax.set_xlim(-0.6, len(order) - 0.1)
     handles = [Line2D([], [], color="0.35", marker="o", linestyle="", markersize=4, label="one run (seed)"),
@@ -113,20 +126,35 @@ MIN_RUNS = 5
 """Steps-per-episode curves end where fewer runs than this are still training (their mean says little)."""
 
 
+def still_training(series: Mapping[str, pd.Series], stops: Mapping[str, float] | None) -> dict[str, pd.Series]:
+    """Each run's series up to the episode it stopped training at: its convergence episode (a converged run), its
+    cap (a censored run), else its last logged episode. A run counts as still training at episode e when e is at
+    most that episode, so the count at e is the number of runs that had not converged before e."""
+    out = {}
+    for run_id, s in series.items():
+        stop = (stops or {}).get(run_id)
+        out[run_id] = s[s.index <= stop] if stop is not None and np.isfinite(stop) else s
+    return out
+
+
 def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], representative: Mapping[str, str] | None,
-                order: Sequence[str], title: str, min_runs: int = MIN_RUNS) -> Any:
+                order: Sequence[str], title: str, min_runs: int = MIN_RUNS,
+                stops: Mapping[str, float] | None = None, legend: bool = True) -> Any:
     """Steps per episode against episode: per preset the mean over the runs still training with a 95% band,
     cut where fewer than `min_runs` remain, and on a second axis how many runs are still training.
 
-    `curves[preset][run_id]` is a run's series. Runs stop at convergence, so the mean at episode e is over the
-    runs still training at e. `representative` is not drawn (kept for callers).
+    `curves[preset][run_id]` is a run's series; `stops[run_id]` the episode it stopped training at
+    (`still_training`: its convergence episode, or its cap when censored), so the mean and the count at
+    episode e are over the runs that had not converged before e. `representative` is not drawn (kept for
+    callers). The legend goes below the axes, outside the curves.
     """
     colours = palette(order)
     drawn = False
     counts = ax.twinx()
     counts.grid(False)
     for preset in order:
-        runs = curves.get(preset) or {}
+        runs = still_training(curves.get(preset) or {}, stops)
+        runs = {k: v for k, v in runs.items() if len(v)}
         if not runs:
             continue
         band = mean_band(runs)
@@ -138,21 +166,23 @@ def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], represen
         cut = (f", cut after episode {last} (then fewer than {need} runs)"
                if last is not None and last < int(band.index[-1]) else "")
         ax.plot(x, part["mean"], color=colours[preset], linewidth=1.6,
-                label=f"{preset}: mean of the runs still training, 95% band{cut}")
+                label=f"{preset}: mean of the runs not yet converged, 95% band{cut}")
         ax.fill_between(x, part["lo"], part["hi"], color=colours[preset], alpha=0.25, linewidth=0)
         counts.step(band.index, band["n"], where="post", color=colours[preset], linewidth=1.0, alpha=0.55,
-                    linestyle=(0, (1, 1)), label=f"{preset}: runs still training (of {len(runs)})")
+                    linestyle=(0, (1, 1)), label=f"{preset}: runs not yet converged (of {len(runs)})")
         drawn = True
     if drawn:
         ax.set_yscale("log")
         lines = ax.get_legend_handles_labels()
         more = counts.get_legend_handles_labels()
-        ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper right", framealpha=0.85)
+        if legend:
+            ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=7, loc="upper center",
+                      bbox_to_anchor=(0.5, -0.16), ncol=1, frameon=False)
         from matplotlib.ticker import MaxNLocator
 
         counts.set_ylim(0, None)
         counts.yaxis.set_major_locator(MaxNLocator(integer=True))
-        counts.set_ylabel("runs still training (dotted)")
+        counts.set_ylabel("runs not yet converged (dotted)")
     else:
         counts.set_visible(False)
         ax.text(0.5, 0.5, "no steps series logged", ha="center", va="center", transform=ax.transAxes)
@@ -166,16 +196,17 @@ def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], represen
 
 def table_figure(runs: pd.DataFrame, order: Sequence[str], title_a: str, paper_means: Mapping[str, float],
                  curves: Mapping[str, Mapping[str, pd.Series]] | None = None,
-                 representative: Mapping[str, str] | None = None, title_b: str = "", suptitle: str = "") -> Any:
+                 representative: Mapping[str, str] | None = None, title_b: str = "", suptitle: str = "",
+                 stops: Mapping[str, float] | None = None) -> Any:
     """Figure 2 (one panel: per-run episodes) or Figures 3-5 ((a) per-run episodes, (b) steps per episode)."""
     with style():
         if curves is None:
             fig, ax = figure(8.0, 4.6)
             per_run(ax, runs, order, title_a, paper_means)
         else:
-            fig, (ax_a, ax_b) = figure(13.0, 4.8, 1, 2)
+            fig, (ax_a, ax_b) = figure(13.0, 5.4, 1, 2)
             per_run(ax_a, runs, order, "(a) " + title_a, paper_means)
-            steps_curve(ax_b, curves, representative or {}, order, "(b) " + title_b)
+            steps_curve(ax_b, curves, representative or {}, order, "(b) " + title_b, stops=stops)
         if suptitle:
             fig.suptitle(suptitle, fontsize=11)
     return fig

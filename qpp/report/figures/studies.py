@@ -29,7 +29,7 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
     presets = sorted(set(points["preset"]) | set(censored["preset"]))
     colours = palette(presets)
     with style():
-        fig, axes = panel_grid(len(quantities), 2, 6.2, 4.4)
+        fig, axes = panel_grid(len(quantities), 2, 6.2, 5.2)
         for ax, (col, label) in zip(axes, quantities):
             data = points[np.isfinite(points[col]) & (points[col] > 0)]
             if not data.empty:
@@ -63,7 +63,8 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
                                       label=f"hollow: censored at its cap ({len(out)} runs, not fitted)"))
             ax.set_title(f"{label} against free cells (n={len(data)} converged, {len(out)} censored runs)",
                          fontsize=10)
-            ax.legend(handles=handles, fontsize=7.5, framealpha=0.85)
+            ax.legend(handles=handles, fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2,
+                      frameon=False)
         fig.suptitle("Scaling on random maps: converged runs (filled) with least-squares fits on log-log axes; "
                      "censored runs (hollow) at their cap", fontsize=11)
     return fig
@@ -75,7 +76,7 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
 
     presets = list(curves)
     with style():
-        fig, axes = panel_grid(len(presets), 3, 5.2, 4.2)
+        fig, axes = panel_grid(len(presets), 3, 5.2, 4.8)
         for ax, preset in zip(axes, presets):
             sizes = sorted(curves[preset])
             colours = dict(zip(sizes, sns.color_palette("viridis", max(len(sizes), 1))))
@@ -90,7 +91,7 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
             ax.set_xlabel("episode")
             ax.set_ylabel("share-set length (states over all chains, log)")
             ax.set_title(f"{preset} (n={n} runs)", fontsize=10)
-            ax.legend(fontsize=7.5, framealpha=0.85)
+            ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
         fig.suptitle("Share-set growth per episode on random maps (mean, 95% band over runs still training)",
                      fontsize=11)
     return fig
@@ -119,27 +120,44 @@ def ratio_family(frame: pd.DataFrame, paper_ratio: float, title: str) -> Any:
         ax.set_xlabel("perturbation seed K (sorted by ratio)")
         ax.set_ylabel("episodes ratio dyna_q / q (log)")
         ax.set_title(title)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return fig
 
 
 def beyond_episodes(points: pd.DataFrame, order: list[str], hatched: Sequence[str] = (),
                     title: str = "Beyond the paper: episodes to convergence per map and preset (log scale)") -> Any:
-    """Median episodes to convergence (bars, log scale) per problem and preset, converged runs only; the
-    presets in `hatched` (the map-aware ones) hatched."""
+    """One panel per problem (wrapping at 3 columns): per preset a bar of the median episodes to convergence of its
+    converged runs (log scale), "k/N" (converged of its runs) on every bar, and "0/N" where none converged; the
+    presets in `hatched` (the map-aware ones) hatched. `points`: columns problem, preset, episodes, outcome (every
+    run)."""
     with style():
         problems = list(dict.fromkeys(points["problem"]))
-        fig, ax = figure(max(6.0, 1.2 * len(problems) + 2), 4.2)
+        fig, axes = panel_grid(len(problems), 3, 5.2, 3.9)
         colours = palette(order)
-        width = 0.8 / max(len(order), 1)
-        for i, p in enumerate(order):
-            med = [points[(points["problem"] == pr) & (points["preset"] == p)]["episodes"].median() for pr in problems]
-            ax.bar(np.arange(len(problems)) + (i - (len(order) - 1) / 2) * width, med, width, label=p,
-                   color=colours[p], hatch="//" if p in hatched else None, edgecolor="white")
-        ax.set_yscale("log")
-        ax.set_xticks(np.arange(len(problems)))
-        ax.set_xticklabels(problems, rotation=20, ha="right")
-        ax.set_ylabel("median episodes to convergence (converged runs)")
-        ax.set_title(title)
-        ax.legend(fontsize=7, ncol=2)
+        done = points[points["outcome"] == "converged"]
+        top = float(done["episodes"].max()) if len(done) else 10.0
+        for ax, prob in zip(axes, problems):
+            mine = points[points["problem"] == prob]
+            x = np.arange(len(order))
+            for i, p in enumerate(order):
+                runs = mine[mine["preset"] == p]
+                conv = runs[runs["outcome"] == "converged"]["episodes"]
+                if runs.empty:
+                    continue
+                if len(conv):
+                    med = float(conv.median())
+                    ax.bar(i, med, 0.75, color=colours[p], hatch="//" if p in hatched else None, edgecolor="white")
+                    ax.annotate(f"{len(conv)}/{len(runs)}", (i, med), xytext=(0, 2), textcoords="offset points",
+                                ha="center", va="bottom", fontsize=6.5)
+                else:
+                    ax.annotate(f"0/{len(runs)}", (i, 1.0), xytext=(0, 2), textcoords="offset points", ha="center",
+                                va="bottom", fontsize=6.5, color="#b2182b", fontweight="bold")
+            ax.set_yscale("log")
+            ax.set_ylim(0.8, max(top, 10.0) * 3)
+            ax.set_xticks(x, order, rotation=45, ha="right", fontsize=7)
+            ax.set_title(f"{prob} (n={len(mine)} runs)", fontsize=9)
+        for ax in axes[::3]:
+            ax.set_ylabel("median episodes (converged runs)", fontsize=8)
+        fig.suptitle(title + "; k/N on each bar: converged of its runs" + (
+            "; hatched: map-aware presets" if hatched else ""), fontsize=10)
     return fig

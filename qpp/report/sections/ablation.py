@@ -10,6 +10,7 @@ import math
 import pandas as pd
 
 from qpp.report import figures, stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, slug, table
 from qpp.report.paper import ABLATION_LADDER, ABLATION_LOO, LADDER, LOO, LOO_FULL, Rung
@@ -158,9 +159,13 @@ def _ablation_maps(ctx: Context) -> list[str]:
     return sorted(maps, key=lambda m: (m != "env1", m))
 
 
-def ablation_section(ctx: Context) -> Section:
-    """The ladder and leave-one-out tables (each switch's own effect) per map, the chart, and the effects table."""
+def ablation_section(ctx: Context, cmp: Comparison) -> Section:
+    """The ladder and leave-one-out tables (each switch's own effect) per map, the chart, and the effects table
+    (`cmp` declares the two experiments; their members are `LADDER` and `LOO`)."""
     title = "Ablations"
+    skipped = ctx.unselected("ablation", title, cmp.experiments)
+    if skipped is not None:
+        return skipped
     md = [f"## {title}", ""]
     figs, tabs, statuses = {}, {}, set()
     refusals: list[str] = []

@@ -8,6 +8,7 @@ import math
 import pandas as pd
 
 from qpp.report import stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, table
 from qpp.report.paper import BASELINE_ORDER, BASELINES
@@ -18,19 +19,21 @@ from qpp.report.variants import mixed_reason
 __all__ = ["baselines_section"]
 
 
-def baselines_section(ctx: Context) -> Section:
+def baselines_section(ctx: Context, cmp: Comparison) -> Section:
     """The classical baselines beside q and dyna_sspfq, same loop and convergence criterion."""
+    name = cmp.experiments[0]
+    order = tuple(cmp.option("order", BASELINE_ORDER))
     title = "Classical baselines"
-    gate = ctx.gate("baselines", title, [BASELINES])
+    gate = ctx.gate("baselines", title, [name])
     if gate is not None:
         return gate
-    runs = ctx.experiment(BASELINES)
-    presets = [p for p in BASELINE_ORDER if (runs["preset"] == p).any()]
+    runs = ctx.experiment(name)
+    presets = [p for p in order if (runs["preset"] == p).any()]
     presets += sorted(set(runs["preset"]) - set(presets))
-    refusal = ctx.refusal(BASELINES, [*BASELINE_ORDER, *presets]) or mixed_reason(runs, presets, BASELINES)
+    refusal = ctx.refusal(name, [*order, *presets]) or mixed_reason(runs, presets, name)
     if refusal is not None:
         return ctx.refused("baselines", title, refusal)
-    per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, BASELINES) for p in presets}
+    per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, name) for p in presets}
     ref = per.get("q")
     header = ["preset", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "p (vs q)", "optimal path",
               "mean path / optimal", "mean train s", "mean env steps", "mean planning updates"]
@@ -46,15 +49,15 @@ def baselines_section(ctx: Context) -> Section:
                         "mean": v.summary.mean, "sd": v.summary.sd, "median": v.summary.median,
                         "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "p_vs_q": pval,
                         "train_seconds": v.train_seconds[0], "env_steps": v.env_steps[0]})
-    missing = [p for p in BASELINE_ORDER if p not in per]
+    missing = [p for p in order if p not in per]
     md = [f"## {title}", "",
-          f"Experiment {BASELINES} (env1, {seeds_text(runs)}): Dyna-Q (Sutton & Barto 8.2), prioritized sweeping "
+          f"Experiment {name} (env1, {seeds_text(runs)}): Dyna-Q (Sutton & Barto 8.2), prioritized sweeping "
           "(8.4) and Watkins's Q(lambda) (12.10), which the paper does not compare with, in the same loop with the "
           "same convergence criterion. p: two-sided Mann-Whitney U of the converged runs against q.", "",
           table(header, rows, ["l", "r", "l"] + ["r"] * 10), ""]
     if missing:
         md += ["Not run: " + ", ".join(esc(p) for p in missing) + ".", ""]
-    md += [differing_text(runs), "", *others_lines(ctx, BASELINES, what="the baselines table")]
+    md += [differing_text(runs), "", *others_lines(ctx, name, what="the baselines table")]
     return Section("baselines", title, "\n".join(md), tables={"baselines": pd.DataFrame(records)},
                    status="ok" if not missing else "partial")
 

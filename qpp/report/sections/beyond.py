@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.runs import metric, param
 from qpp.report.summary import converged_text, optimal_text, seeds_text, variant_stats
@@ -170,15 +171,16 @@ def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.
     return text, lines, ok, pd.DataFrame(slopes)
 
 
-def beyond_section(ctx: Context) -> Section:
+def beyond_section(ctx: Context, cmp: Comparison) -> Section:
     """The _geo presets next to the paper's and the classical ones per map, the targets' verdicts, one figure."""
+    experiments = cmp.experiments
     title = "Beyond the paper"
-    gate = ctx.gate(BEYOND, title, list(EXPERIMENTS))
+    gate = ctx.gate(BEYOND, title, list(experiments))
     if gate is not None:
         return gate
-    runs = without_controls(label_problems(pd.concat([ctx.experiment(e) for e in EXPERIMENTS])))
+    runs = without_controls(label_problems(pd.concat([ctx.experiment(e) for e in experiments])))
     md = [f"## {title}", "",
-          f"Experiments {', '.join(EXPERIMENTS)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
+          f"Experiments {', '.join(experiments)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
           "): the map-aware presets sspfq\\_geo and "
           "dyna\\_sspfq\\_geo (oracle-informed: the planner's geodesic distance in R and P, SPEC 8 and issue 15; "
           "their settings were chosen on env1 "
@@ -188,7 +190,8 @@ def beyond_section(ctx: Context) -> Section:
     records = []
     kinds = {"env1": 0, "movingai": 1, "random": 2, "other": 3}
     problems = runs.drop_duplicates("_problem").assign(_k=lambda d: d["_kind"].map(kinds))
-    for problem in problems.sort_values(["_k", "_size", "_problem"])["_problem"]:
+    ordered = list(problems.sort_values(["_k", "_size", "_problem"])["_problem"])
+    for problem in ordered:
         lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem)
         md += lines
         records += recs
@@ -201,11 +204,13 @@ def beyond_section(ctx: Context) -> Section:
     met = sum(measured)
     md += [f"In short: {met} of {len(measured)} measured targets met"
            + (f", {3 - len(measured)} not measured." if len(measured) < 3 else "."), ""]
-    conv = runs[runs["outcome"] == "converged"]
-    points = pd.DataFrame({"problem": conv["_problem"], "preset": conv["preset"], "episodes": conv["episodes"]})
+    points = pd.DataFrame({"problem": runs["_problem"], "preset": runs["preset"], "episodes": runs["episodes"],
+                           "outcome": runs["outcome"]})
+    points = points.assign(_o=points["problem"].map({p: i for i, p in enumerate(ordered)}))
+    points = points.sort_values("_o", kind="stable")
     figs = {}
     if not points.empty:
-        figs["beyond.png"] = figures.beyond_episodes(points, presets_of(conv), GEO)
+        figs["beyond.png"] = figures.beyond_episodes(points, presets_of(runs), GEO)
         md += ["![Beyond the paper: episodes to convergence per map and preset](figures/beyond.png)", ""]
     status = "ok" if len(measured) == 3 else "partial"
     return Section(BEYOND, title, "\n".join(md), figures=figs,

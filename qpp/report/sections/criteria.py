@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, table
 from qpp.paper import TABLES
@@ -32,16 +33,17 @@ def _mean_sd(v: VariantStats) -> str:
     return text if s.converged == s.n else f"{text} ({s.converged}/{s.n})"
 
 
-def criteria_section(ctx: Context) -> Section:
+def criteria_section(ctx: Context, cmp: Comparison) -> Section:
     """Tables 1-4 with each criterion: mean ± SD of converged runs, converged counts, ratios, beside the paper."""
+    specs = [t for t in TABLES if t.key in cmp.experiments]
     title = "Tables 1-4 under each convergence criterion"
-    gate = ctx.gate("criteria", title, [t.key for t in TABLES])
+    gate = ctx.gate("criteria", title, [t.key for t in specs])
     if gate is not None:
         return gate
     header = ["table", "preset", "paper mean ± SD", *[f"{c}" for c in CRITERIA]]
     rows, ratio_rows, records = [], [], []
     cvs: dict[str, list[float]] = {c: [] for c in CRITERIA}
-    for spec in TABLES:
+    for spec in specs:
         runs = table_runs(ctx, spec)
         if runs.empty:
             continue

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, table
 from qpp.report.runs import IDENTITY_PARAMS, map_params, unflatten
@@ -41,13 +42,15 @@ def eq910_optimum(row: pd.Series) -> tuple[bool | None, str]:
     return bool(reached), ""
 
 
-def design_breaks_section(ctx: Context) -> Section:
+def design_breaks_section(ctx: Context, cmp: Comparison) -> Section:
     """Per map of the Moving AI and scaling experiments: does Eq. 9-10's optimum reach the goal; did sspfq converge?"""
+    experiments = cmp.experiments
+    preset = cmp.preset[0] if cmp.preset else BREAK_PRESET
     title = "Where the paper's design breaks"
-    gate = ctx.gate("design_breaks", title, list(BREAK_EXPERIMENTS))
+    gate = ctx.gate("design_breaks", title, list(experiments))
     if gate is not None:
         return gate
-    runs = ctx.used[ctx.used["experiment"].isin(BREAK_EXPERIMENTS) & (ctx.used["preset"] == BREAK_PRESET)].copy()
+    runs = ctx.used[ctx.used["experiment"].isin(experiments) & (ctx.used["preset"] == preset)].copy()
     ident = ["experiment", "map"] + [f"params.{p}" for p in IDENTITY_PARAMS if f"params.{p}" in runs.columns]
     records = []
     for key, part in runs.groupby(ident, dropna=False, sort=True):
@@ -61,7 +64,7 @@ def design_breaks_section(ctx: Context) -> Section:
     frame = pd.DataFrame(records)
     md = [f"## {title}", ""]
     if frame.empty:
-        md += [f"No {BREAK_PRESET} runs in {', '.join(BREAK_EXPERIMENTS)}.", ""]
+        md += [f"No {preset} runs in {', '.join(experiments)}.", ""]
         return Section("design_breaks", title, "\n".join(md), status="partial")
     rows = [[esc(r.experiment), esc(r.map), esc(r.where),
              ("yes" if r.optimum_reaches_goal else "**no**") if r.optimum_reaches_goal is not None
@@ -69,19 +72,19 @@ def design_breaks_section(ctx: Context) -> Section:
     known = frame[frame["optimum_reaches_goal"].notna()]
     broken = known[known["optimum_reaches_goal"] == False]  # noqa: E712 - a column of objects
     fine = known[known["optimum_reaches_goal"] == True]  # noqa: E712
-    md += [f"For every map (and scenario) of the experiments {', '.join(BREAK_EXPERIMENTS)} on which {BREAK_PRESET} "
+    md += [f"For every map (and scenario) of the experiments {', '.join(experiments)} on which {preset} "
            "ran, the MDP that Eq. 9-10 define (the run's own reward and discount, rebuilt from its params) is solved "
            "exactly by value iteration (`qpp.mdp.value_iteration`), and its optimal policy is followed from the "
            "start (lowest action index on ties, stopped at a revisit): does the *optimum* reach the goal? Beside it, "
-           f"how many {BREAK_PRESET} runs converged there. `python -m qpp.maps solve MAP --algorithm sspfq` answers "
+           f"how many {preset} runs converged there. `python -m qpp.maps solve MAP --algorithm sspfq` answers "
            "the same for one map.", "",
            table(["experiment", "map", "scenario / size", "Eq. 9-10 optimum reaches the goal",
-                  f"{BREAK_PRESET} converged"], rows, ["l", "l", "l", "l", "r"]), ""]
+                  f"{preset} converged"], rows, ["l", "l", "l", "l", "r"]), ""]
     if len(known):
         conv_broken = int(broken["converged"].sum()), int(broken["runs"].sum())
         conv_fine = int(fine["converged"].sum()), int(fine["runs"].sum())
         md += [f"**Verdict:** on {len(broken)} of {len(known)} maps the optimal policy of Eq. 9-10 does not reach the "
-               f"goal; there {BREAK_PRESET} converged in {conv_broken[0]} of {conv_broken[1]} runs, against "
+               f"goal; there {preset} converged in {conv_broken[0]} of {conv_broken[1]} runs, against "
                f"{conv_fine[0]} of {conv_fine[1]} on the maps where the optimum does reach it. Where the optimum "
                "misses the goal no exploration schedule can fix the learner: the reward and discount ask for a "
                "policy that stays away from the goal (d ignores walls, and gamma is 0 beyond C_gamma / k_gamma = "

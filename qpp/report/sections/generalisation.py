@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt
 from qpp.report.runs import param, tag_column
@@ -89,15 +90,16 @@ def _fewest(records: list[dict]) -> str:
                if wins["problem"].nunique() < frame["problem"].nunique() else "."))
 
 
-def generalisation_section(ctx: Context) -> Section:
+def generalisation_section(ctx: Context, cmp: Comparison) -> Section:
     """Every preset on held-out generated maps (or the user's Moving AI folder): tables, verdict, one figure."""
+    name = cmp.experiments[0]
     title = "Generalisation: held-out maps"
-    gate = ctx.gate(GENERALISATION, title, [GENERALISATION])
+    gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
-    runs = _label(without_controls(ctx.experiment(GENERALISATION)))
+    runs = _label(without_controls(ctx.experiment(name)))
     md = [f"## {title}", "",
-          f"Experiment {GENERALISATION} ({seeds_text(runs)}; {ctx.command(GENERALISATION)}): the presets of "
+          f"Experiment {name} ({seeds_text(runs)}; {ctx.command(name)}): the presets of "
           "\"Beyond the paper\", their settings fixed before this experiment ran, on maps that none of them was "
           "chosen on: generated mazes (corridor width 1 and 2), rooms with one-cell doors and random obstacles "
           "(10 % and 30 %), 32 x 32, map seeds 100 and up, five start-goal pairs per map drawn like Moving AI "
@@ -105,18 +107,18 @@ def generalisation_section(ctx: Context) -> Section:
           "(kind and moves) pools its maps and pairs; this is the held-out test of the variants.", ""]
     records = []
     for problem in sorted(runs["_problem"].unique()):
-        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem, GENERALISATION)
+        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem, name)
         md += lines
         records += recs
     verdicts, ok = _held_out_lines(ctx, runs)
     md += ["### Verdict", "", *verdicts, "", _fewest(records), "",
            f"In short: the held-out target is {verdict(ok)}.", ""]
-    conv = runs[runs["outcome"] == "converged"]
-    points = pd.DataFrame({"problem": conv["_problem"], "preset": conv["preset"], "episodes": conv["episodes"]})
+    points = pd.DataFrame({"problem": runs["_problem"], "preset": runs["preset"], "episodes": runs["episodes"],
+                           "outcome": runs["outcome"]}).sort_values("problem", kind="stable")
     figs = {}
     if not points.empty:
         figs["generalisation.png"] = figures.beyond_episodes(
-            points, presets_of(conv), GEO, "Held-out maps: episodes to convergence per kind and preset (log scale)")
+            points, presets_of(runs), GEO, "Held-out maps: episodes to convergence per kind and preset (log scale)")
         md += ["![Held-out maps: episodes to convergence per kind and preset](figures/generalisation.png)", ""]
-    return Section(GENERALISATION, title, "\n".join(md), figures=figs,
-                   tables={GENERALISATION: pd.DataFrame(records)}, status="ok" if ok is not None else "partial")
+    return Section(name, title, "\n".join(md), figures=figs,
+                   tables={name: pd.DataFrame(records)}, status="ok" if ok is not None else "partial")

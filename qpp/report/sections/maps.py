@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc
 from qpp.report.runs import map_params
@@ -95,13 +96,17 @@ def _run_map(ctx: Context, name: str) -> tuple[Any | None, str]:
     return None, ""
 
 
-def maps_section(ctx: Context) -> Section:
-    """Figure 1: env1 and env2 with obstacles, start, goal, the optimal path and one learned path."""
+def maps_section(ctx: Context, cmp: Comparison) -> Section:
+    """Figure 1: the declared maps (env1 and env2) with obstacles, start, goal, the optimal path and one learned
+    path."""
     from qpp.maps import shortest_path
 
     title = "Figure 1: the maps"
+    skipped = ctx.unselected("maps", title, cmp.experiments)
+    if skipped is not None:
+        return skipped
     panels, lines = [], []
-    for name in ("env1", "env2"):
+    for name in cmp.map or ("env1", "env2"):
         grid, path, label = _learned(ctx, name)
         if grid is None:
             grid, where = _run_map(ctx, name)

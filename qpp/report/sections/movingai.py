@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pandas as pd
 
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
 from qpp.report.runs import metric, param, tag_column
@@ -22,13 +23,14 @@ __all__ = ["movingai_section", "optimum_kind"]
 MOVINGAI = "movingai"
 
 
-def movingai_section(ctx: Context) -> Section:
+def movingai_section(ctx: Context, cmp: Comparison) -> Section:
     """Per map, scenario and preset: episodes to convergence and learned path length over the optimal."""
+    name = cmp.experiments[0]
     title = "Moving AI benchmark maps"
-    gate = ctx.gate(MOVINGAI, title, [MOVINGAI])
+    gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
-    runs = ctx.experiment(MOVINGAI).copy()
+    runs = ctx.experiment(name).copy()
     family = tag_column(schema.MAP_FAMILY)
     if family in runs.columns:  # the map without its -scen<i> suffix; the scenario has its column
         runs["map"] = runs[family].where(runs[family].notna(), runs["map"])
@@ -43,7 +45,7 @@ def movingai_section(ctx: Context) -> Section:
               "optimal length", "mean path / optimal", "optimal path"]
     rows, records = [], []
     for (m, scen, moves, preset), part in runs.groupby(["map", "_scen", "_moves", "preset"], sort=True):
-        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/{scen}/{moves}")
+        v = variant_stats(ctx, part, preset, f"{name}/{m}/{scen}/{moves}")
         opt = metric(part, "optimal_length").dropna()
         opt_text = fmt(opt.iloc[0], 2) if len(opt) and opt.nunique() == 1 else (
             "varies" if len(opt) else "not logged")
@@ -59,12 +61,12 @@ def movingai_section(ctx: Context) -> Section:
                       "mean path / optimal", "optimal path"]
     summary_rows = []
     for (m, moves, optimum, preset), part in runs.groupby(["map", "_moves", "_optimum", "preset"], sort=True):
-        v = variant_stats(ctx, part, preset, f"{MOVINGAI}/{m}/all/{moves}/{optimum}")
+        v = variant_stats(ctx, part, preset, f"{name}/{m}/all/{moves}/{optimum}")
         summary_rows.append([esc(m), esc(moves), esc(optimum), esc(preset), str(v.n), converged_text(v),
                              fmt(v.summary.median, 1), known_text(v.over_optimal, v.n, 3, " reaching the goal"),
                              optimal_text(v)])
     md = [f"## {title}", "",
-          f"Experiment {MOVINGAI} ({seeds_text(runs)}): each Moving AI scenario's start and goal, with 4 and with 8 "
+          f"Experiment {name} ({seeds_text(runs)}): each Moving AI scenario's start and goal, with 4 and with 8 "
           "moves. Each row names the optimum it is scored against: with 4 moves the fewest-moves path (BFS); with 8 "
           "moves and Eq. 11's -1 per move (`map.diagonal_cost: 1`) the fewest-moves path over the 8 moves, which is "
           "what that reward makes optimal; with `map.diagonal_cost: sqrt2` the octile length (the scenario's own).",
@@ -72,7 +74,7 @@ def movingai_section(ctx: Context) -> Section:
           table(summary_header, summary_rows, ["l", "r", "l", "l", "r", "l", "r", "r", "r"]), "",
           "Per scenario:", "",
           table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 6), ""]
-    return Section(MOVINGAI, title, "\n".join(md), tables={MOVINGAI: pd.DataFrame(records)})
+    return Section(name, title, "\n".join(md), tables={name: pd.DataFrame(records)})
 
 
 def optimum_kind(runs: pd.DataFrame) -> pd.Series:

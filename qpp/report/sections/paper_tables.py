@@ -4,18 +4,20 @@ test, the verdict (`qpp.report.verdict`) and Figure N+1 (Figures 2-5); Table 4 a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import pandas as pd
 
 from qpp.report import figures, stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, table
-from qpp.paper import TableSpec
+from qpp.paper import PAPER_TABLES, TableSpec
 from qpp.report.runs import tag_column
 from qpp.report.summary import (VariantStats, converged_text, differing_text, known_text, optimal_text, others_lines,
-                                representative_run, seeds_text, stats_cells, variant_stats)
+                                representative_run, seeds_text, stats_cells, stop_episodes, variant_stats)
 from qpp.report.variants import mixed_reason
 from qpp.report.verdict import verdict
 from qpp.tracking import schema
@@ -62,8 +64,11 @@ def _missing_metrics(per: dict[str, VariantStats], notes: list[str]) -> None:
                          f"{esc(', '.join(v.missing))}; shown as missing.")
 
 
-def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
-    """Table N beside the paper's, its details, the Mann-Whitney test, the verdict and Figure N+1."""
+def paper_table_section(ctx: Context, cmp: Comparison) -> Section:
+    """Table N beside the paper's, its details, the Mann-Whitney test, the verdict and Figure N+1: the paper's table
+    ``options.paper`` regenerated from the comparison's experiment and map."""
+    spec = PAPER_TABLES[str(cmp.option("paper", cmp.key))]
+    spec = dataclasses.replace(spec, key=cmp.experiments[0], map=cmp.map[0] if cmp.map else spec.map)
     title = f"Table {spec.number}: {spec.title}"
     gate = ctx.gate(spec.key, title, [spec.key])
     if gate is not None:
@@ -143,7 +148,7 @@ def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
         phase = " (phase 2, after training on env1)" if spec.transfer else ""
         figs[spec.figure] = figures.table_figure(
             fig_runs, order, f"episodes to convergence of each run{phase}; {n_text}", paper_means,
-            curves=curves, representative=reps,
+            curves=curves, representative=reps, stops=stop_episodes(fig_runs),
             title_b=f"steps per episode on {spec.map}{phase}",
             suptitle=f"Figure {spec.figure_number} (Table {spec.number}, {spec.map})")
     lines.append(f"![Figure {spec.figure_number}: {esc(spec.key)}](figures/{spec.figure})")
@@ -151,9 +156,10 @@ def paper_table_section(ctx: Context, spec: TableSpec) -> Section:
     if spec.figure_number > 2:
         lines.append(f"Figure {spec.figure_number}: (a) episodes to convergence, one point per run over a box of "
                      "the converged runs (crosses: censored runs at their cap), our mean (filled diamond) beside "
-                     "the paper's (hollow); (b) steps per episode, the mean over the runs still training with a 95% "
+                     "the paper's (hollow); (b) steps per episode, the mean over the runs not yet converged with a 95% "
                      "band (normal interval of the mean), cut where fewer than 5 runs remain; dotted, on the right "
-                     "axis: how many runs are still training (runs stop at convergence).")
+                     "axis: how many runs have not yet converged (a run counts up to its convergence episode, a "
+                     "censored one up to its cap).")
     else:
         lines.append("Figure 2: episodes to convergence, one point per run over a box of the converged runs "
                      "(crosses: censored runs at their cap), our mean (filled diamond) beside the paper's (hollow).")

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
 from qpp.paper import PAPER_TABLES, TableSpec
@@ -74,19 +75,21 @@ def _acts(runs: pd.DataFrame, reading: ReadingSwitch) -> bool:
     return bool(len(runs)) and bool(_is(runs, *reading.acts_when).all())
 
 
-def readings_section(ctx: Context) -> Section:
+def readings_section(ctx: Context, cmp: Comparison) -> Section:
     """Per reading of SPEC 8, the ratio of each of Tables 1-3 under it, and which reading is closest to the paper."""
+    name = cmp.experiments[0]
+    papers = tuple(cmp.option("papers", READING_TABLES))
     title = "Readings: every ambiguous formula as a sensitivity"
-    gate = ctx.gate(READINGS, title, [READINGS])
+    gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
-    alt = ctx.experiment(READINGS).copy()
+    alt = ctx.experiment(name).copy()
     alt["_reading"] = run_reading(alt)
     notes = []
     odd = alt[~alt["_reading"].isin([r.key for r in READING_SWITCHES])]
     if len(odd):
-        notes.append(f"{len(odd)} runs of experiment {READINGS} match no single reading and are left out.")
-    specs = [PAPER_TABLES[k] for k in READING_TABLES]
+        notes.append(f"{len(odd)} runs of experiment {name} match no single reading and are left out.")
+    specs = [PAPER_TABLES[k] for k in papers]
     defaults = {s.key: table_runs(ctx, s) for s in specs}
     header = ["reading", *[f"T{s.number} {esc(s.improved)} / {esc(s.baseline)} (paper {s.paper_ratio:.2f}x)"
                            for s in specs]]
@@ -97,7 +100,7 @@ def readings_section(ctx: Context) -> Section:
         r = ratio(imp, base)
         if not math.isfinite(r):
             return "–"
-        ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(READINGS, spec.key, label))
+        ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(name, spec.key, label))
         closeness[spec.key].append((abs(math.log(r / spec.paper_ratio)), label, r))
         records.append({"reading": label, "table": spec.number, "ratio": r, "ci_lo": ci[0], "ci_hi": ci[1],
                         "paper_ratio": spec.paper_ratio, "improved_mean": imp.summary.mean,
@@ -110,7 +113,7 @@ def readings_section(ctx: Context) -> Section:
         cells = []
         for spec in specs:
             runs = with_criterion(defaults[spec.key], c)
-            per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, f"{READINGS}/{c}") for p in spec.presets}
+            per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, f"{name}/{c}") for p in spec.presets}
             label = "default" if c == "length" else f"criterion {c}"
             cells.append(ratio_cell(spec, per[spec.improved], per[spec.baseline], label, True))
         rows.append([("SPEC defaults (criterion length)" if c == "length" else f"criterion `{c}`"), *cells])
@@ -129,12 +132,12 @@ def readings_section(ctx: Context) -> Section:
                     src = own
                 else:  # the reading cannot change this preset: its default runs stand
                     src = defaults[spec.key][defaults[spec.key]["preset"] == p]
-                per[p] = variant_stats(ctx, with_criterion(src, "length"), p, f"{READINGS}/{reading.key}/{spec.key}")
+                per[p] = variant_stats(ctx, with_criterion(src, "length"), p, f"{name}/{reading.key}/{spec.key}")
             cells.append(ratio_cell(spec, per[spec.improved], per[spec.baseline], reading.key, acted)
                          if acted else "n/a (no preset of the table uses it)")
         rows.append([reading.label, *cells])
     md = [f"## {title}", "",
-          f"Experiment {READINGS} runs the improved presets of Tables 1-3 on env1 under each alternative reading of "
+          f"Experiment {name} runs the improved presets of Tables 1-3 on env1 under each alternative reading of "
           "SPEC 8, one at a time (`conf/reading/`); the baseline q is untouched by every reading, so its runs of "
           "each table stand. Each cell is the table's ratio of means (improved / baseline, criterion length "
           "unless the row says otherwise) with its bootstrap 95% interval; ✓: the paper's ratio lies inside it; "
@@ -157,5 +160,5 @@ def readings_section(ctx: Context) -> Section:
                "evidence about the paper's implementation, not proof.", ""]
     if notes:
         md += ["Notes: " + " ".join(notes), ""]
-    return Section(READINGS, title, "\n".join(md), tables={"readings": pd.DataFrame(records)})
+    return Section(name, title, "\n".join(md), tables={"readings": pd.DataFrame(records)})
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_int, table
 from qpp.report.runs import metric, param
@@ -52,13 +53,14 @@ def _scaling_costs(runs: pd.DataFrame) -> list[str]:
             table(header, rows, ["l"] + ["r"] * 9), ""]
 
 
-def scaling_section(ctx: Context) -> Section:
+def scaling_section(ctx: Context, cmp: Comparison) -> Section:
     """Episodes, env steps, Q updates and train seconds against free cells, log-log slopes, share-set growth."""
+    name = cmp.experiments[0]
     title = "Scaling with map size"
-    gate = ctx.gate(SCALING, title, [SCALING])
+    gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
-    runs = ctx.experiment(SCALING).copy()
+    runs = ctx.experiment(name).copy()
     runs["size"] = pd.to_numeric(param(runs, "map.random.size"), errors="coerce")
     runs["free_cells"] = free_cells(runs)
     no_size = runs["free_cells"].isna()
@@ -82,7 +84,7 @@ def scaling_section(ctx: Context) -> Section:
     for preset in sorted(runs["preset"].unique()):
         part = runs[runs["preset"] == preset]
         pts = points[points["preset"] == preset]
-        v = variant_stats(ctx, part, preset, SCALING)
+        v = variant_stats(ctx, part, preset, name)
         cells = [esc(preset), converged_text(v),
                  ", ".join(fmt_int(s) for s in sorted(part["size"].dropna().unique()))]
         for col, _ in QUANTITIES:
@@ -93,7 +95,7 @@ def scaling_section(ctx: Context) -> Section:
     fits_df = pd.DataFrame(fits, columns=["preset", "quantity", "slope", "intercept", "points"])
     header = ["preset", "converged", "sizes", *[f"slope: {label}" for _, label in QUANTITIES]]
     md = [f"## {title}", "",
-          f"Experiment {SCALING} ({seeds_text(runs)}): random square maps (param map.random.size). Each slope is the "
+          f"Experiment {name} ({seeds_text(runs)}): random square maps (param map.random.size). Each slope is the "
           "least-squares fit of log10(quantity) on log10(free cells) over the converged runs (numpy polyfit); a "
           "slope of 1 means linear growth in the number of free cells.", "",
           table(header, rows, ["l", "l", "l"] + ["r"] * len(QUANTITIES)), ""]
@@ -118,5 +120,5 @@ def scaling_section(ctx: Context) -> Section:
                    "95% band), per map size, for the presets with the chain update.", ""]
     if notes:
         md += ["Notes: " + " ".join(notes), ""]
-    return Section(SCALING, title, "\n".join(md), figures=figs,
-                   tables={SCALING: points, "scaling_slopes": fits_df})
+    return Section(name, title, "\n".join(md), figures=figs,
+                   tables={name: points, "scaling_slopes": fits_df})

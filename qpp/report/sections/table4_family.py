@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report import figures, stats
+from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, table
 from qpp.paper import PAPER_TABLES
@@ -37,22 +38,23 @@ def _blocks(runs: pd.DataFrame) -> pd.Series:
     return pd.Series("unknown", index=runs.index)
 
 
-def table4_family_section(ctx: Context) -> Section:
+def table4_family_section(ctx: Context, cmp: Comparison) -> Section:
     """Table 4's ratio dyna_q / q over 20 seeded two-cell changes of env1: median, IQR, how many reproduce."""
+    name = cmp.experiments[0]
     title = "Table 4 over a family of env2"
-    gate = ctx.gate(TABLE4_FAMILY, title, [TABLE4_FAMILY])
+    gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
     spec = PAPER_TABLES["table4"]
-    runs = ctx.experiment(TABLE4_FAMILY).copy()
+    runs = ctx.experiment(name).copy()
     runs["_k"] = pd.to_numeric(param(runs, PERTURB_SEED), errors="coerce")
     runs["_blocks"] = _blocks(runs)
     records = []
     for k, part in runs.dropna(subset=["_k"]).groupby("_k"):
-        per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{TABLE4_FAMILY}/{k}") for p in spec.presets}
+        per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{name}/{k}") for p in spec.presets}
         imp, base = per[spec.improved], per[spec.baseline]
         r = ratio(imp, base)
-        ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(TABLE4_FAMILY, k))
+        ci = stats.bootstrap_ratio_ci(imp.values, base.values, ctx.n_boot, ctx.rng(name, k))
         _, p = stats.mann_whitney(imp.values, base.values)
         records.append({"perturbation": int(k), "blocks": part["_blocks"].iloc[0], "q_mean": base.summary.mean,
                         "dyna_q_mean": imp.summary.mean, "q_converged": f"{base.summary.converged}/{base.n}",
@@ -63,8 +65,8 @@ def table4_family_section(ctx: Context) -> Section:
     frame = pd.DataFrame(records)
     md = [f"## {title}", ""]
     if frame.empty:
-        md += [f"Experiment {TABLE4_FAMILY} has no runs with `{PERTURB_SEED}`.", ""]
-        return Section(TABLE4_FAMILY, title, "\n".join(md), status="partial")
+        md += [f"Experiment {name} has no runs with `{PERTURB_SEED}`.", ""]
+        return Section(name, title, "\n".join(md), status="partial")
     rows = [[str(r.perturbation), esc(r.blocks), r.q_converged, fmt(r.q_mean), r.dyna_q_converged, fmt(r.dyna_q_mean),
              f"{fmt(r.ratio)}x", fmt_ci((r.ci_lo, r.ci_hi)), fmt_p(r.p), "yes" if r.direction else "no",
              "yes" if r.size else "no"] for r in frame.itertuples()]
@@ -74,7 +76,7 @@ def table4_family_section(ctx: Context) -> Section:
         q1, med, q3 = (np.percentile(ratios, [25, 50, 75]) if len(ratios) else (math.nan,) * 3)
         summary_rows.append([esc(label), str(len(part)), f"{fmt(med)}x", f"[{fmt(q1)}, {fmt(q3)}]",
                              f"{int(part['direction'].sum())}/{len(part)}", f"{int(part['size'].sum())}/{len(part)}"])
-    md += [f"Experiment {TABLE4_FAMILY}: Table 4 (train on env1 to convergence, keep Q, train on the changed map; "
+    md += [f"Experiment {name}: Table 4 (train on env1 to convergence, keep Q, train on the changed map; "
            f"{esc(spec.improved)} vs {esc(spec.baseline)}, episodes of phase 2) on {frame['perturbation'].nunique()} "
            "maps made from env1 by changing two cells at random (seeded; the start must still reach the goal and "
            "the optimal path must change: `map=env1_perturbed map.perturb.seed=K map.perturb.cells=2`). Our "
@@ -95,6 +97,6 @@ def table4_family_section(ctx: Context) -> Section:
                 f"{esc(spec.baseline)}): median ratio {fmt(float(ratios.median()) if len(ratios) else math.nan)}x "
                 f"(paper {spec.paper_ratio:.2f}x); direction reproduces on {int(frame['direction'].sum())}/{len(frame)}, "
                 f"the paper's size inside the 95% CI on {int(frame['size'].sum())}/{len(frame)}.")
-    return Section(TABLE4_FAMILY, title, "\n".join(md), figures=figs, tables={"table4_family": frame},
+    return Section(name, title, "\n".join(md), figures=figs, tables={"table4_family": frame},
                    headline=headline)
 

@@ -1,0 +1,8 @@
+# The map-aware presets beside the paper's and the classical ones, per problem, and across problems (rliable).
+beyond:
+  title: "Beyond the paper"
+  experiments: [beyond, beyond_env1, beyond_random]
+  baseline: q
+  renderer: beyond
+  figures: []
+  group: [across]

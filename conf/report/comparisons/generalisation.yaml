@@ -1,0 +1,8 @@
+# Every preset of "Beyond the paper" on held-out generated maps, and across them (rliable).
+generalisation:
+  title: "Generalisation: held-out maps"
+  experiments: [generalisation]
+  baseline: q
+  renderer: generalisation
+  figures: []
+  group: [across]

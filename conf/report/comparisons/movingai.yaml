@@ -1,0 +1,8 @@
+# The Moving AI benchmark maps: per map, scenario and preset, and across all problems (rliable).
+movingai:
+  title: "Moving AI benchmark maps"
+  experiments: [movingai]
+  baseline: q
+  renderer: movingai
+  figures: [episodes]
+  group: [map_family, across]
