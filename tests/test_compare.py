@@ -207,3 +207,17 @@ def test_the_table_of_contents_links_every_section_to_its_heading(tmp_path):
     assert set(links) == anchors - {_github_anchor(h) for h in headings if h.startswith("Headline")}
     assert _github_anchor("Where the paper's design breaks") == "where-the-papers-design-breaks"
     assert text.index("## Headline") < text.index("## Contents") < text.index("## Where these numbers come from")
+
+
+def test_a_run_without_a_label_tag_gets_the_label_its_params_give():
+    """Runs logged before labels existed are labelled from their params (q[alpha=0.25]); a tag wins over them."""
+    from conftest import compose_config
+    from qpp.report.compare.select import labels
+    from qpp.tracking import flatten_params
+
+    rows = []
+    for alpha in ("0.25", None):
+        over = ["experiment=table1", "algorithm=q"] + ([f"algorithm.alpha={alpha}"] if alpha else [])
+        rows.append({"preset": "q", **{f"params.{k}": v for k, v in flatten_params(compose_config(over)).items()}})
+    frame = pd.DataFrame(rows + [{**rows[0], "tags.qpp.variant_label": "mine"}])
+    assert labels(frame).tolist() == ["q[alpha=0.25]", "q", "mine"]

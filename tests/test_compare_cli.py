@@ -30,29 +30,30 @@ def mine(tmp_path_factory) -> str:
 
 
 def test_a_users_experiment_gets_a_comparison_with_tables_and_figures(mine, tmp_path):
-    """report.experiments=[mine]: exit 0, the section of both variants against q, its CSV and its two figures."""
+    """report.experiments=[mine]: exit 0, both variants by their labels against q's, its CSV and its two figures."""
     out = tmp_path / "rep"
     proc = run_report([f"tracking.uri={mine}", "report.experiments=[mine]", f"report.out={out}"], cwd=ROOT, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "(2 figures, 1 tables" in proc.stderr
     text = (out / "REPORT.md").read_text()
-    assert "## Experiment mine" in text and "Baseline: **q**" in text
-    assert "| q (baseline) | 2 | 2/2 converged" in text
+    assert "## Experiment mine" in text and "Baseline: **q\\[alpha=0.25\\]**" in text
+    assert "| q\\[alpha=0.25\\] (baseline) | 2 | 2/2 converged" in text
     rows = pd.read_csv(out / "tables" / "mine.csv")
-    assert sorted(rows["label"]) == ["q", "q_pathnum"] and rows["runs"].tolist() == [2, 2]
+    assert sorted(rows["label"]) == ["q[alpha=0.25]", "q_pathnum[alpha=0.25]"] and rows["runs"].tolist() == [2, 2]
     assert sorted(p.name for p in (out / "figures").iterdir()) == ["mine_curves.png", "mine_episodes.png"]
     assert "## Table 1:" not in text  # the declared sections of experiments not asked for are left out
 
 
 def test_report_baseline_chooses_the_baseline_on_the_command_line(mine, tmp_path):
-    """report.baseline=q_pathnum: the ratio column is q's mean over q_pathnum's."""
+    """report.baseline=q_pathnum (a preset): its variant is the baseline; the ratio is q's mean over its mean."""
     out = tmp_path / "rep"
     proc = run_report([f"tracking.uri={mine}", "report.experiments=[mine]", "report.baseline=q_pathnum",
                        f"report.out={out}"], cwd=ROOT, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = pd.read_csv(out / "tables" / "mine.csv").set_index("label")
-    assert bool(rows.loc["q_pathnum", "baseline"])
-    assert rows.loc["q", "ratio"] == pytest.approx(rows.loc["q", "mean"] / rows.loc["q_pathnum", "mean"])
+    q, base = rows.loc["q[alpha=0.25]"], rows.loc["q_pathnum[alpha=0.25]"]
+    assert bool(base["baseline"]) and not bool(q["baseline"])
+    assert q["ratio"] == pytest.approx(q["mean"] / base["mean"])
 
 
 def test_an_unknown_renderer_is_one_line_and_exit_status_2(mine, tmp_path):

@@ -13,7 +13,7 @@ import pandas as pd
 from qpp.report import figures
 from qpp.report.compare import across as across_mod
 from qpp.report.compare.declare import Comparison
-from qpp.report.compare.select import baseline_of, comparison_runs
+from qpp.report.compare.select import DEFAULT_BASELINE, baseline_of, comparison_runs
 from qpp.report.compare.table import COLUMNS, Row, group_rows
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, slug, table
@@ -33,7 +33,7 @@ def _controls(ctx: Context, cmp: Comparison) -> dict[str, pd.DataFrame]:
     for c in cmp.controls:
         name = str(c.get("variant") or "")
         source = cmp if not c.get("experiment") else Comparison(key=cmp.key, title="", experiments=(c["experiment"],))
-        runs = comparison_runs(ctx.used, source)
+        runs = comparison_runs(ctx.used, source, ctx.conf_dir)
         runs = runs[(runs["label"] == name) | (runs["preset"] == name)]
         out[str(c.get("label") or f"control: {name}")] = runs
     return out
@@ -158,7 +158,7 @@ def extras(ctx: Context, cmp: Comparison, section: Section) -> Section:
     """`section` (a renderer's) with the comparison's declared figures and across-maps part appended."""
     if section.status not in ("ok", "partial") or not (cmp.figures or "across" in cmp.group):
         return section
-    runs = comparison_runs(ctx.used, cmp)
+    runs = comparison_runs(ctx.used, cmp, ctx.conf_dir)
     if runs.empty:
         return section
     baseline = baseline_of(runs, cmp.baseline, ctx.baseline)
@@ -177,15 +177,16 @@ def comparison_section(ctx: Context, cmp: Comparison) -> Section:
     gate = ctx.gate(cmp.key, cmp.title, list(cmp.experiments))
     if gate is not None:
         return gate
-    runs = comparison_runs(ctx.used, cmp)
+    runs = comparison_runs(ctx.used, cmp, ctx.conf_dir)
     md = [f"## {esc(cmp.title)}", ""]
     if runs.empty:
         md += [f"No used run of {esc(', '.join(cmp.experiments))} passes the comparison's filters.", ""]
         return Section(cmp.key, cmp.title, "\n".join(md), status="partial")
     baseline = baseline_of(runs, cmp.baseline, ctx.baseline)
     found = runs["label"].value_counts().sort_index()
+    of_q = baseline is not None and (runs.loc[runs["label"] == baseline, "preset"] == DEFAULT_BASELINE).all()
     how = ("declared" if cmp.baseline else "report.baseline" if ctx.baseline else
-           "q" if baseline == "q" else "the variant with most runs")
+           "q, present" if of_q else "the variant with most runs, as there is no q")
     md += [f"Experiment{'s' if len(cmp.experiments) > 1 else ''} {esc(', '.join(cmp.experiments))} "
            f"({seeds_text(runs)}): " + ", ".join(f"{esc(k)} ({n} runs)" for k, n in found.items()) + ". "
            + (f"Baseline: **{esc(baseline)}** ({how}; `report.baseline=LABEL` chooses another)." if baseline else

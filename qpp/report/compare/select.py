@@ -1,8 +1,7 @@
 """Which runs a comparison reads, how they are named and grouped, and which variant is the baseline.
 
-* `labels`: each run's readable variant label: tag qpp.variant_label, else the label the report's variant
-  selection gave it (`qpp.report.variants.select`), else its preset, followed by the keys in which its variant
-  differs from the preset's most common variant of the same experiment config when there are several.
+* `labels`: each run's readable variant label (``q``, ``q[alpha=0.25]``): tag qpp.variant_label, else the same
+  label computed from its params (runs logged before labels existed).
 * `comparison_runs`: the used runs of a comparison's experiments that pass its filters, with columns ``label``,
   ``family`` (tag qpp.map_family, else the map), ``task`` (the map, plus the identity params that differ among
   its runs, e.g. ``maze-32-32-2 (moves=8)``) and ``problem`` (the family with its move set).
@@ -13,6 +12,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import pandas as pd
 
@@ -28,40 +28,25 @@ DEFAULT_BASELINE = "q"
 
 
 NOT_LABELLED = ("map.", "experiment.transfer.")
-"""Variant keys a label leaves out: the map has its own column, and so has a transfer's source map."""
+"""Param prefixes a label never depends on (the map has its own column, and so has a transfer's source map)."""
 
 
-def _own(params: dict[str, str]) -> dict[str, str]:
-    return {k: v for k, v in variant.variant_params(params).items() if not k.startswith(NOT_LABELLED)}
-
-
-def labels(runs: pd.DataFrame) -> pd.Series:
-    """Each run's readable variant label (see the module doc): a preset whose runs of one experiment config (tag
-    qpp.experiment: a sweep kept apart with tracking.experiment=NAME is still its experiment's) hold one config,
-    the map left out, is named plainly; with several, its most common config is, and the others add the keys in
-    which they differ and their variant id's first characters."""
+def labels(runs: pd.DataFrame, conf_dir: str | Path | None = None) -> pd.Series:
+    """Each run's readable variant label: tag qpp.variant_label, else the same label computed from its params
+    (`qpp.variant.readable_label`, once per config without its map keys; `conf_dir`: the conf/ folder it reads
+    the presets from, None: its default), else (a run without config params) its preset."""
     tagged = tag(runs, schema.VARIANT_LABEL)
-    selected = runs["variant_label"] if "variant_label" in runs.columns else runs["preset"]
-    out = tagged.where(tagged.notna(), selected.where(selected != runs["preset"], None))
-    todo = runs[out.isna()]
-    firsts = todo.drop_duplicates("variant")
-    own = {v: _own(run_params(r)) for v, r in zip(firsts["variant"], firsts.filter(like="params.").to_dict("records"))}
-    config = todo["variant"].map(lambda v: repr(sorted(own[v].items())))
-    declared_by = tag(todo, schema.EXPERIMENT).fillna(todo["experiment"]).astype(str)
-    for (_, preset), part in todo.groupby([declared_by, todo["preset"]], sort=False):
-        kinds = config[part.index]
-        if kinds.nunique() <= 1:
-            out.loc[part.index] = str(preset)
-            continue
-        common = kinds.value_counts().index[0]
-        reference = own[part.loc[kinds == common, "variant"].iloc[0]]
-        for kind, rows in part.groupby(kinds, sort=False):
-            mine = own[rows["variant"].iloc[0]]
-            diff = {k: mine.get(k, "default") for k in sorted(set(mine) | set(reference))
-                    if mine.get(k) != reference.get(k)}
-            out.loc[rows.index] = (str(preset) if kind == common else
-                                   f"{variant.label(str(preset), diff)} #{str(rows['variant'].iloc[0])[:6]}")
-    return out.astype(str)
+    out = tagged.copy()
+    todo = runs[tagged.isna()]
+    if len(todo) and "params.algorithm.name" in todo.columns:
+        cols = [c for c in todo.columns if c.startswith("params.") and not c[7:].startswith(NOT_LABELLED)]
+        key = todo[cols].astype(str).agg("\x1f".join, axis=1)
+        found: dict[str, str] = {}
+        for k, preset, row in zip(key, todo["preset"], todo.filter(like="params.").to_dict("records")):
+            if k not in found:
+                found[k] = variant.readable_label(run_params(row), conf_dir=conf_dir, preset=str(preset))
+        out.loc[todo.index] = key.map(found)
+    return out.where(out.notna(), runs["preset"]).astype(str)
 
 
 def task_names(runs: pd.DataFrame) -> pd.Series:
@@ -83,10 +68,10 @@ def _keep(runs: pd.DataFrame, column: str, wanted: Sequence[str] | None) -> pd.D
     return runs if wanted is None else runs[runs[column].astype(str).isin([str(w) for w in wanted])]
 
 
-def comparison_runs(used: pd.DataFrame, cmp) -> pd.DataFrame:
+def comparison_runs(used: pd.DataFrame, cmp, conf_dir: str | Path | None = None) -> pd.DataFrame:
     """The runs of `used` (the report's used runs) that comparison `cmp` reads, with label, family and task."""
     runs = used[used["experiment"].isin(cmp.experiments)].copy()
-    runs["label"] = labels(runs)
+    runs["label"] = labels(runs, conf_dir)
     family_col = tag_column(schema.MAP_FAMILY)
     family = runs[family_col] if family_col in runs.columns else pd.Series(None, index=runs.index, dtype=object)
     runs["family"] = family.where(family.notna(), runs["map"]).astype(str)
