@@ -160,16 +160,22 @@ def test_across_maps_by_rliable_on_a_multi_map_frame(tmp_path):
 
 
 def test_controls_are_rows_of_their_own_beside_the_variants(tmp_path):
-    """A declared control (a preset of another experiment) is a row marked control, compared with the baseline."""
+    """A declared control (of the comparison's experiment, or of another) is a row marked control, compared with the
+    baseline, and never also a variant."""
     from qpp.report.compare import Comparison
 
-    frame = pd.concat([_mine(), synthetic("other", {"dyna_q": [6, 6, 7]})], ignore_index=True)
-    cmp = Comparison(key="mine_c", title="Mine with a control", experiments=("mine",), columns=("runs", "ratio"),
-                     figures=(), group=("map",), controls=({"variant": "dyna_q", "experiment": "other"},))
+    frame = pd.concat([_mine(), synthetic("mine", {"memo": [1, 1]}), synthetic("other", {"dyna_q": [6, 6, 7]})],
+                      ignore_index=True)
+    frame["run_id"] = [f"r{i}" for i in range(len(frame))]
+    cmp = Comparison(key="mine_c", title="Mine with controls", experiments=("mine",), columns=("runs", "ratio"),
+                     figures=(), group=("map",), controls=({"variant": "dyna_q", "experiment": "other"},
+                                                             {"variant": "memo"}))
     build_report(frame, tmp_path / "out", bootstrap=100, comparisons=[cmp])
     rows = pd.read_csv(tmp_path / "out" / "tables" / "mine_c.csv").set_index("label")
-    assert bool(rows.loc["control: dyna_q", "control"])
+    assert sorted(rows.index) == ["control: dyna_q", "control: memo", "q", "sspfq"]
+    assert bool(rows.loc["control: dyna_q", "control"]) and not bool(rows.loc["sspfq", "control"])
     assert rows.loc["control: dyna_q", "ratio"] == pytest.approx((19 / 3) / 12)
+    assert rows.loc["control: memo", "ratio"] == pytest.approx(1 / 12)
 
 
 def test_every_figure_is_at_most_2000_pixels_wide(tmp_path):

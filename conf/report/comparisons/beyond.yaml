@@ -5,4 +5,5 @@ beyond:
   baseline: q
   renderer: beyond
   figures: []
+  controls: [{variant: memoriser_geo}]   # a control (qpp/controls.py), not a method: left out of the ranking
   group: [across]

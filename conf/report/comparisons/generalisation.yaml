@@ -5,4 +5,5 @@ generalisation:
   baseline: q
   renderer: generalisation
   figures: []
+  controls: [{variant: memoriser_geo}]   # a control (qpp/controls.py), not a method: left out of the ranking
   group: [across]

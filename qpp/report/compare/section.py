@@ -33,7 +33,7 @@ def _controls(ctx: Context, cmp: Comparison) -> dict[str, pd.DataFrame]:
     for c in cmp.controls:
         name = str(c.get("variant") or "")
         source = cmp if not c.get("experiment") else Comparison(key=cmp.key, title="", experiments=(c["experiment"],))
-        runs = comparison_runs(ctx.used, source, ctx.conf_dir)
+        runs = comparison_runs(ctx.used, source, ctx.conf_dir, controls=True)
         runs = runs[(runs["label"] == name) | (runs["preset"] == name)]
         out[str(c.get("label") or f"control: {name}")] = runs
     return out

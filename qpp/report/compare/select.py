@@ -68,10 +68,15 @@ def _keep(runs: pd.DataFrame, column: str, wanted: Sequence[str] | None) -> pd.D
     return runs if wanted is None else runs[runs[column].astype(str).isin([str(w) for w in wanted])]
 
 
-def comparison_runs(used: pd.DataFrame, cmp, conf_dir: str | Path | None = None) -> pd.DataFrame:
-    """The runs of `used` (the report's used runs) that comparison `cmp` reads, with label, family and task."""
+def comparison_runs(used: pd.DataFrame, cmp, conf_dir: str | Path | None = None,
+                    controls: bool = False) -> pd.DataFrame:
+    """The runs of `used` (the report's used runs) that comparison `cmp` reads, with label, family and task; the
+    runs of its declared controls (by preset or label) are left out unless `controls`: they are no variant."""
     runs = used[used["experiment"].isin(cmp.experiments)].copy()
     runs["label"] = labels(runs, conf_dir)
+    named = [str(c.get("variant")) for c in cmp.controls]
+    if named and not controls:
+        runs = runs[~runs["preset"].isin(named) & ~runs["label"].isin(named)]
     family_col = tag_column(schema.MAP_FAMILY)
     family = runs[family_col] if family_col in runs.columns else pd.Series(None, index=runs.index, dtype=object)
     runs["family"] = family.where(family.notna(), runs["map"]).astype(str)
