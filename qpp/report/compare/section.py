@@ -67,6 +67,15 @@ def _groupings(cmp: Comparison, runs: pd.DataFrame) -> list[tuple[str, str]]:
     return out or [("all runs", "problem")]
 
 
+MAX_PANELS = 12
+"""Panels of a facetted figure: its groups are the maps while there are at most this many, else the problems."""
+
+
+def _figure_groups(runs: pd.DataFrame, by: str) -> str:
+    """The column a comparison's figures are facetted by: `by`, or the problems when `by` has too many groups."""
+    return by if runs[by].nunique() <= MAX_PANELS else "problem"
+
+
 def _episodes(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], order: list[str]):
     name = f"{slug(cmp.key)}_episodes.png"
     fig = figures.episodes_panels(groups, order, f"{cmp.title}: episodes to convergence per run")
@@ -98,7 +107,7 @@ FIGURES: dict[str, Callable[..., tuple[dict, list[str]]]] = {"episodes": _episod
 
 def _figures(ctx: Context, cmp: Comparison, runs: pd.DataFrame, by: str, order: list[str]) -> tuple[dict, list[str]]:
     figs, md = {}, []
-    groups = {str(g): part for g, part in runs.groupby(by, sort=True)}
+    groups = {str(g): part for g, part in runs.groupby(_figure_groups(runs, by), sort=True)}
     for kind in cmp.figures:
         if groups:
             more, lines = FIGURES[kind](ctx, cmp, groups, order)
