@@ -36,7 +36,7 @@ class Row:
     updates: tuple[float, int]
     """Mean Q updates per run, real steps, chains and backtracking (q_updates) plus planning (planning_updates)."""
     information: str
-    """Tag qpp.information of the runs ('' when they have none)."""
+    """The runs' information class (tag qpp.information, else from their params; '' when neither)."""
     baseline: bool = False
     control: bool = False
     ratio: float = math.nan
@@ -61,7 +61,17 @@ def _updates(runs: pd.DataFrame) -> tuple[float, int]:
 
 
 def _information(runs: pd.DataFrame) -> str:
-    values = tag(runs, schema.INFORMATION).dropna().astype(str).unique()
+    """The runs' information class: tag qpp.information, else (runs logged before it) `qpp.switches.information_class`
+    of their algorithm params; '' for runs without either."""
+    from qpp.switches import information_class
+
+    tagged = tag(runs, schema.INFORMATION)
+    values = set(tagged.dropna().astype(str))
+    todo = runs[tagged.isna()]
+    if len(todo) and "params.algorithm.name" in todo.columns:
+        firsts = todo.drop_duplicates("variant") if "variant" in todo.columns else todo
+        values |= {information_class(row) for row in firsts.filter(like="params.algorithm.").to_dict("records")
+                   if pd.notna(row.get("params.algorithm.name"))}
     return ", ".join(sorted(values))
 
 
