@@ -100,7 +100,7 @@ def test_the_path_show_follows_is_the_runs_own_greedy_path(plain_run):
 
     folder = c.download_artifacts(run_id, "")
     cfg = OmegaConf.load(os.path.join(folder, "config.yaml"))
-    cells, reached = greedy_cells(load_map(cfg.map), cfg.algorithm, np.load(os.path.join(folder, "q_table.npy")))
+    cells, reached = greedy_cells(load_map(cfg.map), cfg.algorithm, np.load(os.path.join(folder, "q_table.npy"), allow_pickle=False))
     assert reached and len(cells) - 1 == metrics["path_steps"] and cells[0] == (0, 0) and cells[-1] == (19, 19)
 
 

@@ -156,11 +156,13 @@ def test_every_experiment_composes_validates_and_declares_its_sweep(name):
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)
-def test_experiment_file_starts_with_package_then_its_command(name):
-    """Each experiment file is `# @package _global_` then, as its first comment, the command that runs it."""
+def test_experiment_file_starts_with_package_description_then_its_command(name):
+    """Each experiment file is `# @package _global_`, its one-line description (what `pipelines.list` shows), then
+    the command that runs it."""
     lines = (CONF_DIR / "experiment" / f"{name}.yaml").read_text().splitlines()
     assert lines[0] == "# @package _global_"
-    assert lines[1] == f"# python -m pipelines.train -m experiment={name}"
+    assert lines[1].startswith("# ") and not lines[1].startswith("# python") and len(lines[1]) <= 120
+    assert lines[2] == f"# python -m pipelines.train -m experiment={name}"
 
 
 def test_sweep_sizes_count_config_and_command_line():

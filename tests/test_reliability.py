@@ -378,16 +378,17 @@ def _mlflow_commands(text: str) -> list[str]:
 
 
 def test_mlflow_ui_and_server_commands_bind_to_localhost():
-    """Every mlflow ui/server command in the Makefile, README, pipeline and UI docs passes --host 127.0.0.1."""
+    """Every mlflow ui/server command in the Makefile, README, docs/, pipeline and UI docstrings passes --host 127.0.0.1."""
     import pipelines.train
     import pipelines.ui
     import qpp.tracking.ui
 
     sources = {"Makefile": (ROOT / "Makefile").read_text(), "README.md": (ROOT / "README.md").read_text(),
                "pipelines/train.py": pipelines.train.__doc__, "pipelines/ui.py": pipelines.ui.__doc__,
-               "qpp/tracking/ui.py": qpp.tracking.ui.__doc__}
+               "qpp/tracking/ui.py": qpp.tracking.ui.__doc__,
+               **{f"docs/{p.name}": p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}}
     commands = {name: _mlflow_commands(text) for name, text in sources.items()}
-    assert commands["Makefile"] and commands["README.md"], commands
+    assert commands["Makefile"] and commands["qpp/tracking/ui.py"], commands  # the check has commands to check
     for name, found in commands.items():
         for command in found:
             assert re.search(r"--host[ =]127\.0\.0\.1\b", command), f"{name}: {command}"

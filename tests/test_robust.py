@@ -153,12 +153,15 @@ def test_effects_table_marks_a_sign_flip_between_maps(tmp_path):
 
 
 def test_the_study_runs_every_experiment_of_the_project():
-    """`pipelines.reproduce --all` (make study) covers every experiment config in conf/experiment/, tables first."""
+    """`pipelines.reproduce --full` (make study-full) covers every experiment config in conf/experiment/: `--all`
+    (make study) the paper's tables first, then the rest of the committed report, then FULL after the tuning."""
     from conftest import CONF_DIR
-    from pipelines.reproduce import STUDY, TABLES
+    from pipelines.reproduce import FULL, STUDY, TABLES
 
     configs = {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")}
-    assert configs <= set(STUDY), f"experiments missing from the study: {sorted(configs - set(STUDY))}"
+    covered = [*STUDY, *FULL]
+    assert configs <= set(covered), f"experiments missing from the study: {sorted(configs - set(covered))}"
+    assert len(covered) == len(set(covered)) and not set(STUDY) & set(FULL)
     assert STUDY[:4] == TABLES
 
 
