@@ -1,4 +1,4 @@
-"""Issue 15's targets, measured: prints each target's value and whether it is met or missed.
+"""The map-aware presets' targets, measured: prints each target's value and whether it is met or missed.
 
     python benchmarks/beyond.py [--jobs 2] [--env1-seeds 50] [--scenarios 5] [--seeds 2] [--random-seeds 3]
 

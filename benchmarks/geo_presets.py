@@ -1,4 +1,4 @@
-"""Choosing the settings of the map-aware presets (issue 15) by measurement on env1 and the three packaged Moving AI
+"""Choosing the settings of the map-aware presets by measurement on env1 and the three packaged Moving AI
 maps only: each candidate's runs, converged share, mean episodes to convergence and optimal-path share per map.
 
     python benchmarks/geo_presets.py [--seeds 3] [--scenarios 5] [--jobs 2] [--candidates NAME,...]

@@ -7,7 +7,7 @@ minus its training time, with where it goes (metric logging, figures, the rest),
 Runs `qpp.run.run_job` in one process into a temporary SQLite store (as a sweep's job does),
 after one warm-up run. Each job's config is composed as a sweep's launcher composes it (``--compose sweep``:
 qpp's sweeper's `CachingConfigLoader` over Hydra's loader, then the hydra node dropped as Hydra's run_job
-does), or by Hydra's compose API in full (``--compose full``, what a single run costs); targets (issue 17): under 0.15 s per run beyond training (median, q on env1), and
+does), or by Hydra's compose API in full (``--compose full``, what a single run costs); targets: under 0.15 s per run beyond training (median, q on env1), and
 under 150 KB of store per run (database growth plus artifacts, measured over the timed runs).
 """
 

@@ -2,7 +2,7 @@
 per-episode chain-update work grows with the share-set.
 
 "episodes to convergence" is the configured criterion's mean e* (convergence.criterion, default length).
-"run" is the mean number of episodes trained under SPEC 2's stop rule (length and identical both converged);
+"run" is the mean number of episodes trained under docs/readings.md §2's stop rule (length and identical both converged);
 "length only" is what a stop at length's convergence alone would have trained: e*_length + K - 1 (the runs
 are the same up to there), or the episodes run when length never converged.
 

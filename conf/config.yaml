@@ -4,7 +4,7 @@ defaults:
   - base_config         # the typed schema (qpp/config/): wrong types are refused; every default is its own
   - algorithm: q        # the variant: a preset of conf/algorithm/ (q, sspfq, dyna_sspfq, ...)
   - ablation: none      # an optional delta on the preset (ladder_*, loo_*, transplant_*), see conf/ablation/
-  - reading: none       # an alternative reading of an ambiguous formula (SPEC 8), see conf/reading/
+  - reading: none       # an alternative reading of an ambiguous formula (docs/readings.md §8), see conf/reading/
   - map: env1           # the grid: conf/map/ (env1, env2, Moving AI maps, movingai, random)
   - tracking: sqlite    # where runs go: the embedded SQLite store, or server
   - experiment: null    # a named sweep: conf/experiment/ (table1..table4, ablations, baselines)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import shlex
 import shutil
+import sys
 from pathlib import Path
 
 import hydra
@@ -75,10 +76,35 @@ def main(cfg: DictConfig) -> None:
 def cli() -> int:
     """``python -m pipelines.report``: Hydra's main, with user mistakes as one line and exit status 2."""
     from qpp.config import register_configs
+    from qpp.errors import QppError
 
     shell.take_credentials()
+    try:
+        check_bound_overrides(sys.argv[1:])
+    except QppError as e:
+        shell.exit_user_error(e)
     register_configs()  # the report's schema (qpp.config.report), which conf/report.yaml composes
     return shell.run(main, hydra_message=shell.plain_hydra_message)
+
+
+def check_bound_overrides(argv: list[str]) -> None:
+    """A bounded report key given on the command line (``report.bootstrap=nan``) checked against its bound before
+    Hydra merges it: the schema's int type would otherwise refuse a non-integer with a line that names no bound."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from qpp.config import ConfigError
+    from qpp.config.bounds import REPORT_BOUNDS, check_bound
+
+    parser = OverridesParser.create()
+    for arg in argv:
+        key = arg.lstrip("+~").partition("=")[0]
+        if key not in REPORT_BOUNDS or "=" not in arg:
+            continue
+        try:
+            value = parser.parse_override(arg).value()
+        except Exception:  # noqa: BLE001 - not an override Hydra can parse: Hydra's own error says so
+            continue
+        check_bound(key, value, REPORT_BOUNDS[key], ConfigError)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The grid world as tables (SPEC section 1), built once per map, and a gymnasium adapter.
+"""The grid world as tables (docs/readings.md §1), built once per map, and a gymnasium adapter.
 
 States are cell indices ``r * W + c`` (blocked cells included, never visited). For every state and action
 the tables hold the successor, whether the move collided (the agent stays in place), and the reward, so
@@ -62,7 +62,7 @@ def distances_to(grid: Grid, cell: tuple[int, int]) -> np.ndarray:
 
 def move_lengths(grid: Grid) -> np.ndarray:
     """Length of each action's move in the grid's reward metric: 1, or sqrt 2 for a diagonal with
-    ``map.diagonal_cost: sqrt2`` on an 8-move grid (SPEC 8)."""
+    ``map.diagonal_cost: sqrt2`` on an 8-move grid (docs/readings.md §8)."""
     lengths = np.ones(len(actions_of(grid.moves)), dtype=np.float64)
     if grid.moves == 8 and grid.diagonal_cost == "sqrt2":
         lengths[[a for a, (dr, dc) in enumerate(actions_of(8)) if dr and dc]] = np.sqrt(2.0)
@@ -70,14 +70,14 @@ def move_lengths(grid: Grid) -> np.ndarray:
 
 
 METRICS = ("euclidean", "geodesic")
-"""The distance d(s, target) of Eq. 3-10: straight line (the paper) or shortest path on the map (issue 15)."""
+"""The distance d(s, target) of Eq. 3-10: straight line (the paper) or shortest path on the map."""
 
 
 def distances_by(grid: Grid, cell: tuple[int, int], metric: str = "euclidean") -> np.ndarray:
     """d(s, `cell`) for every state by `metric`: 'euclidean' (`distances_to`) or 'geodesic' (`distance_field`).
 
     Geodesic: the planner's shortest-path distance with the map's moves and costs (a diagonal costs sqrt 2 with
-    ``map.diagonal_cost: sqrt2``, else 1: fewest moves; issue 15). Cells from which
+    ``map.diagonal_cost: sqrt2``, else 1: fewest moves). Cells from which
     `cell` cannot be reached (blocked cells, other components) get 1 + the largest finite distance, so that they
     are farther than every reachable cell and every table built from d stays finite. The agent never enters
     them: the start reaches the goal, so they lie outside its component.
@@ -96,14 +96,14 @@ def build_env(grid: Grid, algo) -> EnvTables:
     """Tables for `grid` under the algorithm config's rewards, discount and switch R.
 
     Paper rewards (Eq. 11): `rewards.move` for a normal move, `rewards.collide` for a collision,
-    `rewards.goal` on reaching the goal. On an 8-move grid with ``map.diagonal_cost: sqrt2`` (SPEC 8) a
+    `rewards.goal` on reaching the goal. On an 8-move grid with ``map.diagonal_cost: sqrt2`` (docs/readings.md §8) a
     normal move earns `rewards.move` times its length (sqrt 2 for a diagonal); collisions are unchanged.
-    With switch R (paper 5.2, Eq. 9-10, SPEC 4 R), a move that does not reach the goal into s_new earns
+    With switch R (paper 5.2, Eq. 9-10, docs/readings.md §4 R), a move that does not reach the goal into s_new earns
     -k_d d(s_new, goal) (whatever its length), plus (collide - move) more on a collision, and bootstrapping
     from s_new is discounted by C_gamma - k_gamma d(s_new, goal), clipped to [0, 1] unless
     ``distance_reward.gamma_clip`` is false (then negative beyond C_gamma / k_gamma, as printed). d is
-    `distance_reward.metric`: the straight line (the paper) or the geodesic distance (issue 15).
-    `distance_reward.form: shaping` (issue 15) replaces Eq. 9-10 by potential-based shaping of Eq. 11's rewards,
+    `distance_reward.metric`: the straight line (the paper) or the geodesic distance.
+    `distance_reward.form: shaping` replaces Eq. 9-10 by potential-based shaping of Eq. 11's rewards,
     r' = r + gamma Phi(s') - Phi(s), Phi = -k_phi d(s, goal), with the constant gamma: Phi(goal) = 0, so the
     optimal policy is that of the unshaped task (Ng, Harada and Russell 1999).
     """
@@ -150,7 +150,7 @@ def make_gym_env(grid: Grid, algo=None, max_steps: int | None = None):
     limit = int(max_steps) if max_steps is not None else 10 * grid.n_free
 
     class GridPathEnv(gym.Env):
-        """Deterministic grid path planning: reward per SPEC 1, terminated at the goal, truncated at max_steps."""
+        """Deterministic grid path planning: reward per docs/readings.md §1, terminated at the goal, truncated at max_steps."""
 
         metadata = {"render_modes": []}
 

@@ -1,4 +1,4 @@
-"""The deterministic MDP of an environment's tables, solved exactly (issue 11): does the optimum of a variant's
+"""The deterministic MDP of an environment's tables, solved exactly: does the optimum of a variant's
 reward and discount reach the goal at all?
 
 `value_iteration` solves the MDP of `qpp.env.build_env`'s tables; `policy_path` follows its optimal policy from
@@ -43,7 +43,7 @@ class ValueIteration(NamedTuple):
 def value_iteration(tables, tol: float = 1e-12, max_iter: int = 100_000) -> ValueIteration:
     """V* and the greedy policy of the deterministic MDP given by `tables` (a qpp.env.EnvTables).
 
-    The Bellman backup of the learners (SPEC 3, Eq. 9-10): Q(s, a) = r(s, a) + gamma(s') V(s'), s' =
+    The Bellman backup of the learners (docs/readings.md §3, Eq. 9-10): Q(s, a) = r(s, a) + gamma(s') V(s'), s' =
     next_state[s, a], gamma per successor state, nothing past the goal (terminal, V = 0); V(s) = max_a Q(s, a),
     swept synchronously from V = 0 over the free states until the largest change is <= `tol`. When every
     |gamma| < 1 the backup is a contraction with factor g = max |gamma|, so the iteration stops and V is within
@@ -93,7 +93,7 @@ def policy_path(tables, policy: np.ndarray) -> tuple[list[int], bool]:
     """The states visited by following `policy` from the start (start first), and whether it reaches the goal.
 
     Stops at the goal (True) or at the first revisited state (False; a collision is a revisit), like the
-    greedy path of SPEC 2: it is `greedy_path` over Q = the indicator of the policy's action (a state without
+    greedy path of docs/readings.md §2: it is `greedy_path` over Q = the indicator of the policy's action (a state without
     an action, policy -1, stays in place: a revisit).
     """
     policy = np.asarray(policy)
@@ -116,7 +116,7 @@ def solve(cfg) -> dict:
     vi = value_iteration(tables)
     states, reached = policy_path(tables, vi.policy)
     cells = [grid.cell(s) for s in states]
-    route = scored_plan(grid)  # the optimum runs are scored against (SPEC 8: moves, or octile with sqrt2)
+    route = scored_plan(grid)  # the optimum runs are scored against (docs/readings.md §8: moves, or octile with sqrt2)
     if octile_scored(grid):
         optimal = float(grid.optimal_length) if grid.optimal_length else float(route.length)
         length = path_length(cells) if reached else math.nan

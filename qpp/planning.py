@@ -1,5 +1,5 @@
 """What a run is measured against, on top of the map package's searches (`qpp.maps.search`): the optimum a run
-is scored against (SPEC 8: `bfs` for 4 moves; for 8 moves octile A* with ``map.diagonal_cost: sqrt2``, else the
+is scored against (docs/readings.md §8: `bfs` for 4 moves; for 8 moves octile A* with ``map.diagonal_cost: sqrt2``, else the
 fewest moves) and the shortest-path distance field of a map (the geodesic metric of the map-aware variants,
 issue 15)."""
 
@@ -18,7 +18,7 @@ def octile_scored(grid: Grid) -> bool:
 
 
 def scored_plan(grid: Grid) -> Route | None:
-    """The optimum a run on `grid` is scored against (SPEC 8): `bfs` for 4 moves; for 8 moves `astar_octile`
+    """The optimum a run on `grid` is scored against (docs/readings.md §8): `bfs` for 4 moves; for 8 moves `astar_octile`
     with ``diagonal_cost: sqrt2``, else `fewest_moves` (Eq. 11 charges every move the same)."""
     if grid.moves == 4:
         return bfs(grid)

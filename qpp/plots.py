@@ -1,4 +1,4 @@
-"""Map and path drawings (SPEC Figure 1): obstacles, start, goal, and any number of labelled paths.
+"""Map and path drawings (the paper's Figure 1): obstacles, start, goal, and any number of labelled paths.
 
 `draw_grid` draws onto a given matplotlib Axes (the report stage composes its own figures with it);
 `save_path_png` writes the per-run ``path.png`` artifact. Nothing here touches pyplot or the global
@@ -46,7 +46,7 @@ def draw_grid(
     `paths` maps a legend label to a list of (row, col) cells, start first; each is drawn through the
     cell centres, slightly offset from the others so that overlapping paths stay visible. A None or empty
     path is listed in the legend as "(none)". `markers` maps a label to cells drawn as dots (for example
-    the sub-targets). Row 0 is at the top, as in SPEC 1. `values` (an H x W array) colours the free cells with
+    the sub-targets). Row 0 is at the top, as in docs/readings.md §1. `values` (an H x W array) colours the free cells with
     `cmap` instead of white, over `value_range` (default: their range; the image is ``ax.images[0]``, for a colour
     bar). Returns `ax`.
     """

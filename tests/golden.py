@@ -1,4 +1,4 @@
-"""Golden records of the re-layout (issue 12): every preset's runs through the real entry point, reduced to what
+"""Golden records of the re-layout: every preset's runs through the real entry point, reduced to what
 must never change when the code is moved around.
 
     python tests/golden.py --write     # record tests/data/golden.json (done once, on main before a refactor)

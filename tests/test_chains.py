@@ -1,4 +1,4 @@
-"""Tests for qpp.learn.chains, the single-chain set of paper section 3.1 (SPEC 4, switch C)."""
+"""Tests for qpp.learn.chains, the single-chain set of paper section 3.1 (docs/readings.md §4, switch C)."""
 
 from __future__ import annotations
 

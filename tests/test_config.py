@@ -96,7 +96,7 @@ def test_every_preset_composes_and_validates(name):
 
 
 def test_presets_switch_exactly_what_spec_section_5_says():
-    """The presets compose the switches of SPEC section 5."""
+    """The presets compose the switches of docs/readings.md §5."""
     def switches(name):
         a = composed(f"algorithm={name}").algorithm
         on = set()

@@ -1,4 +1,4 @@
-"""SPEC 2's three convergence criteria: hand-worked sequences, the kernel against a plain-Python reference
+"""docs/readings.md §2's three convergence criteria: hand-worked sequences, the kernel against a plain-Python reference
 (on synthetic and on recorded greedy paths), and the stop rule."""
 
 from __future__ import annotations

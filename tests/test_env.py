@@ -1,4 +1,4 @@
-"""The environment tables (SPEC 1) and the gymnasium adapter."""
+"""The environment tables (docs/readings.md §1) and the gymnasium adapter."""
 
 from __future__ import annotations
 

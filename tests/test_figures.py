@@ -1,4 +1,4 @@
-"""The report's figures (issue 14, point 5), checked on the drawn matplotlib artists: per-run panels as points
+"""The report's figures, checked on the drawn matplotlib artists: per-run panels as points
 over boxes with our mean beside the paper's, steps curves cut below 5 runs with the runs still training on a
 second axis, censored scaling runs as hollow markers, and a log share-set panel."""
 

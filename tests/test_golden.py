@@ -1,4 +1,4 @@
-"""The re-layout's proof (issue 12): every preset's runs on env1, on a Moving AI map (8 moves), the transfer path
+"""The re-layout's proof: every preset's runs on env1, on a Moving AI map (8 moves), the transfer path
 and the alternative readings are bit-identical to the records generated from main just before the re-layout
 (tests/data/golden.json, by ``python tests/golden.py --write``): params, every metric's full history, Q tables
 and episode records."""

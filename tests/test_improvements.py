@@ -123,7 +123,7 @@ def test_eq2_eq3_subtargets_and_bonus():
 
 
 def test_eq4_eq5_potential_field():
-    """Eq. 4-5 (signs per SPEC 4.1): U = 40 - d^2/30 - 6 (1/d_o - 1/3) near an obstacle, 40 - d^2/30 far away."""
+    """Eq. 4-5 (signs docs/readings.md §4 P): U = 40 - d^2/30 - 6 (1/d_o - 1/3) near an obstacle, 40 - d^2/30 far away."""
     cfg = algorithm_config().apf
     u = potential(cfg, np.array([3.0, 6.0]), np.array([1.0, 5.0]))
     assert u[0] == pytest.approx(40 - 9 / 30 - 6 * (1 - 1 / 3))

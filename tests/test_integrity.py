@@ -1,4 +1,4 @@
-"""Integrity (issue 13): values checked before the first job, unique sweep folders, no secrets in any file,
+"""Integrity: values checked before the first job, unique sweep folders, no secrets in any file,
 run ownership (leases), crash-safe stores.
 
 Every fault is made real: runs and sweeps go through ``python -m pipelines.train`` in subprocesses, as a user

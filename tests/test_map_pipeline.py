@@ -1,5 +1,5 @@
-"""Maps through the training pipeline: content-keyed runs (issue 13), a user's map config mistakes and copies
-(issue 14), and what a perturbed or generated map logs (issues 11 and 15)."""
+"""Maps through the training pipeline: content-keyed runs, a user's map config mistakes and copies
+, and what a perturbed or generated map logs."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ def _file_map(path, store, *extra):
 
 
 def test_an_edited_map_file_is_a_new_run_and_a_moved_one_is_not(tmp_store, tmp_path):
-    """Edit a .map file and rerun: a new FINISHED run, not a skip (issue 13 point 5). The same contents under
+    """Edit a .map file and rerun: a new FINISHED run, not a skip. The same contents under
     another path are the same run (skipped): the key holds the contents, not the path."""
     from qpp.run import run_job
 
@@ -53,7 +53,7 @@ def test_an_edited_scenario_line_is_a_new_run(tmp_store, tmp_path):
 
 def test_a_copied_map_config_runs_under_its_own_name(tmp_path):
     """conf/map/env1.yaml copied to mine.yaml without editing ``name: env1`` runs as 'mine' (tag qpp.map), and
-    env1 itself is still env1 (issue 14)."""
+    env1 itself is still env1."""
     from hydra.core.hydra_config import HydraConfig
 
     from qpp.run import prepare

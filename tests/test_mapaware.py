@@ -1,4 +1,4 @@
-"""Value iteration on the environment tables (issue 11, section 4) and the map-aware switches (issue 15):
+"""Value iteration on the environment tables and the map-aware switches:
 hand-computed values, the BFS optimum under Eq. 11, the corridor where Eq. 9-10's optimum never reaches the goal,
 geodesic distance fields, and the policy invariance of potential-based shaping (Ng, Harada and Russell 1999)."""
 
@@ -116,7 +116,7 @@ def test_vi_path_under_eq11_has_the_bfs_length(grid):
 
 
 def test_eq9_10_optimum_never_reaches_the_goal_behind_a_wall():
-    """The design break (SPEC 4 R): on the corridor, Eq. 9-10's optimal policy does not reach the goal; Eq. 11's
+    """The design break (docs/readings.md §4 R): on the corridor, Eq. 9-10's optimal policy does not reach the goal; Eq. 11's
     and geodesic Eq. 9-10's do, on the BFS path."""
     _, _, (path, reached) = solve(CORRIDOR, R_ON)
     assert not reached

@@ -69,7 +69,7 @@ def route_cells_blocked(grid: Grid, base: Grid) -> bool:
 
 
 # --------------------------------------------------------------------------------------------------
-# perturbations (issue 11, section 3)
+# perturbations
 
 
 def test_perturb_is_deterministic_and_seeds_differ():
@@ -132,7 +132,7 @@ def test_env1_perturbed_config_and_table4_family_experiment():
 
 
 # --------------------------------------------------------------------------------------------------
-# generated maps (issue 15)
+# generated maps
 
 
 @pytest.mark.parametrize("kind, opts", [("maze", {"corridor": 1}), ("maze", {"corridor": 2}), ("rooms", {}),

@@ -70,7 +70,7 @@ S..#
 
 
 def test_actions_are_up_right_down_left_then_diagonals():
-    """Action indices follow SPEC 1: up, right, down, left, and the 8-move set extends the 4-move set."""
+    """Action indices follow docs/readings.md §1: up, right, down, left, and the 8-move set extends the 4-move set."""
     assert ACTIONS4 == ((-1, 0), (0, 1), (1, 0), (0, -1))
     assert ACTIONS8[:4] == ACTIONS4 and len(set(ACTIONS8)) == 8
     assert actions_of(4) is ACTIONS4 and actions_of(8) is ACTIONS8
@@ -484,12 +484,12 @@ def envs():
 
 
 def test_env_maps_are_20_by_20(envs):
-    """env1 and env2 are 20 x 20 (SPEC 7)."""
+    """env1 and env2 are 20 x 20 (docs/readings.md §7)."""
     assert all((g.H, g.W) == (20, 20) for g in envs)
 
 
 def test_env_maps_are_about_20_percent_blocked(envs):
-    """env1 and env2 have 18 to 22 % blocked cells (SPEC 7: about 20 %)."""
+    """env1 and env2 have 18 to 22 % blocked cells (docs/readings.md §7: about 20 %)."""
     assert all(0.18 <= g.blocked.mean() <= 0.22 for g in envs)
 
 
@@ -511,7 +511,7 @@ def test_env_optimal_paths_differ(envs):
 
 
 def test_env1_optimal_path_is_blocked_in_env2(envs):
-    """env1's optimal path crosses a cell that env2 blocks, so transfer must relearn (SPEC 6, Table 4)."""
+    """env1's optimal path crosses a cell that env2 blocks, so transfer must relearn (docs/readings.md §6, Table 4)."""
     assert any(envs[1].blocked[cell] for cell in bfs(envs[0]).path)
 
 
@@ -621,7 +621,7 @@ def test_scenario_sample_is_a_fixed_permutation_and_selects_its_line():
 
 
 # --------------------------------------------------------------------------------------------------
-# content, not paths (issue 13 point 5 and 9) and one convention for positions (issue 14)
+# content, not paths and one convention for positions
 
 
 def test_digest_follows_the_contents_not_the_path(tmp_path):

@@ -51,7 +51,7 @@ DECLARED_SWEEPS = {
     "baselines": {"algorithm": ["q", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping", "watkins_q_lambda"],
                   "map": ["env1"], "seed": list(range(50))},
 }
-"""What each experiment must sweep (SPEC 6 and the issue), as the lists Hydra expands."""
+"""What each experiment must sweep (docs/readings.md §6 and the issue), as the lists Hydra expands."""
 
 from qpp.tracking.schema import ALWAYS_LOGGED  # noqa: E402
 

@@ -1,4 +1,4 @@
-"""The cluster-grade store end to end (issue 17): a sweep through an MLflow server on PostgreSQL.
+"""The cluster-grade store end to end: a sweep through an MLflow server on PostgreSQL.
 
 Slow: it initialises a PostgreSQL cluster and starts PostgreSQL and an MLflow server (`pipelines.pg_server`),
 then sweeps table1 on two joblib workers through it and into SQLite. Needs Debian's postgresql package and

@@ -1,4 +1,4 @@
-"""Progress that tells the truth (issue 14, point 6): the cold-compile line, the sweep's progress line without a
+"""Progress that tells the truth: the cold-compile line, the sweep's progress line without a
 terminal, and Hydra's launcher lines hidden unless ``-v``. (The launcher lines are checked on real sweeps in
 test_pipeline.py: test_tiny_sweep_hides_the_launcher_lines, test_rerunning_the_sweep_skips_every_job.)"""
 

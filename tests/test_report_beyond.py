@@ -1,4 +1,4 @@
-"""The report's section "Beyond the paper" (issue 15): per-problem tables, the three targets' verdicts, the figure."""
+"""The report's section "Beyond the paper": per-problem tables, the three targets' verdicts, the figure."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Where the report writes (issue 14 section 4, issue 13 point 9): its own folder by default, reports/ only when
+"""Where the report writes: its own folder by default, reports/ only when
 asked, never a folder it does not own, and never a fuller report replaced by a partial one by surprise."""
 
 from __future__ import annotations

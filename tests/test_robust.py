@@ -212,7 +212,7 @@ def test_design_breaks_section_solves_each_maps_eq910_optimum(tmp_path):
 
 
 def test_the_study_prints_each_stages_share_of_its_wall_time():
-    """`make study`'s closing table (issue 17): each experiment's seconds and share of the total, a failed stage's
+    """`make study`'s closing table: each experiment's seconds and share of the total, a failed stage's
     exit status, the total."""
     from pipelines.reproduce import stage_table
 

@@ -1,4 +1,4 @@
-"""Reading a store in bulk (issue 17): the SQL path of the report's loader gives exactly what MLflow's own
+"""Reading a store in bulk: the SQL path of the report's loader gives exactly what MLflow's own
 client gives, run by run and series by series."""
 
 from __future__ import annotations

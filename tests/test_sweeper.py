@@ -122,7 +122,7 @@ def test_sweeps_run_on_the_qpp_sweeper_and_on_hydras(tmp_path):
 
 
 # --------------------------------------------------------------------------------------------------
-# qpp's own checks on every job before the first (issue 14 section 2)
+# qpp's own checks on every job before the first
 
 
 @pytest.mark.parametrize("typed", ["+algoritm.alpha=0.5", "algoritm.alpha=0.5", "+algorithm.alpah=0.5",

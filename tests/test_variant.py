@@ -1,4 +1,4 @@
-"""Variants (issue 14 section 1, issue 13 point 4): the id, the overrides as typed, the sweep warning, and the
+"""Variants: the id, the overrides as typed, the sweep warning, and the
 report that groups runs by variant and never mixes them."""
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def test_every_run_is_tagged_with_its_variant(tmp_store):
 
 
 # --------------------------------------------------------------------------------------------------
-# The report: one variant per table and preset, the others apart (the contamination cases of issues 13-14)
+# The report: one variant per table and preset, the others apart (the contamination cases)
 
 import re  # noqa: E402
 

@@ -1,7 +1,7 @@
 # @package _global_
 # Ablation ladder: q with the paper's switches added one at a time (11 rungs) on env1 and room-32-32-4, 50 seeds.
 # python -m pipelines.train -m experiment=ablation_ladder
-# The ablation ladder (SPEC 5): Q-learning with the paper's switches added one at a time, in the order
+# The ablation ladder (docs/readings.md §5): Q-learning with the paper's switches added one at a time, in the order
 # L, B (side branch), C, S, T, P, PT, E, R, D (conf/ablation/ladder_*.yaml): 11 rungs.
 # On env1 and on room-32-32-4 (its default scenario, line 3, 4 moves: one where q converges), seeds
 # 0..49 on each (11 x 2 x 50 = 1100 runs): 10 seeds gave intervals of +-40 episodes, too wide for

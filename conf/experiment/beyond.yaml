@@ -2,7 +2,7 @@
 # Beyond the paper, Moving AI part: 8 presets on the 3 packaged Moving AI maps, 4 and 8 moves, 5 scenarios, 3 seeds.
 # python -m pipelines.train -m experiment=beyond
 # (then experiment=beyond_env1 and experiment=beyond_random)
-# Beyond the paper (issue 15), Moving AI part: the map-aware, oracle-informed presets sspfq_geo and dyna_sspfq_geo
+# Beyond the paper, Moving AI part: the map-aware, oracle-informed presets sspfq_geo and dyna_sspfq_geo
 # beside the paper's presets and the classical baselines on the three packaged Moving AI maps, 4 and 8 moves, over
 # the first 5 lines of the fixed scenario sample (map.scen_sample, as experiment movingai), 3 seeds each; with them
 # the control memoriser_geo (the oracle's reward, gamma 0, alpha 1: docs/fair-comparisons.md), never ranked.

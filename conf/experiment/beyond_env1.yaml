@@ -1,7 +1,7 @@
 # @package _global_
 # Beyond the paper, env1 part: the 8 presets of experiment beyond on env1, 50 seeds.
 # python -m pipelines.train -m experiment=beyond_env1
-# Beyond the paper (issue 15), env1 part: the eight presets of experiment beyond and its control memoriser_geo
+# Beyond the paper, env1 part: the eight presets of experiment beyond and its control memoriser_geo
 # on env1, seeds 0..49 (450 runs);
 # the report's section "Beyond the paper" reads it with beyond and beyond_random. Target: dyna_sspfq_geo needs
 # >= 10x fewer episodes than q, with >= 95% of its runs on an optimal path.

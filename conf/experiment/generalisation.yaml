@@ -2,7 +2,7 @@
 # Held-out test: the 8 presets of experiment beyond on generated maze, rooms and random maps none was tuned on.
 # python -m pipelines.train -m experiment=generalisation
 # python -m pipelines.train -m experiment=generalisation maps.dir=/data/my-maps    # your own Moving AI files
-# The held-out test of the presets (issue 15): every preset of experiment beyond (and its control memoriser_geo,
+# The held-out test of the presets: every preset of experiment beyond (and its control memoriser_geo,
 # never ranked), its settings fixed before
 # this experiment ran, on generated maps of the Moving AI kinds that no preset was tuned on: mazes of corridor
 # width 1 and 2, rooms with one-cell doors, random obstacles at 10 % and 30 % (conf/map/gen_*.yaml), 32 x 32,

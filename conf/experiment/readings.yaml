@@ -1,7 +1,7 @@
 # @package _global_
 # Alternative readings of the paper's ambiguous formulas: q_pathnum, sspfq, dyna_sspfq under each reading, 50 seeds.
 # python -m pipelines.train -m experiment=readings
-# SPEC 8's readings as sensitivities: the improved presets of Tables 1-3 (q_pathnum, sspfq, dyna_sspfq) on
+# docs/readings.md §8's readings as sensitivities: the improved presets of Tables 1-3 (q_pathnum, sspfq, dyna_sspfq) on
 # env1 under each alternative reading of conf/reading/, one at a time, seeds 0..49 (900 runs). The baseline
 # q is untouched by every reading (its runs of table1..table3 stand); a reading that cannot act on a preset
 # (P's reading on q_pathnum, D's on sspfq) gives that preset's default runs again, which the report marks

@@ -1,4 +1,4 @@
-# env1: our 20 x 20 map for the paper's Tables 1-3 and the first half of Table 4 (SPEC 7).
+# env1: our 20 x 20 map for the paper's Tables 1-3 and the first half of Table 4 (docs/readings.md §7).
 # Three walls (rows 4, 9, 14) with two gaps each; the short route is gaps (4,2) -> (9,8) -> (14,12),
 # 38 steps; heading for the right-hand gap (4,15) first costs at least 12 more. 86 of 400 cells blocked.
 name: env1

@@ -1,5 +1,5 @@
 # env2: env1 with two cells changed, the target map of Table 4's transfer (short route 40 steps instead of 38).
-# env2: env1 with two cells changed, for the transfer half of Table 4 (SPEC 6, 7): the gap (4,2)
+# env2: env1 with two cells changed, for the transfer half of Table 4 (docs/readings.md §6, 7): the gap (4,2)
 # on env1's short route is closed and a gap (14,17) is opened, so the short route now goes right
 # first, through (4,15) -> (9,18) -> (14,17): 40 steps instead of 38.
 name: env2

@@ -1,6 +1,6 @@
 # A generated map of a Moving AI kind (maze, rooms or random), deterministic in its keys.
 # A generated map of a Moving AI kind (qpp.maps.generate), deterministic in every key below, for the
-# held-out generalisation experiment (issue 15):
+# held-out generalisation experiment:
 #   python -m pipelines.train map=generated map.kind=maze map.corridor=2 map.size=32 map.seed=7 map.pair=3
 # kind: maze (corridors `corridor` = 1 or 2 wide), rooms (`room` x `room` rooms with one-cell doors) or
 # random (exactly round(density size^2) blocked cells; Moving AI's use 0.1..0.3). pair 0..4 is a start-goal

@@ -1,4 +1,5 @@
 # @package algorithm
-# SPEC 8, E's count n: distinct goal-reaching episodes that contributed a start-goal chain (SPEC: chains).
+# E's count n: distinct goal-reaching episodes that contributed a start-goal chain (our reading: chains).
+# An alternative reading of docs/readings.md §8.
 epsilon:
   count: episodes

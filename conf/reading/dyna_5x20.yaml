@@ -1,5 +1,6 @@
 # @package algorithm
-# SPEC 8, D: 5 rollouts of at most 20 steps before each real action (SPEC: 2 x 10; the paper gives neither).
+# D: 5 rollouts of at most 20 steps before each real action (our reading: 2 x 10; the paper gives neither).
+# An alternative reading of docs/readings.md §8.
 dyna2:
   rollouts: 5
   depth: 20

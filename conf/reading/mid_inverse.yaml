@@ -1,4 +1,5 @@
 # @package algorithm
-# SPEC 8, E between n_min and n_max: epsilon follows the baseline's initial / episode schedule (SPEC: hold).
+# E between n_min and n_max: epsilon follows the baseline's initial / episode schedule (our reading: hold).
+# An alternative reading of docs/readings.md §8.
 epsilon:
   mid: inverse

@@ -1,3 +1,3 @@
 # @package algorithm
-# No alternative reading: SPEC's defaults (section 8). See conf/reading/ for the alternatives.
+# No alternative reading: qpp's readings (docs/readings.md §8). See conf/reading/ for the alternatives.
 {}

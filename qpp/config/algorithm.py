@@ -1,5 +1,5 @@
 """The algorithm's config schema: one dataclass per switch of the paper (and per classical baseline), each field
-with a one-line docstring. Paper parameters (Chen & Wang, section 7.1) are the defaults; SPEC sections 3-4 say
+with a one-line docstring. Paper parameters (Chen & Wang, section 7.1) are the defaults; docs/readings.md §3-4 say
 how each is read. A preset (conf/algorithm/*.yaml) holds only values.
 """
 
@@ -34,9 +34,9 @@ class EpsilonConfig:
     f_e: float = 50.0
     """E: exploration factor; larger means slower decrease (Eq. 8); in (0, 1e6]."""
     mid: str = "hold"
-    """E between n_min and n_max: 'hold' epsilon (SPEC 4 E) or 'inverse' (initial / episode, which Eq. 8 then adjusts; SPEC 8)."""
+    """E between n_min and n_max: 'hold' epsilon (docs/readings.md §4 E) or 'inverse' (initial / episode, which Eq. 8 then adjusts; docs/readings.md §8)."""
     count: str = "chains"
-    """E's n: 'chains' (distinct start-goal chains of the share-set) or 'episodes' (goal-reaching episodes that added one; SPEC 8)."""
+    """E's n: 'chains' (distinct start-goal chains of the share-set) or 'episodes' (goal-reaching episodes that added one; docs/readings.md §8)."""
 
 
 @dataclass
@@ -86,15 +86,15 @@ class ApfConfig:
     C_sc: float = 40.0
     """P, PT: the constant of Eq. 4 and Eq. 6-7; in [-1e6, 1e6]."""
     p_f: float = 1.0 / 30.0
-    """P: attraction gain of Eq. 4 (subtracted: see SPEC 4.1); in [-1e6, 1e6]."""
+    """P: attraction gain of Eq. 4 (subtracted: docs/readings.md §4 P); in [-1e6, 1e6]."""
     m: float = 2.0
     """P: exponent of the distance in Eq. 4; in [0, 16]."""
     p_r: float = 6.0
-    """P: repulsion gain of Eq. 5 (subtracted: see SPEC 4.1); in [-1e6, 1e6]."""
+    """P: repulsion gain of Eq. 5 (subtracted: docs/readings.md §4 P); in [-1e6, 1e6]."""
     d_0: float = 3.0
     """P: range of the obstacle repulsion (Eq. 5); in (0, 1024]."""
     metric: str = "euclidean"
-    """P, PT: d in Eq. 4 (attraction) and Eq. 6-7: 'euclidean' (the paper) or 'geodesic' (shortest path, issue 15)."""
+    """P, PT: d in Eq. 4 (attraction) and Eq. 6-7: 'euclidean' (the paper) or 'geodesic' (shortest path)."""
 
 
 @dataclass
@@ -108,11 +108,11 @@ class DistanceRewardConfig:
     k_gamma: float = 1.0 / 30.0
     """R: slope of Eq. 10; in [0, 1]."""
     gamma_clip: bool = True
-    """R: clip Eq. 10's gamma to [0, 1] (SPEC 4 R); false keeps it as printed, negative beyond C_gamma / k_gamma (SPEC 8)."""
+    """R: clip Eq. 10's gamma to [0, 1] (docs/readings.md §4 R); false keeps it as printed, negative beyond C_gamma / k_gamma (docs/readings.md §8)."""
     metric: str = "euclidean"
-    """R: d(s, goal) in Eq. 9-10 and in Phi: 'euclidean' (the paper) or 'geodesic' (shortest path; issue 15)."""
+    """R: d(s, goal) in Eq. 9-10 and in Phi: 'euclidean' (the paper) or 'geodesic' (shortest path)."""
     form: str = "paper"
-    """R: 'paper' (Eq. 9-10) or 'shaping' (Eq. 11 + gamma Phi(s') - Phi(s), Phi = -k_phi d, fixed gamma; issue 15)."""
+    """R: 'paper' (Eq. 9-10) or 'shaping' (Eq. 11 + gamma Phi(s') - Phi(s), Phi = -k_phi d, fixed gamma)."""
     k_phi: float = 1.0
     """R, form=shaping: gain of the potential Phi(s) = -k_phi d(s, goal); in [0, 1e6]."""
 

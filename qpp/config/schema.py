@@ -90,9 +90,9 @@ class TrainConfig:
 @dataclass
 class ConvergenceConfig:
     criterion: str = "length"
-    """Headline criterion (SPEC 2): 'length' (K goal-reaching greedy paths of equal length), 'identical' (the same path) or 'optimal' (oracle: the optimal length); all three are always reported."""
+    """Headline criterion (docs/readings.md §2): 'length' (K goal-reaching greedy paths of equal length), 'identical' (the same path) or 'optimal' (oracle: the optimal length); all three are always reported."""
     patience: int = 10
-    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (SPEC 2); in [1, 1_000_000]."""
+    """K: goal-reaching greedy paths in a row that mean convergence, for every criterion (docs/readings.md §2); in [1, 1_000_000]."""
     stop: bool = True
     """Stop once 'length' and 'identical' have both converged (false trains all max_episodes, still reporting every e*)."""
 

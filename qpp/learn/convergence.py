@@ -1,4 +1,4 @@
-"""SPEC 2 convergence: three criteria, one kernel shared by every driver of the training loop.
+"""docs/readings.md §2 convergence: three criteria, one kernel shared by every driver of the training loop.
 
 After each episode the greedy path (lowest action index on ties) is taken from the start, and each
 criterion advances its own streak (K = ``convergence.patience``):
@@ -79,7 +79,7 @@ def e_star(conv: np.ndarray, criterion: int) -> int | None:
 
 @njit(cache=True)
 def stopped(conv):
-    """The stop rule of SPEC 2: `length` and `identical` have both converged."""
+    """The stop rule of docs/readings.md §2: `length` and `identical` have both converged."""
     return conv[3 * LENGTH + E_STAR] >= 0 and conv[3 * IDENTICAL + E_STAR] >= 0
 
 

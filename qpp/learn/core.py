@@ -7,7 +7,7 @@ here, and no kernel's signature changes. Both are compiled into their callers (`
 that reads an array out of a tuple it was passed pays a reference count update at every call otherwise.
 
 Ties among equal Q values are broken uniformly at random with the run's generator when acting, and by the
-lowest action index for the greedy path (SPEC 1-2). Every random number is one ``rng.random()`` draw, so a
+lowest action index for the greedy path (docs/readings.md §1-2). Every random number is one ``rng.random()`` draw, so a
 pure-Python loop that draws the same way reproduces a kernel run exactly (see ``qpp.learn.reference``).
 """
 
@@ -111,7 +111,7 @@ def break_tie(Q, s, u):
 @njit(cache=True, inline="always")
 def td_target(Q, u, s2, r):
     """r + gamma(s2) max_a Q(s2, a), or under expected SARSA r + gamma(s2) sum_a pi(a|s2) Q(s2, a); no bootstrap
-    past the goal (SPEC 3)."""
+    past the goal (docs/readings.md §3)."""
     if s2 == u.goal:
         return r
     if u.kind == EXPECTED:

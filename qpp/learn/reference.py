@@ -1,9 +1,9 @@
-"""Straightforward pure-Python references, for tests and the kernel benchmark: baseline Q-learning (SPEC 3)
-and the convergence criteria (SPEC 2).
+"""Straightforward pure-Python references, for tests and the kernel benchmark: baseline Q-learning (docs/readings.md §3)
+and the convergence criteria (docs/readings.md §2).
 
 The Q-learning loop draws random numbers exactly as the kernels do, so on the same seed it reproduces
 ``train`` of the ``q`` preset bit for bit (episode steps and the Q table). It is deliberately plain Python
-lists and floats: the benchmark measures the kernel against it. The convergence reference reads SPEC 2 as
+lists and floats: the benchmark measures the kernel against it. The convergence reference reads docs/readings.md §2 as
 windows of K episodes, independently of the kernel's streak counters.
 """
 
@@ -49,7 +49,7 @@ def q_learning_python(tables, seed: int, episodes: int, max_steps: int, alpha: f
 
 
 def convergence_python(paths, patience: int, cost, optimal: float) -> dict[str, int | None]:
-    """SPEC 2's three criteria on recorded greedy paths, read as windows: e* of a criterion is the first
+    """docs/readings.md §2's three criteria on recorded greedy paths, read as windows: e* of a criterion is the first
     episode e (from 1) such that the paths after episodes e..e+K-1 all reach the goal and have equal cost
     (`length`), are equal (`identical`), or all cost the optimum within 1e-6 (`optimal`); None if no window.
 

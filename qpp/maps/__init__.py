@@ -1,4 +1,4 @@
-"""Grid maps (SPEC 1 and 7): one `Grid` type, its move rule, its readers, generators and reference paths.
+"""Grid maps (docs/readings.md §1 and 7): one `Grid` type, its move rule, its readers, generators and reference paths.
 
 Ways to get a map, all returning a validated `Grid`:
 

@@ -1,5 +1,5 @@
 """Generated maps: seeded random maps (the scaling study, `random_map`) and maps of the Moving AI kinds with
-scenario-like start-goal pairs (held-out maps, issue 15, `generate`).
+scenario-like start-goal pairs (held-out maps, `generate`).
 
 Everything here is deterministic: the same arguments give the same cells, bit for bit, on every machine
 (`numpy.random.default_rng` seeded with the arguments, cells visited in a fixed order).

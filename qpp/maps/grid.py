@@ -1,7 +1,7 @@
-"""The `Grid` type (SPEC 1 and 7), its moves and the one move rule, and the one breadth-first search over it.
+"""The `Grid` type (docs/readings.md §1 and 7), its moves and the one move rule, and the one breadth-first search over it.
 
 Coordinates are ``(row, col)`` with row 0 at the top, counted from 0 (messages say so: `CELLS`); a state is the
-cell index ``r * W + c``. The move rule of SPEC 1 exists once, as `successor_table`: every search, the
+cell index ``r * W + c``. The move rule of docs/readings.md §1 exists once, as `successor_table`: every search, the
 environment's tables and `Grid.step` read a grid's `Grid.successors`. `breadth_first` is the one BFS (the
 reachability check of every map, the 4-move and fewest-moves planners, the connected components of a
 generated map).
@@ -62,7 +62,7 @@ def actions_of(moves: int) -> tuple[tuple[int, int], ...]:
 
 
 def successor_table(blocked: np.ndarray, actions: Sequence[tuple[int, int]]) -> np.ndarray:
-    """The move rule of SPEC 1: the successor state of every state (blocked ones included) under each action.
+    """The move rule of docs/readings.md §1: the successor state of every state (blocked ones included) under each action.
 
     int64 (H * W, len(actions)), states ``r * W + c``. Off the grid or into a blocked cell: stay. A diagonal
     needs both orthogonal neighbours free (no corner cutting, as in the Moving AI benchmark), else stay.
@@ -150,7 +150,7 @@ def check_problem(
 
 @dataclass(frozen=True, eq=False)
 class Grid:
-    """A deterministic grid path-planning problem (SPEC 1); always valid and solvable.
+    """A deterministic grid path-planning problem (docs/readings.md §1); always valid and solvable.
 
     Compared by identity (`eq=False`): two loads of the same map are different objects.
     """
@@ -205,7 +205,7 @@ class Grid:
         )
 
     @property
-    def H(self) -> int:  # noqa: N802 (the paper's and SPEC's name)
+    def H(self) -> int:  # noqa: N802 (the paper's name)
         """Number of rows."""
         return int(self.blocked.shape[0])
 
@@ -255,7 +255,7 @@ class Grid:
         return 0 <= r < self.H and 0 <= c < self.W and not self.blocked[r, c]
 
     def step(self, cell: tuple[int, int], a: int) -> tuple[int, int]:
-        """Successor of action index `a` from `cell`; stays in place on a collision (SPEC 1)."""
+        """Successor of action index `a` from `cell`; stays in place on a collision (docs/readings.md §1)."""
         return self.cell(self.successors[self.index(cell), a])
 
     def with_start_goal(self, start: Sequence[int], goal: Sequence[int]) -> Grid:

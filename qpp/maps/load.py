@@ -155,7 +155,7 @@ def content_keyed(config: Mapping[str, Any]) -> dict[str, Any]:
     """A plain config with its maps (``map``, ``experiment.transfer.source``) keyed by contents: each map's
     ``file`` and ``scen`` paths replaced by ``digest``, `Grid.digest` (cells, start, goal, moves, diagonal
     cost, the scenario line's length), and ``maps`` (a folder to sweep) dropped. What the run key hashes
-    (issue 13): an edited map file is a new run, a moved one is not. A map that does not load is kept as
+   : an edited map file is a new run, a moved one is not. A map that does not load is kept as
     given (it never makes a run)."""
 
     def keyed(node: Any) -> Any:
@@ -180,7 +180,7 @@ def content_keyed(config: Mapping[str, Any]) -> dict[str, Any]:
 
 def scenario_length(blocked: np.ndarray, sc: Scenario, scen_path: str | Path) -> float:
     """The planner's octile optimal length of a scenario line (8 moves, no corner cutting, what a .scen
-    length means); a line whose own length differs by more than 1e-4 is warned about (issue 13)."""
+    length means); a line whose own length differs by more than 1e-4 is warned about."""
     route = astar_octile(Grid("scenario", blocked, sc.start, sc.goal, moves=8, source=str(scen_path)))
     assert route is not None  # check_problem: reachable, the same with 4 and 8 moves
     if abs(route.length - sc.optimal_length) > 1e-4:

@@ -176,7 +176,7 @@ def read_scen(path: str | Path) -> list[Scenario]:
 
 
 def resolve(path: str | Path, what: str) -> Path:
-    """The file a map config or the CLI names (issue 13: a local file never shadows a packaged one silently).
+    """The file a map config or the CLI names (a local file never shadows a packaged one silently).
 
     A bare name (no folder part) of a packaged file is the packaged file: a file of that name in the working
     folder is warned about, once, and used only when written as a path (``./NAME``). Any other path is used as

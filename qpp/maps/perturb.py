@@ -1,6 +1,6 @@
 """Seeded perturbations of a map: ``cells`` cells flipped (free <-> blocked, never start or goal), redrawn until
 the start still reaches the goal and the planner's optimal path changes (`PERTURB_RULE`): a family of env2
-(issue 11, ``map=env1_perturbed``).
+(``map=env1_perturbed``).
 
 Deterministic: the same arguments give the same cells, bit for bit (draw t uses ``default_rng([seed, t])``).
 """

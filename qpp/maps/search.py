@@ -1,5 +1,5 @@
-"""Optimal reference paths on a grid (SPEC 1): BFS for 4 moves, octile A* for 8 moves, and the fewest-moves BFS
-over all 8 moves (what an 8-move run scored in moves, ``map.diagonal_cost: "1"``, is measured against, SPEC 8).
+"""Optimal reference paths on a grid (docs/readings.md §1): BFS for 4 moves, octile A* for 8 moves, and the fewest-moves BFS
+over all 8 moves (what an 8-move run scored in moves, ``map.diagonal_cost: "1"``, is measured against, docs/readings.md §8).
 
 Every search reads the grid's successor table (`Grid.successors`, the one move rule) and the BFS searches are
 `breadth_first`. The planners are deterministic: neighbours are expanded in action order (ACTIONS4 / ACTIONS8)
@@ -126,5 +126,5 @@ def astar_octile(grid: Grid) -> Route | None:
 
 
 def shortest_path(grid: Grid) -> Route | None:
-    """The optimal reference of SPEC 1: `bfs` for a 4-move grid, `astar_octile` for 8 moves."""
+    """The optimal reference of docs/readings.md §1: `bfs` for a 4-move grid, `astar_octile` for 8 moves."""
     return bfs(grid) if grid.moves == 4 else astar_octile(grid)

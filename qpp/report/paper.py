@@ -27,7 +27,7 @@ class Rung:
     label: str
     """Short label for tables and charts."""
     switches: str
-    """What the member runs (SPEC 4 letters)."""
+    """What the member runs (docs/readings.md §4 letters)."""
     parent: str | None = None
     """Ladder: the rung it adds one switch to (its own effect is measured against it)."""
     side: bool = False

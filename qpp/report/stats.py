@@ -3,7 +3,7 @@
 Every random draw comes from a generator seeded by the report's seed and a label (`rng`), so a statistic
 does not depend on the order in which the report computes the others, and a rerun gives the same report.
 Episodes to convergence are summarised over converged runs only; censored runs are counted, never averaged
-in (SPEC 2).
+in (docs/readings.md §2).
 """
 
 from __future__ import annotations

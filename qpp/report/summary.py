@@ -1,7 +1,7 @@
 """Per-variant statistics and the cells that show them: what the sections compute from a variant's runs.
 
 `variant_stats` summarises one variant's runs (episodes to convergence over converged runs, censored and
-unknown runs counted, path and cost metrics); `with_criterion` re-scores runs under one of SPEC 2's
+unknown runs counted, path and cost metrics); `with_criterion` re-scores runs under one of docs/readings.md §2's
 convergence criteria; the ``*_text`` helpers format the cells the tables share.
 """
 
@@ -27,7 +27,7 @@ __all__ = ["CRITERIA", "VariantStats", "converged_text", "differing_text", "know
            "variant_stats", "with_criterion"]
 
 CRITERIA = ("length", "identical", "optimal")
-"""SPEC 2's convergence criteria, the headline first."""
+"""docs/readings.md §2's convergence criteria, the headline first."""
 
 
 def _mean_known(values: pd.Series) -> tuple[float, int]:

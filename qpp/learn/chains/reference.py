@@ -1,4 +1,4 @@
-"""Single-chain set of one episode (Chen & Wang, section 3.1; SPEC section 4, switch C).
+"""Single-chain set of one episode (Chen & Wang, section 3.1; docs/readings.md §4, switch C).
 
 The trajectory of an episode (start first, goal last) is reversed into the paper's
 *state-chain* (goal first) and turned, by the paper's "Algorithm for generating

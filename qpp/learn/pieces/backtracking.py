@@ -3,7 +3,7 @@
 The memory M(t) = (s_t, a_t, r_t, lambda_t) holds the episode so far. After the one-step update of step t,
 the sweep k = t-1, ..., 1 applies
     Q(s_k, a_k) <- (1 - lambda_k) Q(s_k, a_k) + lambda_k (r_k + gamma max_a Q(s_{k+1}, a)).
-Our reading (SPEC 4 B): the paper's max over a_t of Q(S_{k+1}, a_k) is the usual max over actions of the
+Our reading (docs/readings.md §4 B): the paper's max over a_t of Q(S_{k+1}, a_k) is the usual max over actions of the
 successor. lambda is constant within an episode (Eq. 1 depends on the episode only), so the memory keeps
 it implicitly. ``when: step`` sweeps after every step (the paper; O(T^2) an episode); ``when: episode``
 sweeps once at the end of the episode.

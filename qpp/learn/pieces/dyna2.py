@@ -3,7 +3,7 @@
 The map is known, so the "virtual environment" is the real one's tables, and simulated experience updates
 the one (permanent) Q table. Before each real action, Search(s) runs `rollouts` simulated rollouts of at
 most `depth` steps from s, acting epsilon-greedily with the episode's epsilon, and applies the variant's
-one-step update (its rewards, discount and learning rate). Our readings (SPEC 4 D): the paper gives no
+one-step update (its rewards, discount and learning rate). Our readings (docs/readings.md §4 D): the paper gives no
 rollout count or depth (config keys, defaults ours); simulated steps earn no sub-target bonus (the bonus
 belongs to real visits); simulated steps are counted as planning updates, never as episodes.
 """

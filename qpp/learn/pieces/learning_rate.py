@@ -2,7 +2,7 @@
 
     lambda(episode) = lambda_a / episode^(1/5)
 
-used by every update of the improved variants instead of the constant alpha (SPEC 4 L). Episodes are
+used by every update of the improved variants instead of the constant alpha (docs/readings.md §4 L). Episodes are
 counted from 1.
 """
 

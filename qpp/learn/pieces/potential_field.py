@@ -2,11 +2,11 @@
 
     U(s) = C_sc - p_f d(s, goal)^m - rep(s),
     rep(s) = p_r (1/d_o - 1/d_0) if d_o <= d_0 else 0,
-d_o = Euclidean distance from s to the nearest blocked cell (cells off the grid do not count). Reading (SPEC
-4.1): the paper prints both terms with a plus sign; with its parameters that field would rise away from the
+d_o = Euclidean distance from s to the nearest blocked cell (cells off the grid do not count). Reading (docs/readings.md
+§4 P): the paper prints both terms with a plus sign; with its parameters that field would rise away from the
 goal and toward obstacles, the opposite of the attraction and repulsion its text describes, so we subtract
 them. ``per: state`` gives every action of s the value U(s) (the paper); ``per: successor`` gives Q(s, a)
-the value U of the cell that a leads to. ``metric: geodesic`` (issue 15, beyond the paper) measures d(s, goal)
+the value U of the cell that a leads to. ``metric: geodesic`` (beyond the paper) measures d(s, goal)
 in the attraction by the shortest path on the map instead of the straight line (`qpp.env.distances_by`);
 the repulsion's d_o stays Euclidean (a clearance, not a route).
 """
@@ -32,7 +32,7 @@ def obstacle_distance(blocked: np.ndarray) -> np.ndarray:
 
 
 def potential(cfg, dist_goal: np.ndarray, dist_obstacle: np.ndarray) -> np.ndarray:
-    """U(s) of Eq. 4-5 for every state (signs: SPEC 4.1)."""
+    """U(s) of Eq. 4-5 for every state (signs: docs/readings.md §4 P)."""
     attraction = cfg.p_f * dist_goal ** cfg.m
     near = (dist_obstacle <= cfg.d_0) & (dist_obstacle > 0)  # d_o = 0 only on blocked cells themselves
     rep = np.zeros_like(dist_obstacle, dtype=np.float64)

@@ -1,4 +1,4 @@
-"""The report's figures (SPEC 6: Figures 1-5, plus the ablation, robustness and scaling charts), seaborn on Agg.
+"""The report's figures (docs/readings.md §6: Figures 1-5, plus the ablation, robustness and scaling charts), seaborn on Agg.
 
 `base` holds what they share (style, canvas, palette, `save`); `paper` the paper's Figures 1-5; `ablation` the
 ablation and switch-effect charts; `studies` scaling, share-set growth, Table 4's family and the map-aware

@@ -1,5 +1,5 @@
 """The paper's figures: Figure 1 (the maps), Figure 2 (episodes to convergence per run) and Figures 3-5 (the
-same beside steps per episode), SPEC 6."""
+same beside steps per episode), docs/readings.md §6."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Section "Beyond the paper" (issue 15): the map-aware presets beside the paper's and the classical ones.
+"""Section "Beyond the paper": the map-aware presets beside the paper's and the classical ones.
 
 It reads experiments ``beyond``, ``beyond_env1`` and ``beyond_random`` (conf/experiment/): presets q,
 sspfq, dyna_sspfq, sspfq_geo, dyna_sspfq_geo, dynaq_classic, prioritized_sweeping and watkins_q_lambda on env1,
@@ -33,7 +33,7 @@ ORDER = ("q", "sspfq", "dyna_sspfq", "sspfq_geo", "dyna_sspfq_geo", "dynaq_class
 GEO = ("sspfq_geo", "dyna_sspfq_geo")
 BASELINES = ("dynaq_classic", "prioritized_sweeping", "watkins_q_lambda")
 SPEEDUP, OPTIMAL_SHARE = 10.0, 0.95
-"""Issue 15's targets: episodes of q over dyna_sspfq_geo on env1, and the share of runs on an optimal path."""
+"""The map-aware presets' targets: episodes of q over dyna_sspfq_geo on env1, and the share of runs on an optimal path."""
 
 
 def label_problems(runs: pd.DataFrame) -> pd.DataFrame:
@@ -182,7 +182,7 @@ def beyond_section(ctx: Context, cmp: Comparison) -> Section:
     md = [f"## {title}", "",
           f"Experiments {', '.join(experiments)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
           "): the map-aware presets sspfq\\_geo and "
-          "dyna\\_sspfq\\_geo (oracle-informed: the planner's geodesic distance in R and P, SPEC 8 and issue 15; "
+          "dyna\\_sspfq\\_geo (oracle-informed: the planner's geodesic distance in R and P, docs/readings.md §8; "
           "their settings were chosen on env1 "
           "and the packaged Moving AI maps, see their YAML files) beside the paper's presets and the classical "
           "baselines, with the report's convergence criterion. Moving AI problems pool their sampled scenarios, "

@@ -1,4 +1,4 @@
-"""Section "Tables 1-4 under each convergence criterion": every run scores SPEC 2's three criteria (metrics
+"""Section "Tables 1-4 under each convergence criterion": every run scores docs/readings.md §2's three criteria (metrics
 ``episodes_to_convergence_<c>`` and ``converged_<c>``); the tables' means, SDs and ratios under each, beside the
 paper's, and which criterion the paper's spread favours.
 """
@@ -63,7 +63,7 @@ def criteria_section(ctx: Context, cmp: Comparison) -> Section:
         ratio_rows.append([str(spec.number), f"{esc(spec.improved)} / {esc(spec.baseline)}",
                            f"{spec.paper_ratio:.2f}x", *[fmt(r) + "x" if math.isfinite(r) else "–" for r in ratios]])
     md = [f"## {title}", "",
-          "Every run scores all three criteria of SPEC 2 (K = `convergence.patience` episodes in a row): " +
+          "Every run scores all three criteria of docs/readings.md §2 (K = `convergence.patience` episodes in a row): " +
           "; ".join(f"**{c}**: {CRITERION_TEXT[c]}" for c in CRITERIA) + ". Training stops when `length` and "
           "`identical` have both converged, so one run serves every criterion; `optimal` is censored when the "
           "greedy path was not optimal for K episodes by then. Mean ± SD over converged runs (converged/runs "

@@ -1,4 +1,4 @@
-"""Section "Generalisation: held-out maps" (issue 15): every preset of "Beyond the paper" on maps none was tuned on.
+"""Section "Generalisation: held-out maps": every preset of "Beyond the paper" on maps none was tuned on.
 
 It reads experiment ``generalisation`` (conf/experiment/generalisation.yaml): the eight presets, their settings
 fixed beforehand, on generated maps of the Moving AI kinds (`qpp.maps.generate`: mazes of corridor width 1 and

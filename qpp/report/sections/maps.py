@@ -128,7 +128,7 @@ def maps_section(ctx: Context, cmp: Comparison) -> Section:
     if panels:
         figs["fig1_env1_env2.png"] = figures.maps(
             panels, "Figure 1: env1 (left) and env2 (right); S start, G goal, optimal and learned greedy paths")
-        md += ["Our own maps (SPEC 7; the paper's are not in its text). env2 differs from env1 in two cells.", "",
+        md += ["Our own maps (docs/readings.md §7; the paper's are not in its text). env2 differs from env1 in two cells.", "",
                *lines, "", "![Figure 1: env1 and env2](figures/fig1_env1_env2.png)", ""]
     else:
         md += [*lines, ""]

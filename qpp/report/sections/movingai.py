@@ -78,7 +78,7 @@ def movingai_section(ctx: Context, cmp: Comparison) -> Section:
 
 
 def optimum_kind(runs: pd.DataFrame) -> pd.Series:
-    """Which optimum each run is scored against (SPEC 1, 8): fewest moves, or octile with diagonal_cost sqrt2."""
+    """Which optimum each run is scored against (docs/readings.md §1, 8): fewest moves, or octile with diagonal_cost sqrt2."""
     moves = param(runs, "map.moves").astype(str)
     cost = param(runs, "map.diagonal_cost").fillna("1").astype(str)
     return pd.Series(np.where(moves == "8", np.where(cost == "sqrt2", "octile length", "fewest moves (8)"),

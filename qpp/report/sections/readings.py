@@ -1,5 +1,5 @@
 """Section "Readings": the experiment ``readings`` runs the presets of Tables 1-3 under each alternative reading
-of SPEC 8, one at a time (`conf/reading/`); a run's reading is read off its params (`READING_SWITCHES`). Each
+of docs/readings.md §8, one at a time (`conf/reading/`); a run's reading is read off its params (`READING_SWITCHES`). Each
 table's ratio of means under every reading, and which reading brings it closest to the paper's.
 """
 
@@ -26,7 +26,7 @@ READINGS = "readings"
 
 @dataclass(frozen=True)
 class ReadingSwitch:
-    """One alternative reading of SPEC 8: the params that mark its runs, and what must be on for it to act."""
+    """One alternative reading of docs/readings.md §8: the params that mark its runs, and what must be on for it to act."""
 
     key: str
     label: str
@@ -53,7 +53,7 @@ READING_SWITCHES: tuple[ReadingSwitch, ...] = (
                   (("algorithm.dyna2.rollouts", "5"), ("algorithm.dyna2.depth", "20")),
                   ("algorithm.dyna2.enabled", "true")),
 )
-"""The config readings of SPEC 8 that `conf/reading/` sets (the criterion reading needs no runs of its own)."""
+"""The config readings of docs/readings.md §8 that `conf/reading/` sets (the criterion reading needs no runs of its own)."""
 
 READING_TABLES = ("table1", "table2", "table3")
 
@@ -76,7 +76,7 @@ def _acts(runs: pd.DataFrame, reading: ReadingSwitch) -> bool:
 
 
 def readings_section(ctx: Context, cmp: Comparison) -> Section:
-    """Per reading of SPEC 8, the ratio of each of Tables 1-3 under it, and which reading is closest to the paper."""
+    """Per reading of docs/readings.md §8, the ratio of each of Tables 1-3 under it, and which reading is closest to the paper."""
     name = cmp.experiments[0]
     papers = tuple(cmp.option("papers", READING_TABLES))
     title = "Readings: every ambiguous formula as a sensitivity"
@@ -108,7 +108,7 @@ def readings_section(ctx: Context, cmp: Comparison) -> Section:
         inside = ci[0] <= spec.paper_ratio <= ci[1]
         return f"{fmt(r)}x {fmt_ci(ci)}" + (" ✓" if inside else "") + ("" if acted else " (n/a)")
 
-    # the default reading under each criterion (the criterion is a reading too, SPEC 8)
+    # the default reading under each criterion (the criterion is a reading too, docs/readings.md §8)
     for c in CRITERIA:
         cells = []
         for spec in specs:
@@ -116,7 +116,7 @@ def readings_section(ctx: Context, cmp: Comparison) -> Section:
             per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, f"{name}/{c}") for p in spec.presets}
             label = "default" if c == "length" else f"criterion {c}"
             cells.append(ratio_cell(spec, per[spec.improved], per[spec.baseline], label, True))
-        rows.append([("SPEC defaults (criterion length)" if c == "length" else f"criterion `{c}`"), *cells])
+        rows.append([("qpp's readings (criterion length)" if c == "length" else f"criterion `{c}`"), *cells])
     for reading in READING_SWITCHES:
         cells = []
         mine = alt[alt["_reading"] == reading.key]
@@ -138,7 +138,7 @@ def readings_section(ctx: Context, cmp: Comparison) -> Section:
         rows.append([reading.label, *cells])
     md = [f"## {title}", "",
           f"Experiment {name} runs the improved presets of Tables 1-3 on env1 under each alternative reading of "
-          "SPEC 8, one at a time (`conf/reading/`); the baseline q is untouched by every reading, so its runs of "
+          "docs/readings.md §8, one at a time (`conf/reading/`); the baseline q is untouched by every reading, so its runs of "
           "each table stand. Each cell is the table's ratio of means (improved / baseline, criterion length "
           "unless the row says otherwise) with its bootstrap 95% interval; ✓: the paper's ratio lies inside it; "
           "(n/a): the reading changes no preset of that table. Criterion rows re-score the tables' own runs.", "",
@@ -152,11 +152,11 @@ def readings_section(ctx: Context, cmp: Comparison) -> Section:
         default = next((x for x in found if x[1] == "default"), None)
         text = (f"Table {spec.number} (paper {spec.paper_ratio:.2f}x): closest under **{esc(best)}** ({fmt(r)}x)")
         if default is not None and best != "default":
-            text += f"; the SPEC defaults give {fmt(default[2])}x"
+            text += f"; qpp's readings give {fmt(default[2])}x"
         verdicts.append(text + ".")
     if verdicts:
         md += ["Which reading the paper's own numbers favour (the ratio nearest the paper's, in log terms): "
-               + " ".join(verdicts) + " Defaults stay SPEC's; a reading that moves a ratio toward the paper's is "
+               + " ".join(verdicts) + " Defaults stay qpp's; a reading that moves a ratio toward the paper's is "
                "evidence about the paper's implementation, not proof.", ""]
     if notes:
         md += ["Notes: " + " ".join(notes), ""]
