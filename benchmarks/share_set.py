@@ -21,9 +21,10 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 
 from qpp.config import register_configs
-from qpp.learn import loop, train, warmup
+from qpp.learn import train, warmup
 from qpp.learn.chains import drop_self_loops, episode_chains
 from qpp.learn.chains.kernel import _chain_set_kernel
+from qpp.learn.pieces import share_set
 from qpp.learn.pieces.share_set import ChainStore, chain_actions
 from qpp.maps import load_map
 
@@ -89,17 +90,17 @@ def recorded(overrides: list[str]):
     grid = load_map(cfg.map)
     tables = build_env(grid, plain(cfg.algorithm))
     trajectories = []
-    real = loop.episode_chains
+    real = share_set.episode_chains
 
     def record(traj, n):
         trajectories.append(np.array(traj[:n]))
         return real(traj, n)
 
-    loop.episode_chains = record
+    share_set.episode_chains = record
     try:
         train(cfg.algorithm, grid, seed=0, train_cfg=cfg.train, convergence_cfg=cfg.convergence, tables=tables)
     finally:
-        loop.episode_chains = real
+        share_set.episode_chains = real
     return tables, trajectories
 
 

@@ -191,20 +191,20 @@ def test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain(m
     """SPEC 8 epsilon.count: episodes: on S...G every goal-reaching walk yields the same start-goal chain, so the n
     passed to Eq. 8 is 1 from the first goal-reaching episode on (counting every goal-reaching episode would
     give 1, 2, 3, ...)."""
-    from qpp.learn import loop
+    from qpp.learn.pieces import pathnum
 
     seen = []
-    real = loop.path_number_update
+    real = pathnum.path_number_update
 
     def update(cfg, previous, n_paths, episode):
         seen.append(n_paths)
         return real(cfg, previous, n_paths, episode)
 
-    monkeypatch.setattr(loop, "path_number_update", update)
+    monkeypatch.setattr(pathnum, "path_number_update", update)
     grid = parse_layout("S...G", name="corridor5")
     algo = algorithm_config({"epsilon": {"schedule": "pathnum", "count": "episodes"}})
     res = train(algo, grid, seed=0, train_cfg={"max_episodes": 20}, convergence_cfg={"stop": False})
-    reached = res.episodes["reached_goal"][:-1].astype(bool)  # n after episodes 1..19
+    reached = res.episodes["reached_goal"].astype(bool)  # n after episodes 1..20
     assert reached.sum() >= 10
     assert seen == np.maximum.accumulate(reached).astype(int).tolist()
 

@@ -460,14 +460,14 @@ def test_report_never_unpickles_a_q_table_artifact(tmp_path):
 
 KERNEL_FAILS_INSIDE_THE_LOOP = """
 import sys
-import qpp.learn.loop as loop
-real, calls = loop.sq_update, [0]
+import qpp.learn.pieces.share_set as share_set
+real, calls = share_set.sq_update, [0]
 def sq_update(Q, *a, **k):  # the chain-update kernel, called inside the episode loop of chain presets (sspfq)
     calls[0] += Q.shape[0] == 400  # env1's runs (not the numba warm-up on a tiny map)
     if calls[0] == 3:
         raise RuntimeError("injected kernel failure in episode loop")
     return real(Q, *a, **k)
-loop.sq_update = sq_update
+share_set.sq_update = sq_update
 from pipelines.train import cli
 sys.exit(cli())
 """

@@ -16,6 +16,7 @@ from omegaconf import OmegaConf
 from qpp.config import ConfigError, algorithm_config, check_ranges, register_configs
 from qpp.env import build_env, distances_to
 from qpp.learn import loop, train
+from qpp.learn.pieces import pathnum, share_set
 from qpp.learn.pieces.pathnum import path_number_update
 from qpp.learn.convergence import METRIC_OCTILE, METRIC_STEPS
 from qpp.maps import PACKAGED_MAPS, MapError, load_map, parse_layout, read_scen
@@ -64,16 +65,16 @@ def test_eq8_mid_band_hold_or_inverse_hand_worked():
 def test_mid_inverse_follows_the_baseline_schedule_inside_the_band(monkeypatch):
     """In a run, the episode after one that ends with n in [n_min, n_max) has epsilon initial / episode."""
     seen = []
-    real = loop.path_number_update
+    real = pathnum.path_number_update
 
     def watch(cfg, previous, n_paths, episode):
         seen.append((episode, n_paths))
         return real(cfg, previous, n_paths, episode)
 
-    monkeypatch.setattr(loop, "path_number_update", watch)
+    monkeypatch.setattr(pathnum, "path_number_update", watch)
     res = run(preset("q_pathnum", "algorithm.epsilon.mid=inverse"), episodes=150)
     eps = res.episodes["epsilon"]
-    inside = [(e, n) for e, n in seen if 10 <= n < 50]
+    inside = [(e, n) for e, n in seen if 10 <= n < 50 and e < len(eps)]  # after the last episode: no next one
     assert inside, "the run never had n inside the band"
     for e, _ in inside:
         assert eps[e] == 1.0 / (e + 1)  # eps[e] is episode e + 1's
@@ -101,7 +102,7 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count, grid):
     from qpp.learn.chains import chain_set
 
     sets, ns = [], []
-    real_chains, real_update = loop.episode_chains, loop.path_number_update
+    real_chains, real_update = share_set.episode_chains, pathnum.path_number_update
 
     def chains(traj, n):  # the loop's chains of each goal-reaching episode, recorded as chain_set gives them
         sets.append([tuple(int(s) for s in c) for c in chain_set(traj[:n])])
@@ -111,15 +112,15 @@ def test_count_is_chains_or_contributing_episodes(monkeypatch, count, grid):
         ns.append((episode, n_paths))
         return real_update(cfg, previous, n_paths, episode)
 
-    monkeypatch.setattr(loop, "episode_chains", chains)
-    monkeypatch.setattr(loop, "path_number_update", update)
+    monkeypatch.setattr(share_set, "episode_chains", chains)
+    monkeypatch.setattr(pathnum, "path_number_update", update)
     res = run(preset("q_pathnum", f"algorithm.epsilon.count={count}"), grid=grid, episodes=120)
     reached = np.flatnonzero(res.episodes["reached_goal"])  # 0-based episodes whose chain sets were recorded
     assert len(sets) == len(reached)
     start = grid.index(grid.start)
     joining, contributing, expected = set(), 0, {}
     by_episode = dict(zip((int(i) + 1 for i in reached), sets))
-    for e in range(1, res.n_episodes):
+    for e in range(1, res.n_episodes + 1):  # n after every episode, the last one's too
         new = {c for c in by_episode.get(e, []) if c[-1] == start} - joining
         joining |= new
         contributing += bool(new)

@@ -1,7 +1,8 @@
 """Learning: the shared loop (`train`), its numba kernels, the paper's pieces, the classical baselines and the
 single-chain set.
 
-    loop.py         train and warmup: episodes of the kernel, then the episode-level pieces, then convergence
+    loop.py         train and warmup: episodes of the kernel, then the between-episode pieces, then convergence
+    between.py      the between-episode pieces (C, S, T, PT, E) and the run state their hooks share
     episode.py      one episode (and a block of episodes) in one numba kernel; PIECES, the per-step pieces
     core.py         per-step primitives: action selection, the one-step update, the greedy path
     convergence.py  SPEC 2's three criteria

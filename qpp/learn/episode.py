@@ -5,7 +5,7 @@ a module of `PIECES` with ``alloc(tables, algo, max_steps)``, which returns its 
 switch, its "off" encoding and its workspaces), and the kernels called from here; `run_episode` and
 `run_block` take the env tables, the run's update (``qpp.learn.core.Update``: every Q update goes through it),
 the pieces' groups (`Pieces`), the episode's memory and the convergence state. The episode-level pieces
-(chains, sub-targets, Eq. 8's epsilon) run between episodes in ``qpp.learn.loop``.
+(C, S, T, PT and E) run between episodes (``qpp.learn.between``).
 
 Per step: [D: Search(s)] -> epsilon-greedy action -> table lookup of successor and reward [T: + sub-target
 bonus on the first entry of a sub-target in this episode] [X: + count bonus] -> the variant's update (the

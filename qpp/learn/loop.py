@@ -1,4 +1,8 @@
-"""The shared training loop: episodes of the numba kernel, then the episode-level pieces, then convergence.
+"""The shared training loop: episodes of the numba kernel, then the between-episode pieces, then convergence.
+
+`train` runs a variant: its limits (`limits`), its initial Q table (`initial_q`: zeros, P's potential field or a
+given table), the kernels' groups (``qpp.learn.episode``), the between-episode pieces' hooks (C, S, T, PT, E:
+``qpp.learn.between``), then its episodes, and returns its `RunResult` (`result`).
 
 SPEC 2 convergence (``qpp.learn.convergence``): after each episode the greedy path (lowest action index on
 ties) is taken from the start, and three criteria are scored, each with its own streak of K =
@@ -15,20 +19,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections import namedtuple
 from typing import Callable
 
 import numpy as np
 
 from qpp.config import ConvergenceConfig, TrainConfig
 from qpp.env import EnvTables, build_env
-from qpp.learn import cache, convergence, episode as ep
-from qpp.learn.core import alloc_update, for_episode, greedy_path
-from qpp.learn.pieces import subtargets
-from qpp.learn.pieces.pathnum import path_number_update
-from qpp.learn.pieces.potential_field import initial_q
-from qpp.learn.chains import episode_chains
-from qpp.learn.pieces.share_set import ChainStore, sq_update
-from qpp.learn.pieces.subtargets import find_subtargets, subtarget_field
+from qpp.learn import between, cache, convergence, episode as ep
+from qpp.learn.core import alloc_update, greedy_path
+from qpp.learn.pieces import potential_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
 from qpp.maps import Grid
 from qpp.planning import octile_scored, scored_plan
@@ -92,6 +92,31 @@ def scoring(grid: Grid) -> tuple[int, float]:
     return convergence.METRIC_STEPS, float(plan.steps)
 
 
+Limits = namedtuple("Limits", "max_episodes max_steps budget patience stop criterion")
+"""A run's limits and stop rule (``train`` and ``convergence`` configs, or the schema's defaults)."""
+
+
+def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
+    """The run's `Limits` on `grid` (``train.max_steps`` null: 10 x its free cells)."""
+    criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
+    if criterion not in convergence.CRITERIA:
+        raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
+    return Limits(int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes)),
+                  int(_get(train_cfg, "max_steps", 10 * grid.n_free)), int(_get(train_cfg, "max_total_steps", 0)),
+                  int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
+                  bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop)), criterion)
+
+
+def initial_q(algo, tables: EnvTables, init_q: np.ndarray | None) -> np.ndarray:
+    """The Q table a run starts from: a copy of `init_q` (the transfer experiment), P's potential field, or zeros."""
+    shape = (tables.n_states, tables.n_actions)
+    if init_q is not None:
+        if init_q.shape != shape:
+            raise ValueError(f"init_q has shape {init_q.shape}, expected {shape}")
+        return np.array(init_q, dtype=np.float64, copy=True)
+    return potential_field.initial_q(algo.apf, tables) if algo.apf.enabled else np.zeros(shape, dtype=np.float64)
+
+
 def train(
     algo,
     grid: Grid,
@@ -110,127 +135,68 @@ def train(
     cache.refresh()
     algo = plain(algo)  # attribute access on OmegaConf nodes costs microseconds: read them once
     tables = tables if tables is not None else build_env(grid, algo)
-    max_episodes = int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes))
-    max_steps = int(_get(train_cfg, "max_steps", 10 * grid.n_free))
-    budget = int(_get(train_cfg, "max_total_steps", 0))
-    patience = int(_get(convergence_cfg, "patience", _CONVERGENCE.patience))
-    stop = bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop))
-    criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
-    if criterion not in convergence.CRITERIA:
-        raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
+    lim = limits(grid, train_cfg, convergence_cfg)
     metric, optimal = scoring(grid)
     rng = np.random.default_rng(seed)
-
-    S, A = tables.n_states, tables.n_actions
-    if init_q is not None:
-        if init_q.shape != (S, A):
-            raise ValueError(f"init_q has shape {init_q.shape}, expected {(S, A)}")
-        Q = np.array(init_q, dtype=np.float64, copy=True)
-    elif algo.apf.enabled:
-        Q = initial_q(algo.apf, tables)
-    else:
-        Q = np.zeros((S, A), dtype=np.float64)
-
-    eps_cfg = algo.epsilon
-    uses_chains = bool(algo.chains.enabled)
-    sub_cfg = algo.subtargets
-    need_library = uses_chains or sub_cfg.enabled or eps_cfg.schedule == "pathnum"
-    library = ChainStore(tables.next_state, tables.start) if need_library else None
-
-    env = ep.alloc_env(tables, max_steps, budget)
-    update = alloc_update(tables, algo)
-    pieces = ep.alloc_pieces(tables, algo, max_steps)
-    mem = ep.alloc_memory(tables, max_steps, max_episodes)
-    cv = convergence.alloc(patience, stop, grid.W, metric, optimal, min(max_steps, S) + 2)
+    Q = initial_q(algo, tables, init_q)
+    env, update = ep.alloc_env(tables, lim.max_steps, lim.budget), alloc_update(tables, algo)
+    pieces = ep.alloc_pieces(tables, algo, lim.max_steps)
+    mem = ep.alloc_memory(tables, lim.max_steps, lim.max_episodes)
+    cv = convergence.alloc(lim.patience, lim.stop, grid.W, metric, optimal, min(lim.max_steps, tables.n_states) + 2)
+    run = between.Run(Q, tables, algo, pieces, mem, update)
+    hooks = between.alloc(run, lim.max_steps)
     rec, stats = mem.rec, mem.stats
-    ever_sub = np.zeros(S, dtype=np.bool_)
-
-    def block(e_first: int, e_last: int, judging: bool, steps_before: int = 0) -> int:
-        return ep.run_block(e_first, e_last, judging, steps_before, Q, rng, env, update, pieces, mem, cv)
 
     t0 = time.perf_counter()
-    if library is None and progress is None:
-        # nothing happens between episodes in Python: the whole run is one kernel call
-        n_done = block(1, max_episodes, True)
+    if not hooks and progress is None:  # nothing happens between episodes in Python: the run is one kernel call
+        n_done = ep.run_block(1, lim.max_episodes, True, 0, Q, rng, env, update, pieces, mem, cv)
     else:
-        n_done = 0
-        total_steps = 0
-        contributing = 0  # goal-reaching episodes that added a start-goal chain (epsilon.count: episodes)
-        for e in range(1, max_episodes + 1):
-            if library is not None and e > 1 and eps_cfg.schedule == "pathnum":
-                n_paths = library.n_joining if eps_cfg.count == "chains" else contributing
-                pieces.pathnum.current[0] = path_number_update(eps_cfg, pieces.pathnum.current[0], n_paths, e - 1)
-            if library is None:
-                block(e, e, True, total_steps)
-            else:
-                block(e, e, False, total_steps)
-                steps = int(stats[ep.STEPS])
-                q_up = 0
-                if stats[ep.REACHED]:
-                    flat, offsets = episode_chains(mem.traj_s, steps + 1)
-                    joining = library.n_joining
-                    library.add_flat(flat, offsets)
-                    contributing += library.n_joining > joining
-                    if uses_chains:
-                        store = library if algo.chains.share else ChainStore(tables.next_state, tables.start)
-                        if store is not library:
-                            store.add_flat(flat, offsets)
-                        states, actions, offsets = store.arrays()
-                        u = for_episode(update, float(rec[ep.R_LR, e - 1]), float(rec[ep.R_EPSILON, e - 1]))
-                        q_up += sq_update(Q, u, states, actions, offsets, 0, len(store), mem.obs_reward)
-                if sub_cfg.enabled and e >= sub_cfg.start_episode:
-                    mask = find_subtargets(sub_cfg, library.holding, len(library), tables.start, tables.goal,
-                                           tables.free)
-                    subtargets.set_bonus(pieces.subtargets, sub_cfg, mask, tables.dist_goal)
-                    if sub_cfg.potential:
-                        for sub in np.flatnonzero(mask & ~ever_sub):
-                            q_up += subtarget_field(Q, tables, int(sub), float(algo.apf.C_sc), algo.apf.metric)
-                    ever_sub |= mask
-                    rec[ep.R_SUBTARGETS, e - 1] = np.count_nonzero(mask)
-                rec[ep.R_Q_UPDATES, e - 1] += q_up
-                rec[ep.R_SHARE_SIZE, e - 1] = len(library)
-                rec[ep.R_SHARE_LENGTH, e - 1] = library.total_length
-                rec[ep.R_GREEDY, e - 1] = convergence.judge(cv, Q, tables.next_state, tables.start, tables.goal,
-                                                            max_steps, e)
-            n_done = e
+        n_done = total_steps = 0
+        for n_done in range(1, lim.max_episodes + 1):
+            ep.run_block(n_done, n_done, not hooks, total_steps, Q, rng, env, update, pieces, mem, cv)
+            if hooks:
+                rec[ep.R_Q_UPDATES, n_done - 1] += between.after_episode(hooks, run, n_done)
+                rec[ep.R_GREEDY, n_done - 1] = convergence.judge(cv, Q, tables.next_state, tables.start, tables.goal,
+                                                                 lim.max_steps, n_done)
             if progress is not None:
-                progress(e, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, e - 1])})
-            if stop and convergence.stopped(cv.state):
-                break
+                progress(n_done, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, n_done - 1])})
             total_steps += int(stats[ep.STEPS])
-            if budget > 0 and total_steps >= budget:
+            if lim.stop and convergence.stopped(cv.state) or 0 < lim.budget <= total_steps:
                 break
-    train_seconds = time.perf_counter() - t0
-    e_stars = {c: convergence.e_star(cv.state, i) for i, c in enumerate(convergence.CRITERIA)}
-    episodes = {k: rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
-    env_steps = int(episodes["steps"].sum())
-    q_total = int(episodes["q_updates"].sum())
-    plan_total = int(episodes["planning_updates"].sum())
+    return result(grid, tables, Q, lim, cv, run, n_done, time.perf_counter() - t0)
 
+
+def result(grid: Grid, tables: EnvTables, Q: np.ndarray, lim: Limits, cv, run, n_done: int,
+           train_seconds: float) -> RunResult:
+    """The `RunResult` of a run that trained `n_done` episodes: the three criteria's e*, the final greedy path
+    (its cost in the map's metric, as `cv` judged them), the records and totals, the share-set and the sub-targets."""
+    metric, optimal = cv.metric, cv.optimal
+    e_stars = {c: convergence.e_star(cv.state, i) for i, c in enumerate(convergence.CRITERIA)}
+    episodes = {k: run.mem.rec[j, :n_done].copy() for j, k in enumerate(RECORD_FIELDS)}
     path_buf = cv.path_buf
-    n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, max_steps, path_buf)
-    cells = [grid.cell(int(s)) for s in path_buf[:n]]
+    n, ok = greedy_path(Q, tables.next_state, tables.start, tables.goal, lim.max_steps, path_buf)
     length = convergence.path_cost(*convergence.path_moves(path_buf, n, grid.W), metric) if ok else math.nan
+    store = run.share.store if run.share is not None else None
     return RunResult(
-        episodes_to_convergence=e_stars[criterion],
-        converged=e_stars[criterion] is not None,
-        criterion=criterion,
+        episodes_to_convergence=e_stars[lim.criterion],
+        converged=e_stars[lim.criterion] is not None,
+        criterion=lim.criterion,
         e_star=e_stars,
-        path=cells,
+        path=[grid.cell(int(s)) for s in path_buf[:n]],
         path_steps=n - 1,
         path_length=length,
         reached_goal=bool(ok),
         optimal_length=optimal,
         path_optimal=bool(ok) and abs(length - optimal) <= convergence.OPTIMAL_TOL,
         train_seconds=train_seconds,
-        env_steps=env_steps,
-        q_updates=q_total,
-        planning_updates=plan_total,
+        env_steps=int(episodes["steps"].sum()),
+        q_updates=int(episodes["q_updates"].sum()),
+        planning_updates=int(episodes["planning_updates"].sum()),
         n_episodes=n_done,
         episodes=episodes,
         q_table=Q,
-        share_set_size=len(library) if library is not None else 0,
-        share_set_length=library.total_length if library is not None else 0,
-        subtargets=[grid.cell(int(s)) for s in np.flatnonzero(ever_sub)],
+        share_set_size=len(store) if store is not None else 0,
+        share_set_length=store.total_length if store is not None else 0,
+        subtargets=[grid.cell(int(s)) for s in np.flatnonzero(run.subtargets)],
         free_cells=grid.n_free,
     )

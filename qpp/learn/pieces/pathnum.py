@@ -14,7 +14,8 @@ steps move epsilon from wherever it is (n never decreases, since the share-set o
 the bands in order: raised from `initial` while n < n_min, then initial / (e + 1), then lowered from there
 once n >= n_max). ``epsilon.count: episodes`` counts instead of chains the goal-reaching episodes that added
 at least one new start-goal chain to the share-set (one walk that revisits the start yields several).
-The other schedules: 'inverse' (epsilon = initial / e, the paper's baseline) and 'constant'.
+The other schedules: 'inverse' (epsilon = initial / e, the paper's baseline) and 'constant'. `PathNumber` is
+E's between-episode piece (``qpp.learn.between``).
 """
 
 from __future__ import annotations
@@ -71,3 +72,26 @@ def epsilon_for(cfg, episode: int, previous: float, n_paths: int, prev_episode: 
     if cfg.schedule == "pathnum":
         return path_number_update(cfg, previous, n_paths, prev_episode)
     return float(scheduled(Epsilon(mode_of(cfg), float(cfg.initial), np.array([float(previous)])), episode))
+
+
+class PathNumber:
+    """Switch E: after each episode e, Eq. 8 (`path_number_update`) sets the epsilon of episode e + 1 from n, the
+    share-set's start-goal chains (``epsilon.count: chains``) or its contributing episodes (``episodes``)."""
+
+    uses_share_set = True
+
+    @classmethod
+    def alloc(cls, tables, algo, max_steps: int) -> PathNumber | None:
+        """The hook of the variant `algo` (its ``epsilon`` node), or None when E is off."""
+        return cls(algo.epsilon) if algo.epsilon.schedule == "pathnum" else None
+
+    def __init__(self, cfg) -> None:
+        self.cfg = cfg
+
+    def after_episode(self, run) -> int:
+        """Set the next episode's epsilon (the kernels' ``current[0]``); no Q value changes: 0."""
+        share = run.share
+        n_paths = share.store.n_joining if self.cfg.count == "chains" else share.contributing
+        current = run.pieces.pathnum.current
+        current[0] = path_number_update(self.cfg, current[0], n_paths, run.e)
+        return 0

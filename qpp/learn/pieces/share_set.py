@@ -12,7 +12,8 @@ of `state` and `prestate`; we follow the Bellman direction that its text describ
 Share-set (Algorithm 3.2): the union of all episodes' chain sets, identical chains stored once. With switch
 S the SQ update runs over the whole share-set at the end of every episode that reached the goal; without
 it, over that episode's chain set only. The share-set is kept whenever C, S, T or E needs it (E counts its
-start-goal chains, T counts how many chains hold each state).
+start-goal chains, T counts how many chains hold each state). `ShareSet`, `ChainUpdate` (C) and `ShareUpdate`
+(S) are the between-episode pieces (``qpp.learn.between``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.learn.chains.kernel import _grow
+from qpp.learn.chains.kernel import _grow, episode_chains
 from qpp.learn.core import q_update
 
 
@@ -193,3 +194,70 @@ class ChainStore:
         """(states, actions, offsets) views for the kernels."""
         end = self._offsets[self._n]
         return self._states[:end], self._actions[:end], self._offsets[: self._n + 1]
+
+
+class ShareSet:
+    """The share-set as the between-episode pieces read it (Algorithm 3.2), kept whenever C, S, T or E needs it:
+    after each episode that reached the goal its chains (`episode_chains`) join the store. `chains` holds them
+    (None after a miss); `contributing` counts the goal-reaching episodes that added a start-goal chain
+    (``epsilon.count: episodes``). Records the store's size and total length after every episode."""
+
+    def __init__(self, tables) -> None:
+        self.store = ChainStore(tables.next_state, tables.start)
+        self.chains: tuple[np.ndarray, np.ndarray] | None = None
+        self.contributing = 0
+
+    def after_episode(self, run) -> int:
+        """Add the episode's chains (no Q value changes: 0)."""
+        self.chains = None
+        if run.reached:
+            self.chains = episode_chains(run.mem.traj_s, run.steps + 1)
+            joining = self.store.n_joining
+            self.store.add_flat(*self.chains)
+            self.contributing += self.store.n_joining > joining
+        run.record("share_set_size", len(self.store))
+        run.record("share_set_length", self.store.total_length)
+        return 0
+
+
+def _sq(run, store: ChainStore) -> int:
+    """The SQ update over every chain of `store` with the run's update at the ended episode's rate."""
+    states, actions, offsets = store.arrays()
+    return sq_update(run.Q, run.episode_update(), states, actions, offsets, 0, len(store), run.mem.obs_reward)
+
+
+class ChainUpdate:
+    """Switch C without S: after each goal-reaching episode, the SQ update over that episode's own chain set."""
+
+    uses_share_set = True
+
+    @classmethod
+    def alloc(cls, tables, algo, max_steps: int) -> ChainUpdate | None:
+        """The hook of the variant `algo` (its ``chains`` node), or None when C is off or S is on."""
+        return cls(tables) if algo.chains.enabled and not algo.chains.share else None
+
+    def __init__(self, tables) -> None:
+        self.tables = tables
+
+    def after_episode(self, run) -> int:
+        """The Q values updated."""
+        if run.share.chains is None:
+            return 0
+        store = ChainStore(self.tables.next_state, self.tables.start)
+        store.add_flat(*run.share.chains)
+        return _sq(run, store)
+
+
+class ShareUpdate:
+    """Switch S (with C): after each goal-reaching episode, the SQ update over the whole share-set."""
+
+    uses_share_set = True
+
+    @classmethod
+    def alloc(cls, tables, algo, max_steps: int) -> ShareUpdate | None:
+        """The hook of the variant `algo` (its ``chains`` node), or None when C or S is off."""
+        return cls() if algo.chains.enabled and algo.chains.share else None
+
+    def after_episode(self, run) -> int:
+        """The Q values updated."""
+        return 0 if run.share.chains is None else _sq(run, run.share.store)

@@ -10,7 +10,8 @@ rectangle with corners start and sub-target (inclusive) and every action a_x who
 closer to the sub-target than s_x: Q(s_x, a_x) += C_sc + p d(s_x, sub), p = -C_sc / D, D = d(start, sub)
 (Eq. 6-7). Once per sub-target. With ``apf.metric: geodesic`` (issue 15) d(., sub) is the sub-target's own
 shortest-path field on the map (`qpp.env.distances_by`), so "closer" means closer along the map; the Eq. 3
-bonus keeps the straight-line distance to the goal.
+bonus keeps the straight-line distance to the goal. `Subtargets` (T) and `SubtargetField` (PT) are the
+between-episode pieces (``qpp.learn.between``).
 """
 
 from __future__ import annotations
@@ -93,3 +94,52 @@ def paid(b, s2, r):
         b.seen[s2] = True
         return r + b.table[s2]
     return r
+
+
+class Subtargets:
+    """Switch T: from episode `start_episode` on, after each episode, the sub-targets of Eq. 2 from the share-set,
+    whose Eq. 3 bonus the next episodes pay (`set_bonus`); records how many there are."""
+
+    uses_share_set = True
+
+    @classmethod
+    def alloc(cls, tables, algo, max_steps: int) -> Subtargets | None:
+        """The hook of the variant `algo` (its ``subtargets`` node), or None when T is off."""
+        return cls(algo.subtargets) if algo.subtargets.enabled else None
+
+    def __init__(self, cfg) -> None:
+        self.cfg = cfg
+
+    def after_episode(self, run) -> int:
+        """Find the sub-targets, mark the new ones for PT (`run.new_subtargets`); no Q value changes: 0."""
+        if run.e < self.cfg.start_episode:
+            return 0
+        t, store = run.tables, run.share.store
+        mask = find_subtargets(self.cfg, store.holding, len(store), t.start, t.goal, t.free)
+        set_bonus(run.pieces.subtargets, self.cfg, mask, t.dist_goal)
+        run.new_subtargets = mask & ~run.subtargets
+        run.subtargets |= mask
+        run.record("subtargets", np.count_nonzero(mask))
+        return 0
+
+
+class SubtargetField:
+    """Switch PT (with T): the Eq. 6-7 field of each new sub-target, once, after the episode that found it."""
+
+    uses_share_set = False
+
+    @classmethod
+    def alloc(cls, tables, algo, max_steps: int) -> SubtargetField | None:
+        """The hook of the variant `algo` (``subtargets.potential``; ``apf.C_sc`` and ``apf.metric``), or None."""
+        on = algo.subtargets.enabled and algo.subtargets.potential
+        return cls(float(algo.apf.C_sc), algo.apf.metric) if on else None
+
+    def __init__(self, C_sc: float, metric: str) -> None:
+        self.C_sc, self.metric = C_sc, metric
+
+    def after_episode(self, run) -> int:
+        """The Q values the new sub-targets' fields changed."""
+        new, run.new_subtargets = run.new_subtargets, None
+        if new is None:
+            return 0
+        return sum(subtarget_field(run.Q, run.tables, int(sub), self.C_sc, self.metric) for sub in np.flatnonzero(new))
