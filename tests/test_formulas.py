@@ -1,4 +1,4 @@
-"""Worked examples and a reference loop for formulas that once changed unnoticed (issue 16's survivors):
+"""Worked examples and a reference loop for formulas that once changed unnoticed (mutants that survived):
 the backtracking sweep's order, no bootstrap past the goal, Dyna-2's rollouts, prioritized sweeping, the
 sub-target bonus on first entry, Watkins's trace cut and Dyna-Q's planning draws. (R's gamma clip:
 tests/test_sensitivities.py; the convergence streak: tests/test_convergence.py.)"""
@@ -31,8 +31,8 @@ def update(tables, lr, eps=0.0):
 
 
 def test_greedy_path_breaks_ties_by_the_lowest_action_index():
-    """SPEC 2: on S./.G with right and down tied at the start, the greedy path goes right (action 1) before down
-    (action 2): start, (0, 1), goal."""
+    """docs/readings.md §2: on S./.G with right and down tied at the start, the greedy path goes right (action 1)
+    before down (action 2): start, (0, 1), goal."""
     from qpp.learn.core import greedy_path
 
     grid = parse_layout("S.\n.G", name="square")
@@ -47,8 +47,8 @@ def test_greedy_path_breaks_ties_by_the_lowest_action_index():
 
 
 def test_no_bootstrap_past_the_goal_even_when_its_q_is_not_zero():
-    """SPEC 3: the move into the goal backs up its reward alone. P's initial Q gives the goal's own row
-    U(goal) = 40 (it is never acted from, so it stays): Q(2, right) = 0.5 U(2) + 0.5 * 10, no 0.95 * 40 added."""
+    """docs/readings.md §3: the move into the goal backs up its reward alone. P's initial Q gives the goal's own
+    row U(goal) = 40 (it is never acted from, so it stays): Q(2, right) = 0.5 U(2) + 0.5 * 10, no 0.95 * 40 added."""
     from qpp.learn.core import q_update, td_target
 
     grid = parse_layout("S..G", name="corridor4")
@@ -188,9 +188,9 @@ def test_the_share_set_reads_the_last_observed_reward_of_each_pair():
 
 
 def test_count_episodes_counts_only_episodes_that_bring_a_new_start_goal_chain(monkeypatch):
-    """SPEC 8 epsilon.count: episodes: on S...G every goal-reaching walk yields the same start-goal chain, so the n
-    passed to Eq. 8 is 1 from the first goal-reaching episode on (counting every goal-reaching episode would
-    give 1, 2, 3, ...)."""
+    """docs/readings.md §8 epsilon.count: episodes: on S...G every goal-reaching walk yields the same start-goal
+    chain, so the n passed to Eq. 8 is 1 from the first goal-reaching episode on (counting every goal-reaching
+    episode would give 1, 2, 3, ...)."""
     from qpp.learn.pieces import pathnum
 
     seen = []

@@ -1,7 +1,8 @@
-"""SPEC 8's readings as switches: epsilon.mid, epsilon.count, distance_reward.gamma_clip, map.diagonal_cost.
+"""The readings of docs/readings.md §8 as switches: epsilon.mid, epsilon.count, distance_reward.gamma_clip,
+map.diagonal_cost.
 
 Each: hand-worked values, the default equal to the reading main had (bit for bit), and the alternative
-doing what SPEC 8 says.
+doing what §8 says.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def test_eq8_mid_band_hold_or_inverse_hand_worked():
     episode, from which Eq. 8's steps then go on (raise below n_min, lower at n_max or more)."""
     hold = algorithm_config({"epsilon": {"schedule": "pathnum"}}).epsilon
     inverse = algorithm_config({"epsilon": {"schedule": "pathnum", "mid": "inverse"}}).epsilon
-    assert hold.mid == "hold"  # SPEC 4 E's reading is the default
+    assert hold.mid == "hold"  # the reading of docs/readings.md §4 E is the default
     assert path_number_update(hold, 1.0, 20, 9) == 1.0
     assert path_number_update(inverse, 1.0, 20, 9) == pytest.approx(1 / 10)
     assert path_number_update(inverse, 0.1, 60, 10) == pytest.approx(0.1 - 0.05 * 10 / 50)

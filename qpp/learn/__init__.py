@@ -5,7 +5,7 @@ single-chain set.
     between.py      the between-episode pieces (C, S, T, PT, E) and the run state their hooks share
     episode.py      one episode (and a block of episodes) in one numba kernel; PIECES, the per-step pieces
     core.py         per-step primitives: action selection, the one-step update, the greedy path
-    convergence.py  SPEC 2's three criteria
+    convergence.py  the three criteria of docs/readings.md §2
     cache.py        numba's on-disk cache kept in step with the sources (`refresh`, `kernels_cached`)
     result.py       RunResult and RECORD_FIELDS, what a run returns
     reference.py    plain-Python references of the loop and of convergence, for tests and the benchmark

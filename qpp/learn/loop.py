@@ -4,8 +4,8 @@
 given table), the kernels' groups (``qpp.learn.episode``), the between-episode pieces' hooks (C, S, T, PT, E:
 ``qpp.learn.between``), then its episodes, and returns its `RunResult` (`result`).
 
-SPEC 2 convergence (``qpp.learn.convergence``): after each episode the greedy path (lowest action index on
-ties) is taken from the start, and three criteria are scored, each with its own streak of K =
+Convergence, docs/readings.md §2 (``qpp.learn.convergence``): after each episode the greedy path (lowest action
+index on ties) is taken from the start, and three criteria are scored, each with its own streak of K =
 ``convergence.patience`` episodes: ``length`` (goal-reaching paths of equal cost), ``identical`` (the same
 path) and ``optimal`` (cost equal to the planner's optimum; an oracle score). ``convergence.criterion``
 names the headline one (`RunResult.episodes_to_convergence`, `converged`); every run reports all three.
@@ -82,9 +82,9 @@ def _get(cfg, key, default=None):
 
 
 def scoring(grid: Grid) -> tuple[int, float]:
-    """The path-cost metric of `grid` and its optimal cost (SPEC 8, `qpp.planning.scored_plan`): moves, against
-    BFS (4 moves) or the fewest-moves BFS (8 moves, ``map.diagonal_cost: "1"``); or with ``sqrt2`` the octile
-    length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s."""
+    """The path-cost metric of `grid` and its optimal cost (docs/readings.md §8, `qpp.planning.scored_plan`):
+    moves, against BFS (4 moves) or the fewest-moves BFS (8 moves, ``map.diagonal_cost: "1"``); or with ``sqrt2``
+    the octile length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s."""
     plan = scored_plan(grid)
     if octile_scored(grid):
         optimal = float(grid.optimal_length) if grid.optimal_length else float(plan.length)

@@ -6,7 +6,7 @@ After each episode e, n = the number of distinct chains of the share-set that jo
     n >= n_max:         epsilon -= step_renew e / f_e
     otherwise:          epsilon unchanged                      (epsilon.mid: hold, the default)
                         epsilon = initial / (e + 1)            (epsilon.mid: inverse)
-clipped to [0, 1]. Readings (SPEC 4 E, 8): the paper prints a plus in the second case while its text says
+clipped to [0, 1]. Readings (docs/readings.md §4 E, §8): the paper prints a plus in the second case while its text says
 epsilon is reduced, more slowly for larger f_e; it gives no rule between n_min and n_max. ``mid: inverse``
 reads it as "between the bounds epsilon follows the baseline's initial / episode schedule, which Eq. 8 then
 adjusts": inside the band epsilon is the baseline's value for the next episode, and outside it Eq. 8's

@@ -4,7 +4,7 @@ A chain is a tuple of states, goal first (``qpp.learn.chains.reference.single_ch
 stored flat: ``states[offsets[c]:offsets[c+1]]`` is chain c, and ``actions[j]`` is the action that led from
 ``states[j]`` (earlier) to ``states[j-1]`` (later); -1 at each chain's goal.
 
-SQ update (SPEC 4 C): for every chain, from the goal outward, each consecutive pair (later l(i-1), earlier
+SQ update (docs/readings.md §4 C): for every chain, from the goal outward, each consecutive pair (later l(i-1), earlier
 l(i)) gets Q(earlier, a*) <- (1-lambda) Q(earlier, a*) + lambda (r + gamma max_a Q(later, a)), a* the action
 from earlier to later, r the last reward observed for (earlier, a*). Algorithm 3.1, line 10, swaps the names
 of `state` and `prestate`; we follow the Bellman direction that its text describes.

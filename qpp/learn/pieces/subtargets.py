@@ -1,14 +1,14 @@
 """Switches T and PT: sub-targets from the share-set (paper 3.4, Eq. 2-3) and their potential field (4.2, Eq. 6-7).
 
-T (SPEC 4 T): from episode `start_episode` (10) on, after each episode, value(s) = (chains of the share-set
-that contain s) / (chains in the share-set) (Eq. 2). A state other than start and goal with
+T (docs/readings.md §4 T): from episode `start_episode` (10) on, after each episode, value(s) = (chains of the
+share-set that contain s) / (chains in the share-set) (Eq. 2). A state other than start and goal with
 value >= value_th is a sub-target. Entering a sub-target for the first time in an episode adds
 basic_reward / d^(1/10) to that step's reward, d = distance from the sub-target to the goal (Eq. 3).
 
-PT (SPEC 4 PT): when a state becomes a sub-target for the first time, for every free cell s_x in the
+PT (docs/readings.md §4 PT): when a state becomes a sub-target for the first time, for every free cell s_x in the
 rectangle with corners start and sub-target (inclusive) and every action a_x whose successor is strictly
 closer to the sub-target than s_x: Q(s_x, a_x) += C_sc + p d(s_x, sub), p = -C_sc / D, D = d(start, sub)
-(Eq. 6-7). Once per sub-target. With ``apf.metric: geodesic`` (issue 15) d(., sub) is the sub-target's own
+(Eq. 6-7). Once per sub-target. With ``apf.metric: geodesic`` (beyond the paper) d(., sub) is the sub-target's own
 shortest-path field on the map (`qpp.env.distances_by`), so "closer" means closer along the map; the Eq. 3
 bonus keeps the straight-line distance to the goal. `Subtargets` (T) and `SubtargetField` (PT) are the
 between-episode pieces (``qpp.learn.between``).
