@@ -20,7 +20,7 @@ from qpp.learn.core import greedy_path
 from qpp.maps import load_map, path_length
 from qpp.planning import octile_scored, scored_plan
 
-__all__ = ["TIE_TOL", "ValueIteration", "policy_path", "solve", "value_iteration"]
+__all__ = ["TIE_TOL", "ValueIteration", "any_optimal_reaches", "policy_path", "solve", "value_iteration"]
 
 TIE_TOL = 1e-9
 """Action values within this of the best count as tied in `value_iteration`'s greedy policy (lowest index wins),
@@ -106,6 +106,36 @@ def policy_path(tables, policy: np.ndarray) -> tuple[list[int], bool]:
     out = np.empty(n_states + 1, dtype=np.int64)
     n, reached = greedy_path(q, moves, int(tables.start), int(tables.goal), n_states, out)
     return [int(s) for s in out[:n]], bool(reached)
+
+
+def any_optimal_reaches(tables, vi: ValueIteration) -> bool:
+    """Does SOME optimal policy of `vi` reach the goal from the start, whatever it does on ties?
+
+    An action is optimal in s when its value is within TIE_TOL of the best (`vi.q`); the goal is reachable from
+    the start along optimal actions (breadth-first over those edges) exactly when some stationary optimal policy
+    reaches it: a shortest such walk visits no state twice, so each of its states names one action. `policy_path`
+    of `vi.policy` answers for one policy (lowest index on ties); this answers for all of them, so a miss of the
+    lowest-index choice among exactly tied actions (gamma 0, equal distances) is not read as a miss of the
+    reward and discount.
+    """
+    nxt = np.asarray(tables.next_state)
+    goal, start = int(tables.goal), int(tables.start)
+    q = np.asarray(vi.q)
+    seen = np.zeros(nxt.shape[0], dtype=bool)
+    seen[start] = True
+    frontier = [start]
+    while frontier:
+        s = frontier.pop()
+        if s == goal:
+            return True
+        row = q[s]
+        if not np.isfinite(row).any():
+            continue
+        for s2 in nxt[s, row >= np.nanmax(row) - TIE_TOL]:
+            if not seen[s2]:
+                seen[s2] = True
+                frontier.append(int(s2))
+    return False
 
 
 def solve(cfg) -> dict:

@@ -180,35 +180,42 @@ def test_each_reading_config_sets_exactly_its_alternative():
 
 
 def test_design_breaks_section_solves_each_maps_eq910_optimum(tmp_path):
-    """A random 32x32 map rebuilt from a run's params is solved by value iteration; the verdict counts it."""
+    """Random maps rebuilt from a run's params are solved by value iteration; each is told as reaching the goal, a
+    tie-break miss (another optimal policy reaches it) or no optimum, and the verdict counts both misses."""
     from qpp.config import algorithm_config
     from qpp.env import build_env
     from qpp.maps import random_map
-    from qpp.mdp import policy_path, value_iteration
+    from qpp.mdp import any_optimal_reaches, policy_path, value_iteration
+    from qpp.report.sections.design_breaks import CELLS, NO_OPTIMUM, REACHES, TIE_MISS
     from qpp.tracking import flatten_params
 
     algo = algorithm_config({"distance_reward": {"enabled": True}, "name": "sspfq"})
     frames = []
     expected = {}
-    for size in (16, 32):
-        grid = random_map(size, 0.2, 0)
-        expected[size] = policy_path(build_env(grid, algo), value_iteration(build_env(grid, algo)).policy)[1]
+    for size, seed in ((16, 0), (32, 0), (32, 2)):
+        grid = random_map(size, 0.2, seed)
+        tables = build_env(grid, algo)
+        vi = value_iteration(tables)
+        expected[(size, seed)] = (REACHES if policy_path(tables, vi.policy)[1] else
+                                  TIE_MISS if any_optimal_reaches(tables, vi) else NO_OPTIMUM)
         f = synthetic("scaling", {"sspfq": [50, None]})
-        params = flatten_params({"algorithm": dict(algo), "map": {"name": "random", "moves": 4,
-                                                                   "random": {"size": size, "density": 0.2, "seed": 0}}})
+        params = flatten_params({"algorithm": dict(algo), "map": {"name": "random", "moves": 4, "random": {
+            "size": size, "density": 0.2, "seed": seed}}})
         for k, v in params.items():
             f[f"params.{k}"] = v
         f["tags.qpp.map"] = "random"
-        f["run_id"] += f"-{size}"
+        f["run_id"] += f"-{size}-{seed}"
         frames.append(f)
+    assert set(expected.values()) == {REACHES, TIE_MISS, NO_OPTIMUM}  # the three maps cover every outcome
     text = build_report(pd.concat(frames, ignore_index=True), tmp_path / "r", bootstrap=100).path.read_text()
     part = section(text, "## Where the paper's design breaks")
     rows = md_tables(part)[0]
     got = {r["scenario / size"]: r["Eq. 9-10 optimum reaches the goal"] for r in rows}
-    for size, reached in expected.items():
-        cell = next(v for k, v in got.items() if f"random.size={size}" in k)
-        assert cell == ("yes" if reached else "**no**")
-    assert f"on {sum(not r for r in expected.values())} of 2 maps the optimal policy" in part
+    for (size, seed), outcome in expected.items():
+        cell = next(v for k, v in got.items() if f"random.size={size}" in k and f"random.seed={seed}" in k)
+        assert cell == CELLS[outcome]
+    assert "on 1 of 3 maps no optimal policy of Eq. 9-10 reaches the goal" in part
+    assert "On 1 more the lowest-index optimal policy misses it only" in part
 
 
 def test_the_study_prints_each_stages_share_of_its_wall_time():

@@ -22,7 +22,7 @@ from qpp.report.variants import mixed_reason
 from qpp.report.verdict import verdict
 from qpp.tracking import schema
 
-__all__ = ["paper_table_section"]
+__all__ = ["optimal_paths_text", "paper_table_section"]
 
 
 def _spread(spec: TableSpec, base: VariantStats, imp: VariantStats) -> str:
@@ -184,9 +184,25 @@ def paper_table_section(ctx: Context, cmp: Comparison) -> Section:
                 f"{pi.mean:.2f} vs {pb.mean:.2f} episodes ({spec.paper_ratio:.2f}x); ours {ours(imp)} vs {ours(base)}"
                 + (f" ({ratio:.2f}x" if math.isfinite(ratio) else " (") +
                 f"{'; ' if math.isfinite(ratio) else ''}{imp.summary.converged}/{imp.n} and "
-                f"{base.summary.converged}/{base.n} converged): {short}.")
+                f"{base.summary.converged}/{base.n} converged): {short}" + optimal_paths_text(spec, imp, base) + ".")
     return Section(spec.key, title, "\n".join(lines), figures=figs, tables={spec.key: frame}, status=status,
                    headline=headline)
+
+
+def optimal_paths_text(spec: TableSpec, imp: VariantStats, base: VariantStats) -> str:
+    """The headline's count of runs that END on an optimal path ('converged' says only that the greedy path stopped
+    changing length): '; q ends on an optimal env2 path in 9 of 50 runs, dyna_q in 40 of 50'; '' when neither
+    variant logged it."""
+    parts = []
+    for v in (base, imp):
+        k, known = v.optimal
+        if known:
+            parts.append((v.preset, k, known))
+    if not parts:
+        return ""
+    (p0, k0, n0), rest = parts[0], parts[1:]
+    return (f"; {esc(p0)} ends on an optimal {esc(spec.map)} path in {k0} of {n0} runs"
+            + "".join(f", {esc(p)} in {k} of {n}" for p, k, n in rest))
 
 
 def _row_dict(spec: TableSpec, v: VariantStats) -> dict[str, Any]:

@@ -19,7 +19,12 @@ from qpp.report.runs import param, tag_column
 from qpp.report.summary import ratio, variant_stats
 from qpp.tracking import schema
 
-__all__ = ["table4_family_section"]
+__all__ = ["FLOOR_EPISODES", "family_conclusion", "table4_family_section"]
+
+FLOOR_EPISODES = 25.0
+"""Phase-2 means at or below this many episodes (both presets) are read as re-convergence at the floor: a
+transferred Q table whose greedy path needs little or no change converges in a few episodes whatever the method,
+so a ratio of two such means says how close to the floor each lands, not which learns faster."""
 
 TABLE4_FAMILY = "table4_family"
 PERTURB_SEED = "map.perturb.seed"
@@ -36,6 +41,44 @@ def _blocks(runs: pd.DataFrame) -> pd.Series:
     if tagged is not None:
         return tagged.astype(str).str.lower().map({"true": "blocks env1's route", "false": "keeps env1's route"})
     return pd.Series("unknown", index=runs.index)
+
+
+def _span(values: pd.Series) -> str:
+    values = values.dropna()
+    return f"{fmt(float(values.min()))}-{fmt(float(values.max()))}" if len(values) else "–"
+
+
+def family_conclusion(frame: pd.DataFrame, paper_ratio: float, floor: float = FLOOR_EPISODES) -> str:
+    """What the family does and does not support (columns q_mean, dyna_q_mean, ratio, ci_lo, ci_hi, direction,
+    size): which perturbations re-converge at the floor (both means <= `floor`), where the paper's size is met,
+    and the sizes the others show."""
+    at_floor = (frame["q_mean"] <= floor) & (frame["dyna_q_mean"] <= floor)
+    low, high = frame[at_floor], frame[~at_floor]
+    size_low, size_high = int(low["size"].sum()), int(high["size"].sum())
+    text = [f"**Conclusion:** on {len(low)} of {len(frame)} perturbations both methods re-converge at the floor "
+            f"(phase-2 means of at most {floor:g} episodes: q {_span(low['q_mean'])}, dyna_q "
+            f"{_span(low['dyna_q_mean'])}), because the transferred greedy path needs little or no change; their "
+            f"ratios ({_span(low['ratio'])}x) are ratios of a few episodes, whose 95% intervals are wide, and the "
+            f"paper's {paper_ratio:.2f}x lies inside {size_low} of those {len(low)} intervals. A ratio at the floor "
+            "measures how close to 1 episode each method lands, not how fast it re-learns, so these maps cannot "
+            "tell the paper's size apart from ours."]
+    if len(high):
+        text.append(f"On the other {len(high)} (q {_span(high['q_mean'])} episodes, dyna_q "
+                    f"{_span(high['dyna_q_mean'])}), dyna_q re-learns faster on {int(high['direction'].sum())} "
+                    f"(ratio {_span(high['ratio'])}x), and the paper's {paper_ratio:.2f}x lies inside "
+                    f"{size_high} of {len(high)} intervals.")
+    n_dir = int(high["direction"].sum())
+    if len(high):
+        supported = (f"The data support the direction where re-learning is needed (dyna_q fewer episodes, p < 0.05, "
+                     f"on {n_dir} of {len(high)} perturbations above the floor)")
+    else:
+        supported = "No perturbation needs re-learning above the floor, so the data support no direction"
+    where = ("met only at the floor, where a ratio of re-convergences of a few episodes carries no size"
+             if size_low and not size_high else "not met on any perturbation" if not size_low and not size_high
+             else "met both at the floor and above it, so it does not single out one kind of change")
+    text.append(f"{supported}; they do not support any reading of what the paper's env2 changed (for instance "
+                f"that it left the learned route open): the paper's size is {where}.")
+    return " ".join(text)
 
 
 def table4_family_section(ctx: Context, cmp: Comparison) -> Section:
@@ -92,6 +135,7 @@ def table4_family_section(ctx: Context, cmp: Comparison) -> Section:
     md += ["![Table 4 over a family of env2](figures/table4_family.png)", "",
            "Each point is one perturbation's ratio of means with its bootstrap 95% interval; the dashed line is the "
            f"paper's {spec.paper_ratio:.2f}x; colour: whether the change blocks env1's optimal route.", ""]
+    md += [family_conclusion(frame, spec.paper_ratio), ""]
     ratios = frame["ratio"].dropna()
     headline = (f"Table 4 over {len(frame)} env2 made from env1 by changing two cells ({esc(spec.improved)} vs "
                 f"{esc(spec.baseline)}): median ratio {fmt(float(ratios.median()) if len(ratios) else math.nan)}x "
