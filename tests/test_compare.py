@@ -232,10 +232,10 @@ def test_a_run_without_a_label_tag_gets_the_label_its_params_give():
 def test_the_information_column_reads_the_tag_else_the_class_of_the_params():
     """A run tagged qpp.information shows its tag; an older run without it, the class its params give."""
     from conftest import compose_config
-    from qpp.report.compare.table import _information
+    from qpp.report.compare.table import information_of
     from qpp.tracking import flatten_params
 
     params = {f"params.{k}": v for k, v in flatten_params(compose_config(["algorithm=sspfq_geo"])).items()}
-    assert _information(pd.DataFrame([params])) == "oracle"
-    assert _information(pd.DataFrame([{**params, "tags.qpp.information": "geometry"}])) == "geometry"
-    assert _information(pd.DataFrame([{"preset": "q"}])) == ""
+    assert information_of(pd.DataFrame([params])) == "oracle"
+    assert information_of(pd.DataFrame([{**params, "tags.qpp.information": "geometry"}])) == "geometry"
+    assert information_of(pd.DataFrame([{"preset": "q"}])) == ""

@@ -30,17 +30,18 @@ def mine(tmp_path_factory) -> str:
 
 
 def test_a_users_experiment_gets_a_comparison_with_tables_and_figures(mine, tmp_path):
-    """report.experiments=[mine]: exit 0, both variants by their labels against q's, its CSV and its two figures."""
+    """report.experiments=[mine]: exit 0, both variants by their labels against q's, its CSV and its three figures."""
     out = tmp_path / "rep"
     proc = run_report([f"tracking.uri={mine}", "report.experiments=[mine]", f"report.out={out}"], cwd=ROOT, timeout=900)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "(2 figures, 1 tables" in proc.stderr
+    assert "(3 figures, 1 tables" in proc.stderr
     text = (out / "REPORT.md").read_text()
     assert "## Experiment mine" in text and "Baseline: **q\\[alpha=0.25\\]**" in text
     assert "| q\\[alpha=0.25\\] (baseline) | 2 | 2/2 converged" in text
     rows = pd.read_csv(out / "tables" / "mine.csv")
     assert sorted(rows["label"]) == ["q[alpha=0.25]", "q_pathnum[alpha=0.25]"] and rows["runs"].tolist() == [2, 2]
-    assert sorted(p.name for p in (out / "figures").iterdir()) == ["mine_curves.png", "mine_episodes.png"]
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["mine_curves.png", "mine_episodes.png",
+                                                                    "mine_pareto_env1.png"]
     assert "## Table 1:" not in text  # the declared sections of experiments not asked for are left out
 
 

@@ -22,8 +22,9 @@ COLUMNS = ("runs", "converged", "mean", "sd", "median", "ci", "optimal", "path_o
            "train_seconds", "information", "ratio", "ratio_ci", "p", "p_improvement")
 """The per-variant table's columns, in their order (`qpp.report.compare.columns` defines each)."""
 
-FIGURE_KINDS = ("episodes", "curves")
-"""The engine's figures: per-run strip and box of episodes to convergence; steps per episode."""
+FIGURE_KINDS = ("episodes", "curves", "pareto")
+"""The engine's figures: per-run strip and box of episodes to convergence; steps per episode; per map family,
+mean episodes against mean Q updates (log-log, information classes marked)."""
 
 GROUPS = ("map", "map_family", "across")
 """Groupings of a comparison's tables: per map, per map family (runs tagged qpp.map_family), across maps."""

@@ -22,7 +22,7 @@ from qpp.paper import TableSpec
 from qpp.report.runs import metric, metric_column, param
 from qpp.report.variants import differing_keys
 
-__all__ = ["CRITERIA", "VariantStats", "converged_text", "differing_text", "known_text", "optimal_text",
+__all__ = ["COST_HEADERS", "CRITERIA", "VariantStats", "converged_text", "cost_cells", "cost_record", "differing_text", "known_text", "optimal_text",
            "others_lines", "ratio", "representative_run", "seeds_text", "stats_cells", "stop_episodes", "table_runs",
            "variant_stats", "with_criterion"]
 
@@ -53,6 +53,9 @@ class VariantStats:
     train_seconds: tuple[float, int]
     env_steps: tuple[float, int]
     planning_updates: tuple[float, int]
+    updates: tuple[float, int]
+    """Mean of all Q updates a run: q_updates (real steps, chains, sweeps, fields) plus planning_updates (0 when
+    absent), over the runs that logged q_updates."""
     missing: list[str]
     """Summary metrics that some of these runs do not have at all (an older schema)."""
 
@@ -90,6 +93,8 @@ def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
         train_seconds=_mean_known(metric(runs, prefix + "train_seconds")),
         env_steps=_mean_known(metric(runs, prefix + "env_steps")),
         planning_updates=_mean_known(metric(runs, prefix + "planning_updates")),
+        updates=_mean_known(metric(runs, prefix + "q_updates")
+                            + metric(runs, prefix + "planning_updates").fillna(0.0)),
         missing=missing,
     )
 
@@ -144,6 +149,20 @@ def known_text(value: tuple[Any, int], n: int, digits: int = 2, what: str = "") 
     if k < n:
         text += f" ({k} of {n} runs{what})"
     return text
+
+
+COST_HEADERS = ("mean env steps", "mean Q updates (incl. planning)", "mean train s")
+"""The cost axes beside episodes in every comparison table: environment steps, all Q updates, train seconds."""
+
+
+def cost_cells(v: VariantStats) -> list[str]:
+    """The cells under COST_HEADERS: means over the runs that logged each, "(k of n runs)" when some did not."""
+    return [known_text(v.env_steps, v.n, 0), known_text(v.updates, v.n, 0), known_text(v.train_seconds, v.n, 3)]
+
+
+def cost_record(v: VariantStats) -> dict[str, float]:
+    """The CSV fields of the cost axes: env_steps, updates (all Q updates), train_seconds."""
+    return {"env_steps": v.env_steps[0], "updates": v.updates[0], "train_seconds": v.train_seconds[0]}
 
 
 def optimal_text(v: VariantStats) -> str:

@@ -5,5 +5,5 @@ baselines:
   baseline: q
   renderer: baselines
   options: {order: [q, dyna_sspfq, dynaq_classic, prioritized_sweeping, watkins_q_lambda]}
-  figures: [episodes]
+  figures: [episodes, pareto]
   group: [map]

@@ -4,6 +4,6 @@ beyond:
   experiments: [beyond, beyond_env1, beyond_random]
   baseline: q
   renderer: beyond
-  figures: []
+  figures: [pareto]                    # per map family: episodes against Q updates, classes marked
   controls: [{variant: memoriser_geo}]   # a control (qpp/controls.py), not a method: left out of the ranking
   group: [across]

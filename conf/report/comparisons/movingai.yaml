@@ -4,5 +4,5 @@ movingai:
   experiments: [movingai]
   baseline: q
   renderer: movingai
-  figures: [episodes]
+  figures: [episodes, pareto]
   group: [map_family, across]

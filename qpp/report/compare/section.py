@@ -101,7 +101,35 @@ def _curves(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], orde
                          "to its convergence episode, a censored one up to its cap).", ""]
 
 
-FIGURES: dict[str, Callable[..., tuple[dict, list[str]]]] = {"episodes": _episodes, "curves": _curves}
+def _pareto(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], order: list[str]):
+    """One Pareto figure per map family (problem): episodes against all Q updates, classes marked; the text names
+    the front and the best method on each axis within each class."""
+    from qpp.report.compare.pareto import best_text, cost_points, pareto_front
+    from qpp.report.compare.table import information_of
+
+    runs = pd.concat(list(groups.values()))
+    controls = _controls(ctx, cmp)
+    figs, md = {}, []
+    for problem, part in runs.groupby("problem", sort=True):
+        mine = {name: c[c["problem"].astype(str) == str(problem)] for name, c in controls.items()}
+        info = {str(label): information_of(p) for label, p in part.groupby("label")}
+        info.update({name: information_of(c) for name, c in mine.items() if len(c)})
+        points = cost_points(part, info, mine)
+        front = pareto_front(points)
+        name = f"{slug(cmp.key)}_pareto_{slug(str(problem))}.png"
+        figs[name] = figures.pareto_figure(points, front, f"{cmp.title}, {problem}: episodes against Q updates")
+        best = best_text(points)
+        md += [f"![{esc(cmp.title)}, {esc(str(problem))}: episodes against Q updates](figures/{name})", "",
+               f"**Cost axes, {esc(str(problem))}** (means per run; episodes over converged runs, the costs over "
+               "every run; marker and colour: information class, hollow: controls): "
+               + (f"{best}. " if best else "")
+               + ("Pareto front of the methods (no other needs both fewer episodes and fewer updates): "
+                  + ", ".join(esc(f) for f in front) + "." if front else "No method converged: no front."), ""]
+    return figs, md
+
+
+FIGURES: dict[str, Callable[..., tuple[dict, list[str]]]] = {"episodes": _episodes, "curves": _curves,
+                                                              "pareto": _pareto}
 """The engine's figures a comparison can declare: name -> fn(ctx, cmp, groups, order) -> (figures, markdown)."""
 
 

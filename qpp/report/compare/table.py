@@ -19,11 +19,11 @@ import pandas as pd
 from qpp.report import stats
 from qpp.report.context import Context
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p
-from qpp.report.runs import metric, tag
+from qpp.report.runs import tag
 from qpp.report.summary import VariantStats, converged_text, known_text, optimal_text, variant_stats, with_criterion
 from qpp.tracking import schema
 
-__all__ = ["COLUMNS", "Column", "Row", "group_rows", "register_column"]
+__all__ = ["COLUMNS", "Column", "Row", "group_rows", "information_of", "register_column"]
 
 
 @dataclass
@@ -54,13 +54,7 @@ class Column:
     record: Callable[[Row], Mapping[str, object]]
 
 
-def _updates(runs: pd.DataFrame) -> tuple[float, int]:
-    total = metric(runs, "q_updates") + metric(runs, "planning_updates").fillna(0.0)
-    known = total.dropna()
-    return (float(known.mean()) if len(known) else math.nan, int(len(known)))
-
-
-def _information(runs: pd.DataFrame) -> str:
+def information_of(runs: pd.DataFrame) -> str:
     """The runs' information class: tag qpp.information, else (runs logged before it) `qpp.switches.information_class`
     of their algorithm params; '' for runs without either."""
     from qpp.switches import information_class
@@ -77,7 +71,7 @@ def _information(runs: pd.DataFrame) -> str:
 
 def _row(ctx: Context, runs: pd.DataFrame, group: str, label: str, seed_label: str, control: bool = False) -> Row:
     v = variant_stats(ctx, runs, label, seed_label)
-    return Row(group=group, label=label, v=v, updates=_updates(runs), information=_information(runs),
+    return Row(group=group, label=label, v=v, updates=v.updates, information=information_of(runs),
                control=control)
 
 

@@ -1,6 +1,6 @@
 """The comparison engine's figures: per-run strip and box of episodes to convergence and steps-per-episode curves,
 one panel per group (map or map family), and the across-maps figure (performance profiles, IQM, probability of
-improvement). Facets wrap at `MAX_COLUMNS` so that no figure is wider than about 2,000 px at the report's DPI.
+improvement), and the Pareto figure of the cost axes (episodes against Q updates, classes marked). Facets wrap at `MAX_COLUMNS` so that no figure is wider than about 2,000 px at the report's DPI.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ import pandas as pd
 from qpp.report.figures.base import DPI, figure, palette, panel_grid, style
 from qpp.report.figures.paper import per_run, steps_curve
 
-__all__ = ["MAX_COLUMNS", "MAX_WIDTH_PX", "across_figure", "curves_panels", "episodes_panels"]
+__all__ = ["CLASS_MARKERS", "MAX_COLUMNS", "MAX_WIDTH_PX", "across_figure", "curves_panels", "episodes_panels",
+           "pareto_figure"]
 
 MAX_COLUMNS = 2
 """Panels per row of a facetted figure."""
@@ -99,4 +100,43 @@ def across_figure(result: Any, title: str) -> Any:
         ax_b.set_xlabel("interquartile mean (1 = the baseline's median)")
         ax_c.set_xlabel("probability of improvement")
         fig.suptitle(title, fontsize=11)
+    return fig
+
+
+CLASS_MARKERS = {"none": "o", "geometry": "s", "oracle": "^"}
+"""The marker of each information class in the Pareto figure (a class not listed: a diamond)."""
+
+
+def pareto_figure(points: pd.DataFrame, front: Sequence[str], title: str) -> Any:
+    """Mean episodes to convergence against mean Q updates (log-log), one point per variant (`points`: columns
+    label, information, control, episodes, updates, converged, runs), marker and colour by information class,
+    controls hollow; the methods on the Pareto front (`front`, by increasing updates) joined by a dashed line."""
+    drawn = points.dropna(subset=["episodes", "updates"])
+    drawn = drawn[(drawn["episodes"] > 0) & (drawn["updates"] > 0)]
+    classes = sorted(set(drawn["information"].astype(str)))
+    colours = palette(classes)
+    with style():
+        fig, ax = figure(7.6, 5.6)
+        for cls in classes:
+            for control in (False, True):
+                mine = drawn[(drawn["information"].astype(str) == cls) & (drawn["control"].astype(bool) == control)]
+                if mine.empty:
+                    continue
+                ax.scatter(mine["updates"], mine["episodes"], s=64, marker=CLASS_MARKERS.get(cls, "D"),
+                           facecolors="none" if control else colours[cls], edgecolors=colours[cls], linewidths=1.5,
+                           label=f"{cls or 'unknown'}{' (control)' if control else ''}", zorder=3)
+        for r in drawn.itertuples():
+            ax.annotate(f"{r.label} ({r.converged}/{r.runs})", (r.updates, r.episodes), xytext=(5, 4),
+                        textcoords="offset points", fontsize=7.5)
+        on_front = drawn.set_index("label").reindex([f for f in front if f in set(drawn["label"])])
+        if len(on_front) > 1:
+            ax.plot(on_front["updates"], on_front["episodes"], linestyle="--", color="0.35", linewidth=1,
+                    label="Pareto front (methods)", zorder=2)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("mean Q updates per run, real and planning (log)")
+        ax.set_ylabel("mean episodes to convergence, converged runs (log)")
+        ax.set_title(title, fontsize=10)
+        ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3, frameon=False,
+                  title="information class", title_fontsize=8)
     return fig

@@ -16,7 +16,8 @@ from qpp.report.md import esc, fmt, fmt_ci, fmt_p, slug, table
 from qpp.report.paper import ABLATION_LADDER, ABLATION_LOO, LADDER, LOO, LOO_FULL, Rung
 from qpp.report.runs import metric_column
 from qpp.report.sections.effects import ablation_effects
-from qpp.report.summary import VariantStats, converged_text, differing_text, others_lines, seeds_text, variant_stats
+from qpp.report.summary import (COST_HEADERS, VariantStats, converged_text, cost_cells, cost_record, differing_text,
+                                others_lines, seeds_text, variant_stats)
 from qpp.report.variants import mixed_reason
 
 __all__ = ["ablation_section"]
@@ -85,14 +86,14 @@ def _member_record(v: VariantStats, delta: float, ci: tuple[float, float], p: fl
     """A member's numbers at full precision (the CSV's columns after its name): its statistics and its effect."""
     return {"runs": v.n, "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
             "sd": v.summary.sd, "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
-            "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p}
+            "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p, **cost_record(v)}
 
 
 def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
             ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
     members, missing, per = _member_rows(ctx, runs, LADDER, f"{ABLATION_LADDER}{where}")
     header = ["rung", "switches", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "vs",
-              "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)", "runs with sub-targets"]
+              "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)", "runs with sub-targets", *COST_HEADERS]
     rows, records = [], []
     for r in members:
         v = per[r.preset]
@@ -102,14 +103,14 @@ def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
         if r.parent and ref is None:
             parent += " (not run)"
         rows.append([*_member_cells(r, v), esc(parent), _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p),
-                     _with_subtargets(v)])
+                     _with_subtargets(v), *cost_cells(v)])
         records.append({"preset": r.preset, "parent": r.parent, **_member_record(v, delta, ci, p)})
     md = [heading, "",
           f"Experiment {esc(ABLATION_LADDER)} ({esc(_map_text(runs))}, {seeds_text(runs)}): the paper's switches added one at a time. "
           "A rung's own effect is its mean minus its parent's (the rung it adds one switch to; B is a side "
           "branch off L, and C builds on L); negative means the switch saves episodes. Means over converged "
           "runs; intervals are percentile bootstraps; p is the two-sided Mann-Whitney U against the parent.", "",
-          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 4 + ["l", "r", "r", "r", "r"]), "",
+          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 4 + ["l", "r", "r", "r", "r"] + ["r"] * 3), "",
           SUBTARGET_NOTE, ""]
     if any(CENSORED_MARK in row[9] for row in rows):
         md += [CENSORED_NOTE, ""]
@@ -124,19 +125,20 @@ def _loo(ctx: Context, runs: pd.DataFrame, where: str, heading: str
     members, missing, per = _member_rows(ctx, runs, LOO, f"{ABLATION_LOO}{where}")
     full = per.get(LOO_FULL)
     header = ["member", "removed", "runs", "converged", "mean", "SD", "median", "95% CI of mean",
-              "effect of removing (member − full)", "95% CI", "p (vs full)", "runs with sub-targets"]
+              "effect of removing (member − full)", "95% CI", "p (vs full)", "runs with sub-targets", *COST_HEADERS]
     rows, records = [], []
     for r in members:
         v = per[r.preset]
         ref = full if r.preset != LOO_FULL else None
         delta, ci, p = _effect(ctx, v, ref, f"{ABLATION_LOO}{where}")
-        rows.append([*_member_cells(r, v), _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p), _with_subtargets(v)])
+        rows.append([*_member_cells(r, v), _effect_text(delta, v, ref), fmt_ci(ci), fmt_p(p), _with_subtargets(v),
+                     *cost_cells(v)])
         records.append({"preset": r.preset, **_member_record(v, delta, ci, p)})
     md = [heading, "",
           f"Experiment {esc(ABLATION_LOO)} ({esc(_map_text(runs))}, {seeds_text(runs)}): dyna\\_sspfq with one switch removed each. A "
           "switch's effect is the member's mean minus the full algorithm's; positive means removing it costs "
           "episodes (the switch helps).", "",
-          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 8), "", SUBTARGET_NOTE, ""]
+          table(header, rows, ["l", "l", "r", "l"] + ["r"] * 11), "", SUBTARGET_NOTE, ""]
     if any(CENSORED_MARK in row[8] for row in rows):
         md += [CENSORED_NOTE, ""]
     if full is None:

@@ -20,7 +20,7 @@ from qpp.report import figures, stats
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.runs import metric, param
-from qpp.report.summary import converged_text, optimal_text, seeds_text, variant_stats
+from qpp.report.summary import COST_HEADERS, converged_text, cost_cells, cost_record, optimal_text, seeds_text, variant_stats
 from qpp.report.md import esc, fmt, fmt_ci, table
 
 __all__ = ["BEYOND", "GEO", "beyond_section", "coverage", "label_problems", "presets_of", "problem_table", "verdict",
@@ -73,18 +73,18 @@ def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str =
     per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{section}/{problem}") for p in presets_of(part)}
     q = per.get("q")
     header = ["preset", "runs", "converged", "mean episodes", "median", "95% CI of mean", "q / preset (means)",
-              "optimal path", "mean env steps"]
+              "optimal path", *COST_HEADERS]
     rows, records = [], []
     for p, v in per.items():
         ratio = q.summary.mean / v.summary.mean if q is not None and v.summary.converged else math.nan
         rows.append([esc(p), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.median, 1),
-                     fmt_ci(v.summary.ci), fmt(ratio, 1), optimal_text(v), fmt(v.env_steps[0], 0)])
+                     fmt_ci(v.summary.ci), fmt(ratio, 1), optimal_text(v), *cost_cells(v)])
         records.append({"problem": problem, "preset": p, "runs": v.n, "converged": v.summary.converged,
                         "censored": v.summary.censored, "mean": v.summary.mean, "median": v.summary.median,
                         "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "q_over_preset": ratio,
-                        "optimal_paths": v.optimal[0], "env_steps": v.env_steps[0]})
+                        "optimal_paths": v.optimal[0], **cost_record(v)})
     lines = [f"**{esc(problem)}** ({seeds_text(part)}):", "",
-             table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r"]), ""]
+             table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r", "r", "r"]), ""]
     return lines, records
 
 

@@ -14,7 +14,8 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
 from qpp.report.runs import metric, param, tag_column
-from qpp.report.summary import converged_text, known_text, optimal_text, seeds_text, variant_stats
+from qpp.report.summary import (COST_HEADERS, converged_text, cost_cells, cost_record, known_text, optimal_text,
+                                seeds_text, variant_stats)
 from qpp.report.variants import mixed_maps
 from qpp.tracking import schema
 
@@ -42,7 +43,7 @@ def movingai_section(ctx: Context, cmp: Comparison) -> Section:
     if mixed is not None:  # a row would pool runs of an edited map: one line, no numbers
         return ctx.refused(MOVINGAI, title, mixed)
     header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
-              "optimal length", "mean path / optimal", "optimal path"]
+              "optimal length", "mean path / optimal", "optimal path", *COST_HEADERS]
     rows, records = [], []
     for (m, scen, moves, preset), part in runs.groupby(["map", "_scen", "_moves", "preset"], sort=True):
         v = variant_stats(ctx, part, preset, f"{name}/{m}/{scen}/{moves}")
@@ -51,29 +52,29 @@ def movingai_section(ctx: Context, cmp: Comparison) -> Section:
             "varies" if len(opt) else "not logged")
         rows.append([esc(m), esc(scen), esc(moves), esc(preset), str(v.n), converged_text(v), fmt(v.summary.mean),
                      fmt(v.summary.median, 1), fmt_ci(v.summary.ci), opt_text,
-                     known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v)])
+                     known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v), *cost_cells(v)])
         records.append({"map": m, "scen_index": scen, "moves": moves, "preset": preset, "runs": v.n,
                         "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
                         "optimal_length": opt.iloc[0] if len(opt) else math.nan,
-                        "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0]})
+                        "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0], **cost_record(v)})
     summary_header = ["map", "moves", "scored against", "preset", "runs", "converged", "median episodes",
-                      "mean path / optimal", "optimal path"]
+                      "mean path / optimal", "optimal path", *COST_HEADERS]
     summary_rows = []
     for (m, moves, optimum, preset), part in runs.groupby(["map", "_moves", "_optimum", "preset"], sort=True):
         v = variant_stats(ctx, part, preset, f"{name}/{m}/all/{moves}/{optimum}")
         summary_rows.append([esc(m), esc(moves), esc(optimum), esc(preset), str(v.n), converged_text(v),
                              fmt(v.summary.median, 1), known_text(v.over_optimal, v.n, 3, " reaching the goal"),
-                             optimal_text(v)])
+                             optimal_text(v), *cost_cells(v)])
     md = [f"## {title}", "",
           f"Experiment {name} ({seeds_text(runs)}): each Moving AI scenario's start and goal, with 4 and with 8 "
           "moves. Each row names the optimum it is scored against: with 4 moves the fewest-moves path (BFS); with 8 "
           "moves and Eq. 11's -1 per move (`map.diagonal_cost: 1`) the fewest-moves path over the 8 moves, which is "
           "what that reward makes optimal; with `map.diagonal_cost: sqrt2` the octile length (the scenario's own).",
           "", "Per map and preset, over all its sampled scenarios and seeds:", "",
-          table(summary_header, summary_rows, ["l", "r", "l", "l", "r", "l", "r", "r", "r"]), "",
+          table(summary_header, summary_rows, ["l", "r", "l", "l", "r", "l", "r", "r", "r", "r", "r", "r"]), "",
           "Per scenario:", "",
-          table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 6), ""]
+          table(header, rows, ["l", "r", "r", "l", "r", "l"] + ["r"] * 9), ""]
     return Section(name, title, "\n".join(md), tables={name: pd.DataFrame(records)})
 
 

@@ -16,7 +16,7 @@ from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, table
 from qpp.paper import PAPER_TABLES, TableSpec
 from qpp.report.runs import tag_column
-from qpp.report.summary import (VariantStats, converged_text, differing_text, known_text, optimal_text, others_lines,
+from qpp.report.summary import (COST_HEADERS, VariantStats, converged_text, cost_cells, differing_text, known_text, optimal_text, others_lines,
                                 representative_run, seeds_text, stats_cells, stop_episodes, variant_stats)
 from qpp.report.variants import mixed_reason
 from qpp.report.verdict import verdict
@@ -104,17 +104,17 @@ def paper_table_section(ctx: Context, cmp: Comparison) -> Section:
                      fmt_int(row.min), *ours])
     lines += [table(header, rows, ["l", "l"] + ["r"] * 8), ""]
     header = ["preset", "runs", "converged", "median", "95% CI of mean", "optimal path", "mean path / optimal",
-              "mean train s"]
+              *COST_HEADERS]
     rows = []
     for p in spec.presets:
         v = per[p]
         rows.append([esc(p), str(v.n), converged_text(v), fmt(v.summary.median, 1), fmt_ci(v.summary.ci),
-                     optimal_text(v), known_text(v.over_optimal, v.n, 3, " reaching the goal"),
-                     known_text(v.train_seconds, v.n, 3)])
-    lines += [table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r"]), "",
+                     optimal_text(v), known_text(v.over_optimal, v.n, 3, " reaching the goal"), *cost_cells(v)])
+    lines += [table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r", "r"]), "",
               "Optimal path: runs whose final greedy path is as short as the optimal one (all runs); mean path / "
-              "optimal: over the runs whose greedy path reaches the goal; train s: wall time of the training loop "
-              "(compiled kernels, no logging).", ""]
+              "optimal: over the runs whose greedy path reaches the goal; env steps: real moves; Q updates: every "
+              "update of Q, real and planning (q_updates + planning_updates); train s: wall time of the training "
+              "loop (compiled kernels, no logging).", ""]
 
     u, p = stats.mann_whitney(imp.values, base.values)
     mw = (f"Mann-Whitney U (two-sided, converged runs, {esc(spec.improved)} vs {esc(spec.baseline)}): "
@@ -215,7 +215,7 @@ def _row_dict(spec: TableSpec, v: VariantStats) -> dict[str, Any]:
         "censored_at": ";".join(fmt_int(c) for c in v.censor_at), "mean": s.mean, "sd": s.sd, "max": s.max,
         "min": s.min, "median": s.median, "ci_lo": s.ci[0], "ci_hi": s.ci[1], "optimal_paths": v.optimal[0],
         "optimal_known": v.optimal[1], "path_over_optimal": v.over_optimal[0], "train_seconds": v.train_seconds[0],
-        "env_steps": v.env_steps[0],
+        "env_steps": v.env_steps[0], "updates": v.updates[0],
     }
 
 
