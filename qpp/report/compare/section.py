@@ -45,6 +45,14 @@ def _table(rows: Sequence[Row], columns: Sequence[str]) -> str:
     return table(["variant", *[c.header for c in cols]], body, ["l", *["r"] * len(cols)])
 
 
+def _ranking(rows: Sequence[Row]) -> list[str]:
+    """The ranking within each information class, when the group's methods are of more than one class."""
+    from qpp.report.compare.ranking import Ranked, mixed_classes, ranking_table
+
+    ranked = [Ranked(r.label, r.information, r.v, r.control) for r in rows]
+    return ranking_table(ranked) if mixed_classes(ranked) else []
+
+
 def _records(grouping: str, rows: Sequence[Row], columns: Sequence[str]) -> list[dict]:
     out = []
     for r in rows:
@@ -237,7 +245,7 @@ def comparison_section(ctx: Context, cmp: Comparison) -> Section:
         first = per if first is None else first
         for group, rows in per.items():
             md += [f"**{esc(group)}** ({grouping}; {seeds_text(runs[runs[by] == group])}):", "",
-                   _table(rows, cmp.columns), ""]
+                   _table(rows, cmp.columns), "", *_ranking(rows)]
             records += _records(grouping, rows, cmp.columns)
     order = sorted(runs["label"].unique(), key=lambda x: (x != baseline, x))
     figs, fig_md = _figures(ctx, cmp, runs, groupings[0][1], order)

@@ -68,9 +68,20 @@ def presets_of(runs: pd.DataFrame) -> list[str]:
     return [p for p in ORDER if p in found] + sorted(found - set(ORDER))
 
 
-def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str = BEYOND) -> tuple[list[str], list[dict]]:
-    """Markdown lines of one problem's table, and its records (`section` seeds the bootstrap)."""
+def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str = BEYOND,
+                  controls: pd.DataFrame | None = None) -> tuple[list[str], list[dict]]:
+    """Markdown lines of one problem's table and, when its presets are of more than one information class, of their
+    ranking within each class (`controls`: the control runs of the problem, shown beside the ranks, never ranked),
+    and its records (`section` seeds the bootstrap)."""
+    from qpp.report.compare.ranking import Ranked, mixed_classes, rank_within_classes, ranking_table
+    from qpp.report.compare.table import information_of
+
     per = {p: variant_stats(ctx, part[part["preset"] == p], p, f"{section}/{problem}") for p in presets_of(part)}
+    ranked = [Ranked(p, information_of(v.runs), v) for p, v in per.items()]
+    if controls is not None and len(controls):
+        ranked += [Ranked(p, information_of(c), variant_stats(ctx, c, p, f"{section}/{problem}/control"), True)
+                   for p, c in controls.groupby("preset", sort=True)]
+    ranks = {r.label: r for r in rank_within_classes(ranked) if not r.control}
     q = per.get("q")
     header = ["preset", "runs", "converged", "mean episodes", "median", "95% CI of mean", "q / preset (means)",
               "optimal path", *COST_HEADERS]
@@ -82,9 +93,11 @@ def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str =
         records.append({"problem": problem, "preset": p, "runs": v.n, "converged": v.summary.converged,
                         "censored": v.summary.censored, "mean": v.summary.mean, "median": v.summary.median,
                         "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "q_over_preset": ratio,
-                        "optimal_paths": v.optimal[0], **cost_record(v)})
+                        "optimal_paths": v.optimal[0], **cost_record(v), "information": ranks[p].information,
+                        "class_rank": ranks[p].rank})
     lines = [f"**{esc(problem)}** ({seeds_text(part)}):", "",
-             table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r", "r", "r"]), ""]
+             table(header, rows, ["l", "r", "l", "r", "r", "r", "r", "r", "r", "r", "r"]), "",
+             *(ranking_table(ranked) if mixed_classes(ranked) else [])]
     return lines, records
 
 
@@ -178,7 +191,9 @@ def beyond_section(ctx: Context, cmp: Comparison) -> Section:
     gate = ctx.gate(BEYOND, title, list(experiments))
     if gate is not None:
         return gate
-    runs = without_controls(label_problems(pd.concat([ctx.experiment(e) for e in experiments])))
+    every = label_problems(pd.concat([ctx.experiment(e) for e in experiments]))
+    runs = without_controls(every)
+    controls = every[~every["run_id"].isin(runs["run_id"])]  # shown beside the ranks, never ranked
     md = [f"## {title}", "",
           f"Experiments {', '.join(experiments)} ({seeds_text(runs)}; `python -m pipelines.train -m experiment=NAME`"
           "): the map-aware presets sspfq\\_geo and "
@@ -192,7 +207,8 @@ def beyond_section(ctx: Context, cmp: Comparison) -> Section:
     problems = runs.drop_duplicates("_problem").assign(_k=lambda d: d["_kind"].map(kinds))
     ordered = list(problems.sort_values(["_k", "_size", "_problem"])["_problem"])
     for problem in ordered:
-        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem)
+        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem,
+                                    controls=controls[controls["_problem"] == problem])
         md += lines
         records += recs
     t1, ok1 = _target_env1(ctx, runs)

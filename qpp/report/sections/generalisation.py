@@ -76,18 +76,21 @@ def _held_out_lines(ctx: Context, runs: pd.DataFrame) -> tuple[list[str], bool |
 
 
 def _fewest(records: list[dict]) -> str:
-    """Which preset has the fewest median episodes on how many problems (among presets converging on every run)."""
+    """Per information class, which preset has the fewest median episodes on how many problems (among presets
+    converging on every run)."""
     frame = pd.DataFrame(records)
     if frame.empty:
         return ""
     full = frame[frame["converged"] == frame["runs"]]
-    wins = full.loc[full.groupby("problem")["median"].idxmin()] if not full.empty else full
-    counts = wins["preset"].value_counts()
-    parts = [f"{esc(p)} on {n}" for p, n in counts.items()]
-    return (f"Fewest median episodes to convergence among the presets that converge on every run of a problem: "
-            f"{', '.join(parts)} of {frame['problem'].nunique()} problems"
-            + (f" ({frame['problem'].nunique() - wins['problem'].nunique()} with no such preset)."
-               if wins["problem"].nunique() < frame["problem"].nunique() else "."))
+    out = []
+    for cls, mine in full.groupby(full["information"].astype(str), sort=True):
+        wins = mine.loc[mine.groupby("problem")["median"].idxmin()]
+        parts = [f"{esc(p)} on {n} of {frame['problem'].nunique()} problems"
+                 for p, n in wins["preset"].value_counts().items()]
+        out.append(f"{esc(cls) or '–'}: {', '.join(parts)}")
+    return ("Fewest median episodes to convergence within each information class (never across), among the presets "
+            "that converge on every run of a problem: "
+            + ("; ".join(out) if out else "no preset converges on every run of a problem") + ".")
 
 
 def generalisation_section(ctx: Context, cmp: Comparison) -> Section:
@@ -97,7 +100,9 @@ def generalisation_section(ctx: Context, cmp: Comparison) -> Section:
     gate = ctx.gate(name, title, [name])
     if gate is not None:
         return gate
-    runs = _label(without_controls(ctx.experiment(name)))
+    every = _label(ctx.experiment(name))
+    runs = without_controls(every)
+    controls = every[~every["run_id"].isin(runs["run_id"])]  # shown beside the ranks, never ranked
     md = [f"## {title}", "",
           f"Experiment {name} ({seeds_text(runs)}; {ctx.command(name)}): the presets of "
           "\"Beyond the paper\", their settings fixed before this experiment ran, on maps that none of them was "
@@ -107,7 +112,8 @@ def generalisation_section(ctx: Context, cmp: Comparison) -> Section:
           "(kind and moves) pools its maps and pairs; this is the held-out test of the variants.", ""]
     records = []
     for problem in sorted(runs["_problem"].unique()):
-        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem, name)
+        lines, recs = problem_table(ctx, runs[runs["_problem"] == problem], problem, name,
+                                    controls=controls[controls["_problem"] == problem])
         md += lines
         records += recs
     verdicts, ok = _held_out_lines(ctx, runs)
