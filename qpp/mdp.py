@@ -3,7 +3,7 @@ reward and discount reach the goal at all?
 
 `value_iteration` solves the MDP of `qpp.env.build_env`'s tables; `policy_path` follows its optimal policy from
 the start with the learners' own greedy path (`qpp.learn.core.greedy_path`); `solve` does both for a composed
-config and sets the result beside the planner's optimum (``python -m qpp.maps solve``). The policy is that of the
+config and sets the result beside the planner's optimum (``python -m pipelines.maps solve``). The policy is that of the
 MDP, not of a learner: it shows what the reward and discount ask for.
 """
 

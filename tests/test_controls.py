@@ -111,9 +111,9 @@ def test_the_memoriser_learns_the_last_reward_of_each_pair_and_nothing_else(seed
 
 
 def test_the_controls_command_prints_the_planner_the_field_and_the_greedy_walk(capsys):
-    """python -m qpp.maps controls env1: the planner's optimum 38 with its expansions (those of bfs), the field's
+    """python -m pipelines.maps controls env1: the planner's optimum 38 with its expansions (those of bfs), the field's
     states, and the memoriser's reward optimal from the start and from every state."""
-    from qpp.maps.__main__ import main
+    from pipelines.maps import main
     from qpp.maps import load_map
 
     assert main(["controls", "env1"]) == 0
@@ -127,7 +127,7 @@ def test_the_controls_command_prints_the_planner_the_field_and_the_greedy_walk(c
 
 def test_the_controls_command_refuses_an_unknown_preset_in_one_line(capsys):
     """A preset that does not exist: exit 2 and one error line."""
-    from qpp.maps.__main__ import main
+    from pipelines.maps import main
 
     assert main(["controls", "env1", "--algorithm", "nothing_such"]) == 2
     err = capsys.readouterr().err.strip().splitlines()

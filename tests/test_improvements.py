@@ -256,7 +256,7 @@ def test_preset_converges_on_env1(name):
 R_TRAPPED = pytest.mark.xfail(
     strict=True,
     reason="proven: on this scenario the optimal policy of Eq. 9-10's MDP (switch R) does not reach the goal "
-           "(value iteration, `python -m qpp.maps solve maze-32-32-2 --algorithm sspfq`; report section 'Where the "
+           "(value iteration, `python -m pipelines.maps solve maze-32-32-2 --algorithm sspfq`; report section 'Where the "
            "paper's design breaks'), so no learner of that reward converges",
 )
 MOVINGAI_CASES = [

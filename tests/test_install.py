@@ -104,6 +104,6 @@ def test_a_non_editable_install_runs_a_job_and_the_report_outside_the_checkout(t
     assert (tmp_path / "report" / "REPORT.md").is_file() and "report: " in report.stderr
 
     # the library's own CLI finds the app's configs through the installed package too (pkg://pipelines.conf)
-    solve = subprocess.run([python, "-m", "qpp.maps", "solve", "env1"], cwd=work, env=env, capture_output=True,
+    solve = subprocess.run([python, "-m", "pipelines.maps", "solve", "env1"], cwd=work, env=env, capture_output=True,
                            text=True, timeout=900)
     assert solve.returncode == 0 and "the optimal policy reaches the goal in 38 moves" in solve.stdout, solve.stderr

@@ -127,9 +127,9 @@ def test_eq9_10_optimum_never_reaches_the_goal_behind_a_wall():
 
 
 def test_solve_cli_exit_codes():
-    """`python -m qpp.maps solve`: 0 when the optimum reaches the goal, 1 when it does not, 2 with one line on bad input."""
+    """`python -m pipelines.maps solve`: 0 when the optimum reaches the goal, 1 when it does not, 2 with one line on bad input."""
     def cli(*args):
-        return subprocess.run([sys.executable, "-m", "qpp.maps", "solve", *args], capture_output=True, text=True,
+        return subprocess.run([sys.executable, "-m", "pipelines.maps", "solve", *args], capture_output=True, text=True,
                               cwd=ROOT, timeout=120)
 
     ok = cli("env1")
@@ -291,7 +291,7 @@ def test_solve_finds_the_installed_configs_from_any_folder_or_a_given_one(tmp_pa
     from conftest import CONF_DIR
 
     def solve(*args):
-        return subprocess.run([sys.executable, "-m", "qpp.maps", "solve", "env1", *args], cwd=tmp_path,
+        return subprocess.run([sys.executable, "-m", "pipelines.maps", "solve", "env1", *args], cwd=tmp_path,
                               capture_output=True, text=True, timeout=300)
 
     for proc in (solve(), solve("--conf", str(CONF_DIR))):

@@ -561,7 +561,7 @@ def test_random_map_rejects_bad_density():
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "qpp.maps", *args], capture_output=True, text=True, timeout=60, cwd=ROOT
+        [sys.executable, "-m", "pipelines.maps", *args], capture_output=True, text=True, timeout=60, cwd=ROOT
     )
 
 
@@ -683,8 +683,8 @@ def test_scen_length_is_recomputed_and_a_wrong_line_warned(tmp_path, monkeypatch
 
 
 def test_check_by_packaged_name():
-    """`python -m qpp.maps check maze-32-32-2` finds the packaged map by its name."""
-    proc = subprocess.run([sys.executable, "-m", "qpp.maps", "check", "maze-32-32-2"], capture_output=True,
+    """`python -m pipelines.maps check maze-32-32-2` finds the packaged map by its name."""
+    proc = subprocess.run([sys.executable, "-m", "pipelines.maps", "check", "maze-32-32-2"], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith(str(PACKAGED_MAPS / "maze-32-32-2.map")) and "32 x 32" in proc.stdout

@@ -6,7 +6,7 @@
 # (conf/ablation/transplant_*.yaml: the base, then L, B, C+S, T, P, PT (with T), E, R, D): 2 x 10 = 20 members. With
 # prioritized sweeping B's sweep follows the queue's updates, which stand for the one-step update it replaces.
 # On env1, room-32-32-4 (line 3, as the ablations) and maze-32-32-2 line 36: scenarios on which the optimal policy
-# of Eq. 9-10 reaches the goal (`python -m qpp.maps solve MAP --set algorithm.distance_reward.enabled=true`: in 38,
+# of Eq. 9-10 reaches the goal (`python -m pipelines.maps solve MAP --set algorithm.distance_reward.enabled=true`: in 38,
 # 26 and 19 moves; the planner's optima 38, 24 and 19), so that R can help at all. Seeds 0..49 on each: 20 x 3 x 50
 # = 3000 runs, scored on episodes and on total updates (real, planning and chain).
 defaults:

@@ -14,8 +14,7 @@ Ways to get a map, all returning a validated `Grid`:
 (`successor_table`) and the one breadth-first search; `search.py` the optimal reference paths (BFS, octile A*).
 Every user mistake raises `MapError`, one line ``SOURCE[:LINE[:COL]]: what is wrong``.
 
-Command line (`__main__.py`): ``python -m qpp.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]`` and
-``python -m qpp.maps solve MAP [--algorithm PRESET] [--set key=value ...]``.
+The map tool of the app (``python -m pipelines.maps check|solve|controls``, `pipelines/maps.py`) uses this package.
 """
 
 from qpp.maps.generated import generate, random_map

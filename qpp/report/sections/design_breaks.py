@@ -120,7 +120,7 @@ def design_breaks_section(ctx: Context, cmp: Comparison) -> Section:
            "start (lowest action index on ties, stopped at a revisit): does the *optimum* reach the goal? When it does "
            "not, every optimal policy is asked (`qpp.mdp.any_optimal_reaches`: is the goal reachable along actions "
            "within 1e-9 of the best), so a miss of the tie-break alone is told apart. Beside it, "
-           f"how many {preset} runs converged there. `python -m qpp.maps solve MAP --algorithm sspfq` answers "
+           f"how many {preset} runs converged there. `python -m pipelines.maps solve MAP --algorithm sspfq` answers "
            "the same for one map.", "",
            table(["experiment", "map", "scenario / size", "Eq. 9-10 optimum reaches the goal",
                   f"{preset} converged"], rows, ["l", "l", "l", "l", "r"]), ""]

@@ -1,8 +1,8 @@
-"""``python -m qpp.maps``: check Moving AI maps and scenarios, solve a variant's MDP on a map, measure its controls.
+"""``python -m pipelines.maps``: check Moving AI maps and scenarios, solve a variant's MDP on a map, measure its controls.
 
-    python -m qpp.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]    # NAME: a packaged map
-    python -m qpp.maps solve MAP [--algorithm PRESET] [--set key=value ...]
-    python -m qpp.maps controls MAP [--algorithm PRESET] [--set key=value ...]
+    python -m pipelines.maps check FILE.map|NAME [--scen FILE.scen] [--moves 4|8]    # NAME: a packaged map
+    python -m pipelines.maps solve MAP [--algorithm PRESET] [--set key=value ...]
+    python -m pipelines.maps controls MAP [--algorithm PRESET] [--set key=value ...]
 
 ``check`` prints a map's size; with ``--scen`` it verifies every scenario's optimal length with the planner (BFS
 for 4 moves, octile A* for 8): exit 0 ok, 1 on a mismatch, 2 on bad input. ``solve`` builds the environment
@@ -189,8 +189,8 @@ def run_controls(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """`python -m qpp.maps check ...`, `solve ...` or `controls ...` (see the module's docstring); the exit code."""
-    parser = _Parser(prog="python -m qpp.maps", description="Check Moving AI maps and scenarios.")
+    """`python -m pipelines.maps check ...`, `solve ...` or `controls ...` (see the module's docstring); the exit code."""
+    parser = _Parser(prog="python -m pipelines.maps", description="Check Moving AI maps and scenarios.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     check = sub.add_parser("check", help="print a map's size; with --scen, verify the scenario lengths")
     check.add_argument("map", help="Moving AI .map file, or a packaged map's name (maze-32-32-2); ./NAME.map for "
