@@ -566,10 +566,12 @@ def run_cli(*args: str) -> subprocess.CompletedProcess:
 
 
 def test_cli_check_benchmarks_match_their_scenarios():
-    """`check` on each shared map with its scenarios exits 0 and reports size, free cells and matches."""
+    """`check` on each packaged Moving AI map with its scenario file exits 0 and reports size, free cells and that
+    the planner reproduces every scenario's optimal length (the benchmark's own ground truth)."""
     for name, size, free, lines in (("empty-8-8", 8, 64, 32), ("maze-32-32-2", 32, 666, 230),
                                     ("room-32-32-4", 32, 682, 130)):
-        proc = run_cli("check", f"/work/shared/maps/{name}.map", "--scen", f"/work/shared/maps/{name}-even-1.scen")
+        folder = ROOT / "qpp" / "data" / "maps"
+        proc = run_cli("check", str(folder / f"{name}.map"), "--scen", str(folder / f"{name}-even-1.scen"))
         assert proc.returncode == 0, proc.stdout + proc.stderr
         assert f"{size} x {size}" in proc.stdout and f"{free} free" in proc.stdout
         assert f"{lines} scenarios, {lines} match" in proc.stdout

@@ -164,7 +164,7 @@ def headline(sections: list[Section]) -> list[str]:
 def deviations(ctx: Context) -> list[str]:
     """The closing section: every reading of `qpp.report.deviations.READINGS`, and the deciding keys' values."""
     lines = ["## Deviations and readings", "",
-             "Every choice of SPEC (and of the code) that the numbers above depend on. \"Ours\" marks a choice the "
+             "Every reading of docs/readings.md (and choice of the code) that the numbers above depend on. \"Ours\" marks a choice the "
              "paper leaves open; the others read an ambiguous or misprinted passage.", ""]
     for r in READINGS:
         lines.append(f"- **{esc(r.topic)}**{' (ours)' if r.ours else ''}: {esc_prose(r.text)} ({esc(r.where)})")
