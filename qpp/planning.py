@@ -1,7 +1,6 @@
 """What a run is measured against, on top of the map package's searches (`qpp.maps.search`): the optimum a run
 is scored against (docs/readings.md §8: `bfs` for 4 moves; for 8 moves octile A* with ``map.diagonal_cost: sqrt2``, else the
-fewest moves) and the shortest-path distance field of a map (the geodesic metric of the map-aware variants,
-issue 15)."""
+fewest moves) and the shortest-path distance field of a map (the geodesic metric of the map-aware variants)."""
 
 from __future__ import annotations
 

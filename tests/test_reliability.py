@@ -1,4 +1,4 @@
-"""Reliability (issue 6): full and read-only folders, faults inside a run, parallel workers, determinism, security.
+"""Reliability: full and read-only folders, faults inside a run, parallel workers, determinism, security.
 
 Every fault is made real: read-only and full folders are tmpfs mounts (root), or a ``chmod 0o555`` folder for a
 non-root user; runs and sweeps go through ``python -m pipelines.train`` in a subprocess, as a user runs them,

@@ -149,8 +149,7 @@ def _map_choice(node: Any, group: str) -> str | None:
 
 def _named_map(map_cfg: Any, stem: str | None, node: Any) -> Any:
     """`map_cfg`, named after its config file's stem when it carries the name of another map config of the app's
-    own configs (a copy of conf/map/env1.yaml whose ``name: env1`` was not edited runs as its own file's name,
-    issue 14)."""
+    own configs (a copy of conf/map/env1.yaml whose ``name: env1`` was not edited runs as its own file's name)."""
     name = map_cfg.get("name")
     if not stem or not name or name == stem or not _is_app_config(node, "map", str(name)):
         return map_cfg
