@@ -8,7 +8,8 @@ defaults:
   - report_schema       # the typed schema (qpp/config/report.py)
   - tracking: sqlite    # where the runs are: the embedded SQLite store (default), or server
   - report/comparisons: [maps, table1, table2, table3, table4, criteria, table4_family, readings, ablation,
-                         baselines, movingai, scaling, design_breaks, beyond, generalisation]
+                         baselines, movingai, scaling, design_breaks, beyond, generalisation, transplant,
+                         tuned]
   - _self_
 
 # report.experiments, out, force, bootstrap (10000, in [1, 100_000]), seed (0) and baseline: the schema's defaults

@@ -66,5 +66,5 @@ def test_an_unknown_renderer_is_one_line_and_exit_status_2(mine, tmp_path):
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert errors == ["error: report.comparisons.table1.renderer=nope: no such renderer (one of: ablation, "
                       "baselines, beyond, criteria, design_breaks, generalisation, maps, movingai, paper_table, "
-                      "readings, scaling, table4_family; null draws it with the engine)"]
+                      "readings, scaling, table4_family, transplant, tuned; null draws it with the engine)"]
     assert "Traceback" not in proc.stderr and not out.exists()

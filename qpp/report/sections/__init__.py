@@ -5,7 +5,8 @@ The study's sections: `maps` (Figure 1), `paper_tables` (Tables 1-4 with Figures
 convergence criteria), `table4_family` (Table 4 over a family of env2), `readings` (the readings as
 sensitivities), `ablation` (ladder and leave-one-out, ending with `effects`), `baselines`, `movingai`, `scaling`,
 `design_breaks` (where Eq. 9-10's optimum misses the goal), `beyond` (the map-aware presets) and
-`generalisation` (the same on held-out maps). A comparison without a renderer is drawn by the engine
+`generalisation` (the same on held-out maps), `transplant` (the paper's improvements added to the classical
+planners) and `tuned` (Tables 1-3 with tuned configs). A comparison without a renderer is drawn by the engine
 (`qpp.report.compare.section`). What they share (the `Context` and `Section`, per-variant statistics,
 markdown helpers, figures) is in `qpp.report` itself.
 """
@@ -27,6 +28,8 @@ from qpp.report.sections.paper_tables import paper_table_section
 from qpp.report.sections.readings import readings_section
 from qpp.report.sections.scaling import scaling_section
 from qpp.report.sections.table4_family import table4_family_section
+from qpp.report.sections.transplant import transplant_section
+from qpp.report.sections.tuned import tuned_section
 
 __all__ = ["RENDERERS"]
 
@@ -35,5 +38,6 @@ RENDERERS: dict[str, Callable[[Context, object], Section]] = {
     "table4_family": table4_family_section, "readings": readings_section, "ablation": ablation_section,
     "baselines": baselines_section, "movingai": movingai_section, "scaling": scaling_section,
     "design_breaks": design_breaks_section, "beyond": beyond_section, "generalisation": generalisation_section,
+    "transplant": transplant_section, "tuned": tuned_section,
 }
 """Renderer name (a comparison's ``renderer``) -> its function."""
