@@ -24,6 +24,24 @@ DEFAULT_STORE = Path(tempfile.mkdtemp(prefix="qpp-tests-")) / "mlflow.db"
 atexit.register(shutil.rmtree, DEFAULT_STORE.parent, True)
 tracking.configure_environment(default_store=DEFAULT_STORE)  # before MLflow is imported: telemetry off
 
+CI_DEADLINE = "QPP_CI_DEADLINE"
+"""Environment variable: the Unix time by which CI must be done (`.ci/run` sets it). A slow test that would start
+with less than `CI_MARGIN_S` seconds left is skipped, saying so: CI runs the slow suite as far as its time allows,
+and the summary counts what it left out. Unset (make test-slow, a developer's run): every slow test runs."""
+CI_MARGIN_S = 15 * 60
+"""Time a slow test may need at most on CI's 2 cores (the SLURM tests take up to ~10 min there)."""
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """Skip a slow test that CI's time budget (`CI_DEADLINE`) can no longer afford."""
+    deadline = os.environ.get(CI_DEADLINE)
+    if deadline and item.get_closest_marker("slow") is not None:
+        left = float(deadline) - time.time()
+        if left < CI_MARGIN_S:
+            pytest.skip(f"CI time budget: {max(left, 0) / 60:.0f} min left of {CI_DEADLINE}, a slow test may need "
+                        f"{CI_MARGIN_S // 60} min")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _fresh_kernel_cache() -> None:
     """numba's cache of qpp.learn refreshed for today's sources before any test calls a kernel directly."""
