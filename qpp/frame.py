@@ -128,7 +128,7 @@ def runs(experiment: str | Iterable[str], uri: str | None = None, conf_dir: str 
     for col in ("start_time", "end_time"):
         frame[col] = pd.to_datetime(frame[col], unit="ms", utc=True)
     frame["seed"] = frame["seed"].astype("Int64")
-    for col in [c for c in frame.columns if str(c).startswith("converged")]:
+    for col in [c for c in frame.columns if str(c).startswith(schema.CONVERGED)]:
         frame[col] = frame[col].map(lambda v: None if pd.isna(v) else bool(v)).astype("boolean")
     metrics = [c for c in schema.SUMMARY_METRICS if c in frame.columns]
     rest = [c for c in frame.columns if c not in FIRST and c not in metrics]

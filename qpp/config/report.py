@@ -14,12 +14,13 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from qpp.config.schema import TrackingConfig
+from qpp.tracking import schema
 
 __all__ = ["COLUMNS", "FIGURE_KINDS", "GROUPS", "ComparisonConfig", "ControlConfig", "ReportAppConfig", "ReportConfig",
            "RunsFilter"]
 
-COLUMNS = ("runs", "converged", "mean", "sd", "median", "ci", "optimal", "path_over_optimal", "env_steps", "updates",
-           "train_seconds", "information", "ratio", "ratio_ci", "p", "p_improvement")
+COLUMNS = ("runs", schema.CONVERGED, "mean", "sd", "median", "ci", "optimal", schema.PATH_OVER_OPTIMAL,
+           schema.ENV_STEPS, "updates", schema.TRAIN_SECONDS, "information", "ratio", "ratio_ci", "p", "p_improvement")
 """The per-variant table's columns, in their order (`qpp.report.compare.columns` defines each)."""
 
 FIGURE_KINDS = ("episodes", "curves", "pareto")

@@ -9,12 +9,10 @@ from typing import Any
 import numpy as np
 
 from qpp.learn import convergence
+from qpp.tracking import schema as S
+from qpp.tracking.schema import RECORD_FIELDS
 
-RECORD_FIELDS = (
-    "episode", "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates",
-    "greedy_path_length", "reached_goal", "share_set_size", "share_set_length", "subtargets",
-)
-"""Per-episode records of every run (greedy_path_length is NaN when the greedy path misses the goal)."""
+__all__ = ["RECORD_FIELDS", "RunResult"]
 
 
 @dataclass
@@ -55,24 +53,24 @@ class RunResult:
         per_criterion = {}
         for c in convergence.CRITERIA:
             e = self.e_star.get(c)
-            per_criterion[f"episodes_to_convergence_{c}"] = e
-            per_criterion[f"converged_{c}"] = int(e is not None)
+            per_criterion[S.e_star_metric(c)] = e
+            per_criterion[S.converged_metric(c)] = int(e is not None)
         return {
-            "episodes_to_convergence": self.episodes_to_convergence,
-            "converged": int(self.converged),
+            S.EPISODES_TO_CONVERGENCE: self.episodes_to_convergence,
+            S.CONVERGED: int(self.converged),
             **per_criterion,
-            "path_length": self.path_length,
-            "path_steps": self.path_steps,
-            "optimal_length": self.optimal_length,
-            "path_optimal": int(self.path_optimal),
-            "path_over_optimal": self.path_length / self.optimal_length if self.reached_goal else math.nan,
-            "train_seconds": self.train_seconds,
-            "env_steps": self.env_steps,
-            "q_updates": self.q_updates,
-            "planning_updates": self.planning_updates,
-            "n_episodes": self.n_episodes,
-            "share_set_size": self.share_set_size,
-            "share_set_length": self.share_set_length,
-            "n_subtargets": len(self.subtargets),
-            "free_cells": self.free_cells,
+            S.PATH_LENGTH: self.path_length,
+            S.PATH_STEPS: self.path_steps,
+            S.OPTIMAL_LENGTH: self.optimal_length,
+            S.PATH_OPTIMAL: int(self.path_optimal),
+            S.PATH_OVER_OPTIMAL: self.path_length / self.optimal_length if self.reached_goal else math.nan,
+            S.TRAIN_SECONDS: self.train_seconds,
+            S.ENV_STEPS: self.env_steps,
+            S.Q_UPDATES: self.q_updates,
+            S.PLANNING_UPDATES: self.planning_updates,
+            S.N_EPISODES: self.n_episodes,
+            S.SHARE_SET_SIZE: self.share_set_size,
+            S.SHARE_SET_LENGTH: self.share_set_length,
+            S.N_SUBTARGETS: len(self.subtargets),
+            S.FREE_CELLS: self.free_cells,
         }

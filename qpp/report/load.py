@@ -166,9 +166,9 @@ class Store:
         """The column of series `key` in the run's episode records (``train/steps`` -> ``steps``), or None."""
         table = self.episodes_csv(run_id, csv_name)
         column = key.split("/", 1)[-1]
-        if table is not None and column in table.columns and "episode" in table.columns:
+        if table is not None and column in table.columns and schema.EPISODE in table.columns:
             return pd.Series(pd.to_numeric(table[column], errors="coerce").to_numpy(float),
-                             index=table["episode"].astype(int).to_numpy(), name=key)
+                             index=table[schema.EPISODE].astype(int).to_numpy(), name=key)
         return None
 
     def many(self, run_ids: Iterable[str], key: str) -> dict[str, pd.Series]:

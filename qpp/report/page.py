@@ -14,12 +14,13 @@ from qpp.report.deviations import READINGS, run_values
 from qpp.report.md import esc, esc_prose, table
 from qpp.report.runs import metric
 from qpp.report.variants import OTHER, REFUSED
+from qpp.tracking import schema
 
 __all__ = ["EXPECTED_METRICS", "anchor", "contents", "deviations", "header", "headline", "run_counts", "safe_uri",
            "title"]
 
-EXPECTED_METRICS = ("converged", "optimal_length", "path_optimal", "train_seconds", "env_steps",
-                    "q_updates", "n_episodes")
+EXPECTED_METRICS = (schema.CONVERGED, schema.OPTIMAL_LENGTH, schema.PATH_OPTIMAL, schema.TRAIN_SECONDS,
+                    schema.ENV_STEPS, schema.Q_UPDATES, schema.N_EPISODES)
 """Summary metrics every FINISHED run of the current schema has; the others (episodes_to_convergence,
 path_length, path_over_optimal) are absent by design when a run is censored or its greedy path misses the goal."""
 

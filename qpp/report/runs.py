@@ -24,13 +24,15 @@ import pandas as pd
 from qpp.report.variants import variant_columns
 from qpp.tracking import schema
 
-__all__ = ["IDENTITY_PARAMS", "OUTCOMES", "STATUSES", "map_params", "metric", "metric_column", "normalize", "param",
-           "tag", "tag_column", "unflatten"]
+__all__ = ["IDENTITY_PARAMS", "OUTCOMES", "OUTCOME_CONVERGED", "STATUSES", "map_params", "metric", "metric_column",
+           "normalize", "param", "tag", "tag_column", "unflatten"]
 
 STATUSES = ("FINISHED", "FAILED", "KILLED", "RUNNING", "SCHEDULED")
 """MLflow run statuses, in the order the header counts them."""
 
-OUTCOMES = ("converged", "censored", "unknown")
+OUTCOME_CONVERGED = "converged"
+"""The outcome of a run that converged (also the report's word for a count of such runs)."""
+OUTCOMES = (OUTCOME_CONVERGED, "censored", "unknown")
 """A FINISHED run's convergence outcome; 'unknown' when its convergence metrics are missing."""
 
 IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random.size", "map.random.density", "map.random.seed",
@@ -121,15 +123,15 @@ def normalize(frame: pd.DataFrame) -> pd.DataFrame:
     df["seed"] = pd.to_numeric(seed, errors="coerce").astype("Int64")
     df["map_digest"], df["variant"] = variant_columns(df)
 
-    conv = metric(df, "converged")
-    e = metric(df, "episodes_to_convergence")
+    conv = metric(df, schema.CONVERGED)
+    e = metric(df, schema.EPISODES_TO_CONVERGENCE)
     converged = ((conv == 1) & e.notna()) | (conv.isna() & e.notna())
     censored = conv == 0
-    df["outcome"] = np.where(converged, "converged", np.where(censored, "censored", "unknown"))
+    df["outcome"] = np.where(converged, OUTCOME_CONVERGED, np.where(censored, "censored", "unknown"))
     df["episodes"] = e.where(converged)
     # where the run stopped: max_episodes, or earlier when train.max_total_steps (a step budget) ended it
     max_ep = pd.to_numeric(param(df, "train.max_episodes"), errors="coerce")
-    ran = metric(df, "n_episodes")
+    ran = metric(df, schema.N_EPISODES)
     df["censor_at"] = ran.where(ran.notna(), max_ep).where(censored)
 
     df["excluded"] = np.where(df["status"] == "FINISHED", "", df["status"].fillna("UNKNOWN").astype(str))

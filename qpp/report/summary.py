@@ -19,8 +19,9 @@ from qpp.report import stats
 from qpp.report.context import Context
 from qpp.report.md import esc, fmt, fmt_int, table
 from qpp.paper import TableSpec
-from qpp.report.runs import metric, metric_column, param
+from qpp.report.runs import OUTCOME_CONVERGED, metric, metric_column, param
 from qpp.report.variants import differing_keys
+from qpp.tracking import schema
 
 __all__ = ["COST_HEADERS", "CRITERIA", "VariantStats", "converged_text", "cost_cells", "cost_record", "differing_text", "known_text", "optimal_text",
            "others_lines", "ratio", "representative_run", "seeds_text", "stats_cells", "stop_episodes", "table_runs",
@@ -69,32 +70,33 @@ def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
     """Statistics of `runs` (one variant); `prefix` `schema.SOURCE_PREFIX` reads the first phase of a transfer run."""
     runs = runs.copy()
     if prefix:
-        conv = metric(runs, prefix + "converged")
-        e = metric(runs, prefix + "episodes_to_convergence")
+        conv = metric(runs, prefix + schema.CONVERGED)
+        e = metric(runs, prefix + schema.EPISODES_TO_CONVERGENCE)
         converged = ((conv == 1) & e.notna()) | (conv.isna() & e.notna())
-        runs["outcome"] = np.where(converged, "converged", np.where(conv == 0, "censored", "unknown"))
+        runs["outcome"] = np.where(converged, OUTCOME_CONVERGED, np.where(conv == 0, "censored", "unknown"))
         runs["episodes"] = e.where(converged)
-        cap = runs["censor_at"].where(runs["censor_at"].notna(), metric(runs, prefix + "n_episodes"))
+        cap = runs["censor_at"].where(runs["censor_at"].notna(), metric(runs, prefix + schema.N_EPISODES))
         runs["censor_at"] = cap.where(runs["outcome"] == "censored")
-    values = runs.loc[runs["outcome"] == "converged", "episodes"].to_numpy(float)
+    values = runs.loc[runs["outcome"] == OUTCOME_CONVERGED, "episodes"].to_numpy(float)
     censored = int((runs["outcome"] == "censored").sum())
     unknown = int((runs["outcome"] == "unknown").sum())
     summary = stats.summarize(values, censored, unknown, ctx.n_boot, ctx.rng(label, preset, prefix, "mean"))
     caps = sorted(set(pd.to_numeric(runs["censor_at"], errors="coerce").dropna().tolist()))
     missing = []
-    for name in ("converged", "path_optimal", "path_over_optimal", "train_seconds", "env_steps"):
+    for name in (schema.CONVERGED, schema.PATH_OPTIMAL, schema.PATH_OVER_OPTIMAL, schema.TRAIN_SECONDS,
+                 schema.ENV_STEPS):
         if metric_column(prefix + name) not in runs.columns:
             missing.append(prefix + name)
-    opt = metric(runs, prefix + "path_optimal")
+    opt = metric(runs, prefix + schema.PATH_OPTIMAL)
     return VariantStats(
         preset=preset, runs=runs, summary=summary, values=values, censor_at=caps,
         optimal=(int((opt == 1).sum()), int(opt.notna().sum())),
-        over_optimal=_mean_known(metric(runs, prefix + "path_over_optimal")),
-        train_seconds=_mean_known(metric(runs, prefix + "train_seconds")),
-        env_steps=_mean_known(metric(runs, prefix + "env_steps")),
-        planning_updates=_mean_known(metric(runs, prefix + "planning_updates")),
-        updates=_mean_known(metric(runs, prefix + "q_updates")
-                            + metric(runs, prefix + "planning_updates").fillna(0.0)),
+        over_optimal=_mean_known(metric(runs, prefix + schema.PATH_OVER_OPTIMAL)),
+        train_seconds=_mean_known(metric(runs, prefix + schema.TRAIN_SECONDS)),
+        env_steps=_mean_known(metric(runs, prefix + schema.ENV_STEPS)),
+        planning_updates=_mean_known(metric(runs, prefix + schema.PLANNING_UPDATES)),
+        updates=_mean_known(metric(runs, prefix + schema.Q_UPDATES)
+                            + metric(runs, prefix + schema.PLANNING_UPDATES).fillna(0.0)),
         missing=missing,
     )
 
@@ -105,13 +107,13 @@ def with_criterion(runs: pd.DataFrame, criterion: str) -> pd.DataFrame:
     Runs of an older schema without the criterion's metrics get outcome 'unknown' (counted, never averaged).
     """
     out = runs.copy()
-    conv = metric(out, f"converged_{criterion}")
-    e = metric(out, f"episodes_to_convergence_{criterion}")
+    conv = metric(out, schema.converged_metric(criterion))
+    e = metric(out, schema.e_star_metric(criterion))
     converged = (conv == 1) & e.notna()
     censored = conv == 0
-    out["outcome"] = np.where(converged, "converged", np.where(censored, "censored", "unknown"))
+    out["outcome"] = np.where(converged, OUTCOME_CONVERGED, np.where(censored, "censored", "unknown"))
     out["episodes"] = e.where(converged)
-    ran = metric(out, "n_episodes")
+    ran = metric(out, schema.N_EPISODES)
     max_ep = pd.to_numeric(param(out, "train.max_episodes"), errors="coerce")
     out["censor_at"] = ran.where(ran.notna(), max_ep).where(censored)
     return out
@@ -162,7 +164,7 @@ def cost_cells(v: VariantStats) -> list[str]:
 
 def cost_record(v: VariantStats) -> dict[str, float]:
     """The CSV fields of the cost axes: env_steps, updates (all Q updates), train_seconds."""
-    return {"env_steps": v.env_steps[0], "updates": v.updates[0], "train_seconds": v.train_seconds[0]}
+    return {schema.ENV_STEPS: v.env_steps[0], "updates": v.updates[0], schema.TRAIN_SECONDS: v.train_seconds[0]}
 
 
 def optimal_text(v: VariantStats) -> str:
@@ -179,7 +181,7 @@ def representative_run(runs: pd.DataFrame) -> str | None:
     """The median run: runs ranked by episodes to convergence (censored last, then by seed); the middle one."""
     if runs.empty:
         return None
-    order = runs.assign(_c=(runs["outcome"] != "converged").astype(int),
+    order = runs.assign(_c=(runs["outcome"] != OUTCOME_CONVERGED).astype(int),
                         _e=runs["episodes"].fillna(np.inf),
                         _s=pd.to_numeric(runs["seed"], errors="coerce").fillna(np.inf))
     order = order.sort_values(["_c", "_e", "_s"])
@@ -189,7 +191,7 @@ def representative_run(runs: pd.DataFrame) -> str | None:
 def stop_episodes(runs: pd.DataFrame) -> dict[str, float]:
     """run_id -> the episode each run stopped training at for the report's criterion: its episodes to convergence
     (converged), its cap (censored); runs of unknown outcome are left out (`qpp.report.figures.still_training`)."""
-    stop = runs["episodes"].where(runs["outcome"] == "converged", runs["censor_at"])
+    stop = runs["episodes"].where(runs["outcome"] == OUTCOME_CONVERGED, runs["censor_at"])
     stop = pd.to_numeric(stop, errors="coerce")
     return {str(r): float(e) for r, e in zip(runs["run_id"], stop) if pd.notna(e)}
 
@@ -229,4 +231,5 @@ def others_lines(ctx: Context, name: str, presets: Sequence[str] | None = None, 
         rows.append([esc(label), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.sd), seeds_text(part)])
     return [f"Other variants in experiment {esc(name)}, kept apart from {what} (another config than the one "
             "used; named by the keys that differ):", "",
-            table(["variant", "runs", "converged", "mean", "SD", "seeds"], rows, ["l", "r", "l", "r", "r", "l"]), ""]
+            table(["variant", "runs", OUTCOME_CONVERGED, "mean", "SD", "seeds"], rows,
+                  ["l", "r", "l", "r", "r", "l"]), ""]

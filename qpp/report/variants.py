@@ -124,7 +124,7 @@ def mixed_maps(runs: pd.DataFrame, experiment: str, by: Sequence[str] = ("map",)
             return (f"the runs of {experiment} on {where} were made on {digests.nunique()} different contents of the "
                     f"map (map digest {_counts(digests)}); rerun them on one map (rerun=true), or keep the others "
                     "in another experiment (tracking.experiment=...)")
-        optimum = metric(part, "optimal_length").dropna().round(9)
+        optimum = metric(part, schema.OPTIMAL_LENGTH).dropna().round(9)
         if optimum.nunique() > 1:
             return (f"the runs of {experiment} on {where} disagree on the optimal length ({_counts(optimum)}): the map "
                     "changed between them; rerun them on one map (rerun=true), or keep the others in another "

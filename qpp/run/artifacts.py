@@ -17,7 +17,8 @@ from typing import Any
 from qpp import tracking
 from qpp.console import error_text
 from qpp.maps import Grid
-from qpp.tracking.schema import ALWAYS_LOGGED, PATH_FIGURE, Q_FIGURE, SERIES
+from qpp.tracking.schema import (ALWAYS_LOGGED, GREEDY_PATH_LENGTH, INT_RECORD_FIELDS, PATH_FIGURE, Q_FIGURE, SERIES,
+                                 STEPS)
 
 log = logging.getLogger("qpp.train")
 
@@ -26,10 +27,6 @@ SUMMARY_FILE = "summary.json"
 EPISODES_FILE = "episodes.csv"
 """The Hydra job folder's per-episode records (the run's artifact `EPISODES_ARTIFACT`, uncompressed)."""
 SOURCE_PATH_FIGURE = "source_" + PATH_FIGURE
-
-_INT_FIELDS = frozenset(("episode", "steps", "q_updates", "planning_updates", "greedy_path_length", "reached_goal",
-                         "share_set_size", "share_set_length", "subtargets"))
-
 
 def command_argv() -> list[str]:
     """This process's command line, ``python -m pipelines.train ...`` when run as a module."""
@@ -59,7 +56,7 @@ def _column(field: str, values: Any) -> list[str]:
 
     arr = np.asarray(values, dtype=np.float64)
     nan = np.isnan(arr)
-    if field in _INT_FIELDS:
+    if field in INT_RECORD_FIELDS:
         out = [str(v) for v in np.where(nan, 0.0, arr).astype(np.int64).tolist()]
     else:
         out = [repr(v) for v in arr.tolist()]
@@ -144,8 +141,8 @@ def logged_series(result: Any, every: bool = False) -> dict[str, Any]:
     if every:
         return {name: result.episodes[name] for name in SERIES
                 if name in ALWAYS_LOGGED or np.any(result.episodes[name] != 0)}
-    greedy = np.asarray(result.episodes["greedy_path_length"], dtype=float)
-    return {"steps": result.episodes["steps"], "greedy_path_length": np.where(run_ends(greedy), greedy, np.nan)}
+    greedy = np.asarray(result.episodes[GREEDY_PATH_LENGTH], dtype=float)
+    return {STEPS: result.episodes[STEPS], GREEDY_PATH_LENGTH: np.where(run_ends(greedy), greedy, np.nan)}
 
 
 def draws_figures(cfg: Any, hydra: Any = None) -> bool:

@@ -97,10 +97,10 @@ def show(run_id: str, uri: str | None = None) -> tuple[Any, list[str]]:
                             f"{grid.name} ({grid.H * grid.W} states)")
         cells, reached = greedy_cells(grid, cfg.algorithm, q, cfg.train.get("max_steps"))
         metrics = run.data.metrics
-        e = metrics.get("episodes_to_convergence")
+        e = metrics.get(schema.EPISODES_TO_CONVERGENCE)
         result = SimpleNamespace(path=cells, reached_goal=reached, q_table=q, subtargets=[],
                                  episodes_to_convergence=int(e) if e is not None and math.isfinite(e) else None,
-                                 n_episodes=int(metrics.get("n_episodes", 0)))
+                                 n_episodes=int(metrics.get(schema.N_EPISODES, 0)))
         plan = SimpleNamespace(grid=grid, source=None, run_name=run.info.run_name)
         out = folder / "pictures"
         out.mkdir()

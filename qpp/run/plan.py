@@ -165,12 +165,12 @@ def run_description(cfg: Any, plan: RunPlan, summary: dict[str, Any] | None = No
     text = f"{cfg.algorithm.name} ({' '.join(switches) or 'no switches'}; {told}) {where}, seed {cfg.seed}"
     if summary is None:
         return text + ": training"
-    e = summary.get("episodes_to_convergence")
-    outcome = (f"converged at episode {e:.0f}" if e is not None and summary.get("converged")
-               else f"not converged in {summary.get('n_episodes', 0):.0f} episodes")
-    path, optimal = summary.get("path_length"), summary.get("optimal_length")
+    e = summary.get(S.EPISODES_TO_CONVERGENCE)
+    outcome = (f"converged at episode {e:.0f}" if e is not None and summary.get(S.CONVERGED)
+               else f"not converged in {summary.get(S.N_EPISODES, 0):.0f} episodes")
+    path, optimal = summary.get(S.PATH_LENGTH), summary.get(S.OPTIMAL_LENGTH)
     if path is not None and math.isfinite(path):
         outcome += f", greedy path {path:.4g} (optimal {optimal:.4g})"
     else:
         outcome += ", greedy path does not reach the goal"
-    return f"{text}: {outcome}, {summary.get('train_seconds', 0.0):.3g} s of training."
+    return f"{text}: {outcome}, {summary.get(S.TRAIN_SECONDS, 0.0):.3g} s of training."

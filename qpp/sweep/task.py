@@ -22,6 +22,7 @@ from qpp.sweep.callback import reap_sweep, summarize_sweep
 from qpp.sweep.markers import write_marker
 from qpp.sweep.progress import SWEEP, quiet_job_lines
 from qpp.tracking import lease
+from qpp.tracking import schema as S
 
 log = logging.getLogger("qpp.train")
 
@@ -91,10 +92,10 @@ def log_outcome(outcome: dict[str, Any]) -> None:
     if status == "SKIPPED":
         log.info("%s: skipped, FINISHED run %s has the same run key (rerun=true forces)", name, outcome["run_id"])
     elif status == "FINISHED":
-        e = outcome.get("episodes_to_convergence")
-        conv = f"converged at episode {e}" if e is not None else f"censored at {outcome.get('n_episodes')} episodes"
+        e = outcome.get(S.EPISODES_TO_CONVERGENCE)
+        conv = f"converged at episode {e}" if e is not None else f"censored at {outcome.get(S.N_EPISODES)} episodes"
         log.info("%s: %s, path %s (optimal %s), trained in %.3g s; MLflow run %s", name, conv,
-                 outcome.get("path_length"), outcome.get("optimal_length"), outcome.get("train_seconds") or 0.0,
+                 outcome.get(S.PATH_LENGTH), outcome.get(S.OPTIMAL_LENGTH), outcome.get(S.TRAIN_SECONDS) or 0.0,
                  outcome.get("run_id"))
 
 

@@ -14,9 +14,6 @@ MAP = "qpp.map"
 EXPERIMENT = "qpp.experiment"
 """The experiment config's name, or ``none``."""
 SEED = "qpp.seed"
-INFORMATION = "qpp.information"
-"""`qpp.switches.information_class`: what the method is told beyond rewards and its own transitions (none, geometry,
-oracle)."""
 VARIANT = "qpp.variant"
 """`qpp.variant.variant_id`: the config but the seed, and the maps' contents."""
 VARIANT_LABEL = "qpp.variant_label"
@@ -35,7 +32,8 @@ SOURCE_MAP_DIGEST = "qpp.source_map_digest"
 """Transfer runs only: `qpp.maps.Grid.digest` of the source map."""
 MAP_FAMILY = "qpp.map_family"
 INFORMATION = "qpp.information"
-"""The information class of what a run's variant uses (docs/readings.md §9), when the run carries it."""
+"""`qpp.switches.information_class`: what the run's variant is told beyond rewards and its own transitions (none,
+geometry, oracle; docs/readings.md §9), when the run carries it."""
 BLOCKS_ROUTE = "qpp.map.perturb.blocks_route"
 ERROR = "qpp.error"
 """FAILED and KILLED runs only."""
@@ -46,6 +44,8 @@ seconds)."""
 LEASE_SLURM_JOB, LEASE_SLURM_RESTARTS, LEASE_SLURM_CLUSTER = (
     "qpp.lease.slurm_job", "qpp.lease.slurm_restarts", "qpp.lease.slurm_cluster")
 """The SLURM job a run was started in (`qpp.tracking.slurm`): SLURM_JOB_ID, SLURM_RESTART_COUNT, SLURM_CLUSTER_NAME."""
+TUNE_PROTOCOL = "qpp.tune.protocol"
+"""Tuning trials only (`qpp.tune.study`): the digest of the trial's protocol."""
 SUPERSEDED_BY = "qpp.superseded_by"
 """On an older FINISHED run after a ``rerun=true``."""
 NOTE = "mlflow.note.content"
@@ -67,28 +67,90 @@ TRAIN_PREFIX = "train/"
 SOURCE_PREFIX = "source/"
 """Transfer runs: the source phase's summary metrics (``source/<m>``) and series (``source/train/<f>``)."""
 
-SERIES = (
-    "steps", "return", "epsilon", "learning_rate", "q_updates", "planning_updates", "greedy_path_length",
-    "share_set_size", "share_set_length", "subtargets",
+# per-episode record fields (the columns of episodes.csv, the rows of the training kernel's record)
+EPISODE = "episode"
+STEPS = "steps"
+RETURN = "return"
+EPSILON = "epsilon"
+LEARNING_RATE = "learning_rate"
+Q_UPDATES = "q_updates"
+"""Also a summary metric: the run's total."""
+PLANNING_UPDATES = "planning_updates"
+"""Also a summary metric: the run's total."""
+GREEDY_PATH_LENGTH = "greedy_path_length"
+"""NaN when the greedy path misses the goal."""
+REACHED_GOAL = "reached_goal"
+SHARE_SET_SIZE = "share_set_size"
+"""Also a summary metric: the final size."""
+SHARE_SET_LENGTH = "share_set_length"
+"""Also a summary metric: the final length."""
+SUBTARGETS = "subtargets"
+
+RECORD = (
+    (EPISODE, int), (STEPS, int), (RETURN, float), (EPSILON, float), (LEARNING_RATE, float), (Q_UPDATES, int),
+    (PLANNING_UPDATES, int), (GREEDY_PATH_LENGTH, int), (REACHED_GOAL, int), (SHARE_SET_SIZE, int),
+    (SHARE_SET_LENGTH, int), (SUBTARGETS, int),
 )
+"""Every per-episode record of a run, in the order of the training kernel's record rows (`qpp.learn.episode`'s
+``R_*`` indices), with the type episodes.csv writes it as (int fields as ints, NaN empty)."""
+RECORD_FIELDS = tuple(name for name, _ in RECORD)
+INT_RECORD_FIELDS = frozenset(name for name, kind in RECORD if kind is int)
+
+SERIES = tuple(name for name in RECORD_FIELDS if name not in (EPISODE, REACHED_GOAL))
 """Per-episode records logged as ``train/<name>`` series with ``tracking.series=all`` (step = episode; NaN
 entries skipped; a series that is zero in every episode, because its piece is switched off, is not logged
 unless in `ALWAYS_LOGGED`)."""
 
-ALWAYS_LOGGED = frozenset(("steps", "return", "epsilon", "learning_rate", "q_updates", "greedy_path_length"))
+ALWAYS_LOGGED = frozenset((STEPS, RETURN, EPSILON, LEARNING_RATE, Q_UPDATES, GREEDY_PATH_LENGTH))
 """The series every ``tracking.series=all`` run logs, even when zero."""
 
-CHARTED = ("steps", "greedy_path_length")
+CHARTED = (STEPS, GREEDY_PATH_LENGTH)
 """The series a default run logs (``tracking.series=charted``): the ends of stretches of equal values."""
 
+# summary metrics (step 0)
+EPISODES_TO_CONVERGENCE = "episodes_to_convergence"
+"""e* of the configured criterion; absent (None) when censored."""
+CONVERGED = "converged"
+PATH_LENGTH = "path_length"
+PATH_STEPS = "path_steps"
+OPTIMAL_LENGTH = "optimal_length"
+PATH_OPTIMAL = "path_optimal"
+PATH_OVER_OPTIMAL = "path_over_optimal"
+TRAIN_SECONDS = "train_seconds"
+ENV_STEPS = "env_steps"
+N_EPISODES = "n_episodes"
+N_SUBTARGETS = "n_subtargets"
+FREE_CELLS = "free_cells"
+
+CRITERIA = ("length", "identical", "optimal")
+"""The convergence criteria whose e* every run logs (`qpp.learn.convergence.CRITERIA`, checked equal by a test)."""
+
+
+def e_star_metric(criterion: str) -> str:
+    """The summary metric of e* under `criterion` (``episodes_to_convergence_<criterion>``)."""
+    return f"{EPISODES_TO_CONVERGENCE}_{criterion}"
+
+
+def converged_metric(criterion: str) -> str:
+    """The summary metric of whether the run converged under `criterion` (``converged_<criterion>``, 0/1)."""
+    return f"{CONVERGED}_{criterion}"
+
+
 SUMMARY_METRICS = (
-    "episodes_to_convergence", "converged", "episodes_to_convergence_length", "converged_length",
-    "episodes_to_convergence_identical", "converged_identical", "episodes_to_convergence_optimal", "converged_optimal",
-    "path_length", "path_steps", "optimal_length", "path_optimal",
-    "path_over_optimal", "train_seconds", "env_steps", "q_updates", "planning_updates", "n_episodes",
-    "share_set_size", "share_set_length", "n_subtargets", "free_cells",
+    EPISODES_TO_CONVERGENCE, CONVERGED, *(m for c in CRITERIA for m in (e_star_metric(c), converged_metric(c))),
+    PATH_LENGTH, PATH_STEPS, OPTIMAL_LENGTH, PATH_OPTIMAL,
+    PATH_OVER_OPTIMAL, TRAIN_SECONDS, ENV_STEPS, Q_UPDATES, PLANNING_UPDATES, N_EPISODES,
+    SHARE_SET_SIZE, SHARE_SET_LENGTH, N_SUBTARGETS, FREE_CELLS,
 )
 """Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least)."""
+
+# tuning trials' own metrics (`qpp.tune.study`; beside CONVERGED, ENV_STEPS and TRAIN_SECONDS, means over seeds)
+TUNE_OBJECTIVE = "objective"
+TUNE_RUNS = "runs"
+TUNE_UPDATES = "updates"
+TUNE_MEAN_CONVERGED = "mean_converged"
+TUNE_EPISODES_SEED_PREFIX = "episodes_seed_"
+"""``episodes_seed_<seed>``: e* of one seed's run, when it converged."""
 
 # --- artifacts ----------------------------------------------------------------------------------------------
 CONFIG_ARTIFACT = "config.yaml"

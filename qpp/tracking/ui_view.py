@@ -37,8 +37,8 @@ PAGE = 100
 
 COLUMNS = (
     ("tags", schema.VARIANT_LABEL), ("tags", schema.MAP), ("tags", schema.SEED), ("tags", schema.INFORMATION),
-    ("metrics", "episodes_to_convergence"), ("metrics", "converged"), ("metrics", "path_over_optimal"),
-    ("metrics", "n_episodes"), ("metrics", "env_steps"), ("metrics", "train_seconds"),
+    ("metrics", schema.EPISODES_TO_CONVERGENCE), ("metrics", schema.CONVERGED), ("metrics", schema.PATH_OVER_OPTIMAL),
+    ("metrics", schema.N_EPISODES), ("metrics", schema.ENV_STEPS), ("metrics", schema.TRAIN_SECONDS),
 )
 """The runs table's columns, in order (MLflow's column keys are ``<group>.`<name>```); a tag, param or metric
 that no run of the experiment has is left out."""
@@ -46,7 +46,7 @@ that no run of the experiment has is left out."""
 
 RUN_NAME_COLUMN = "attributes.`Run Name`"
 """The UI's own run-name column (it shows a group's name too: wide enough for a label)."""
-WIDTHS = {"label": 240, "episodes_to_convergence": 180, "path_over_optimal": 150, "train_seconds": 120}
+WIDTHS = {"label": 240, schema.EPISODES_TO_CONVERGENCE: 180, schema.PATH_OVER_OPTIMAL: 150, schema.TRAIN_SECONDS: 120}
 """Column widths in pixels (by name) wider than the UI's 100, so that labels and metric names read whole."""
 
 

@@ -19,6 +19,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from qpp.tracking import schema
 from qpp.tune.space import Dimension
 
 __all__ = ["PRESETS", "Protocol", "Score", "score"]
@@ -89,5 +90,5 @@ def score(runs: list[dict[str, Any]], max_episodes: int, penalty: float) -> Scor
     n = len(runs)
     return Score(objective=sum(cost if r["episodes"] is None else r["episodes"] for r in runs) / n,
                  converged=len(done), runs=n, mean_converged=sum(done) / len(done) if done else math.nan,
-                 env_steps=sum(r["env_steps"] for r in runs) / n, updates=sum(r["updates"] for r in runs) / n,
+                 env_steps=sum(r[schema.ENV_STEPS] for r in runs) / n, updates=sum(r["updates"] for r in runs) / n,
                  seconds=sum(r["seconds"] for r in runs) / n)

@@ -17,12 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from qpp.tracking import schema
 from qpp.tune.protocol import Protocol, Score, score
 from qpp.tune.space import distributions, own_values, set_values
 
 __all__ = ["Trial", "compose_base", "run_seed", "trials_in_store", "tune"]
 
-PROTOCOL_TAG = "qpp.tune.protocol"
+PROTOCOL_TAG = schema.TUNE_PROTOCOL
 """Tag of a trial's run: the protocol's digest."""
 TRIAL_PARAM = "tune.trial"
 """Param of a trial's run: its number (0: the preset's own values)."""
@@ -68,7 +69,7 @@ def run_seed(config: dict[str, Any], seed: int) -> dict[str, Any]:
     cfg = OmegaConf.create(config)
     r = train(cfg.algorithm, load_map(cfg.map), seed, cfg.train, cfg.convergence)
     return {"seed": seed, "episodes": r.episodes_to_convergence if r.converged else None,
-            "env_steps": r.env_steps, "updates": r.q_updates + r.planning_updates, "seconds": r.train_seconds}
+            schema.ENV_STEPS: r.env_steps, "updates": r.q_updates + r.planning_updates, "seconds": r.train_seconds}
 
 
 def _run_trial(cfg: Any, seeds: tuple[int, ...], jobs: int) -> list[dict[str, Any]]:
@@ -97,7 +98,7 @@ def trials_in_store(c: Any, experiment_id: str, protocol: Protocol) -> list[Tria
             k = int(params[TRIAL_PARAM])
             values = {key: kind(params[f"algorithm.{key}"]) if kind is float else int(params[f"algorithm.{key}"])
                       for key, kind in dims.items()}
-            objective = float(metrics["objective"])
+            objective = float(metrics[schema.TUNE_OBJECTIVE])
         except (KeyError, ValueError):
             continue
         found.setdefault(k, Trial(k, values, objective, run.info.run_id))
@@ -129,17 +130,18 @@ def _log_trial(c: Any, experiment_id: str, protocol: Protocol, k: int, values: d
     note = (f"{protocol.preset}, tuning trial {k} on {protocol.map} ({'its own values' if k == 0 else 'TPE'}): "
             f"objective {s.objective:.4g} ({s.converged}/{s.runs} converged; seeds {seeds})")
     run = c.create_run(experiment_id, run_name=f"{protocol.preset}-trial{k:02d}",
-                       tags={PROTOCOL_TAG: protocol.digest(), "qpp.preset": protocol.preset, "qpp.map": protocol.map,
-                             "qpp.experiment": protocol.experiment, "qpp.git_commit": git_commit(),
-                             "mlflow.note.content": note})
+                       tags={PROTOCOL_TAG: protocol.digest(), schema.PRESET: protocol.preset, schema.MAP: protocol.map,
+                             schema.EXPERIMENT: protocol.experiment, schema.GIT_COMMIT: git_commit(),
+                             schema.NOTE: note})
     params = {TRIAL_PARAM: str(k), "tune.seeds": seeds, "tune.budget": str(protocol.budget),
               "tune.penalty": repr(protocol.penalty), "tune.sampler_seed": str(protocol.sampler_seed),
               "tune.trials": str(protocol.trials), **{f"algorithm.{key}": repr(v) for key, v in values.items()}}
     log_params(c, run.info.run_id, params)
-    metrics = {"objective": s.objective, "converged": s.converged, "runs": s.runs, "env_steps": s.env_steps,
-               "updates": s.updates, "train_seconds": s.seconds,
-               **({"mean_converged": s.mean_converged} if not math.isnan(s.mean_converged) else {}),
-               **{f"episodes_seed_{r['seed']}": r["episodes"] for r in runs if r["episodes"] is not None}}
+    metrics = {schema.TUNE_OBJECTIVE: s.objective, schema.CONVERGED: s.converged, schema.TUNE_RUNS: s.runs,
+               schema.ENV_STEPS: s.env_steps, schema.TUNE_UPDATES: s.updates, schema.TRAIN_SECONDS: s.seconds,
+               **({schema.TUNE_MEAN_CONVERGED: s.mean_converged} if not math.isnan(s.mean_converged) else {}),
+               **{f"{schema.TUNE_EPISODES_SEED_PREFIX}{r['seed']}": r["episodes"] for r in runs
+                  if r["episodes"] is not None}}
     log_metrics(c, run.info.run_id, metrics)
     c.set_terminated(run.info.run_id, RunStatus.to_string(RunStatus.FINISHED))
     return run.info.run_id

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from qpp.report.runs import OUTCOME_CONVERGED
+
 __all__ = ["ACROSS_REPS", "PROFILE_REPS", "Across", "across", "quiet"]
 
 ACROSS_REPS = 1000
@@ -82,7 +84,7 @@ def _seeded(seed: int, *labels: str) -> Iterator[None]:
 
 def _scores(part: pd.DataFrame, scale: float) -> np.ndarray:
     e = pd.to_numeric(part["episodes"], errors="coerce").to_numpy(float)
-    done = (part["outcome"] == "converged").to_numpy() & np.isfinite(e) & (e > 0)
+    done = (part["outcome"] == OUTCOME_CONVERGED).to_numpy() & np.isfinite(e) & (e > 0)
     return np.where(done, scale / np.where(done, e, 1.0), 0.0)
 
 
@@ -99,7 +101,7 @@ def _across(runs: pd.DataFrame, baseline: str, n_boot: int, seed: int, seed_labe
     profile_reps = max(1, min(int(n_boot), PROFILE_REPS))
     scales, dropped = {}, []
     for prob, part in runs[runs["label"] == baseline].groupby("problem", sort=True):
-        done = pd.to_numeric(part.loc[part["outcome"] == "converged", "episodes"], errors="coerce").dropna()
+        done = pd.to_numeric(part.loc[part["outcome"] == OUTCOME_CONVERGED, "episodes"], errors="coerce").dropna()
         if len(done):
             scales[str(prob)] = float(done.median())
         else:

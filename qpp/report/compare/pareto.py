@@ -13,12 +13,13 @@ import numpy as np
 import pandas as pd
 
 from qpp.report.md import esc, fmt
-from qpp.report.runs import metric
+from qpp.report.runs import OUTCOME_CONVERGED, metric
+from qpp.tracking import schema
 
 __all__ = ["AXES", "best_text", "cost_points", "pareto_front"]
 
-AXES = (("episodes", "episodes"), ("env_steps", "environment steps"), ("updates", "Q updates"),
-        ("train_seconds", "train seconds"))
+AXES = (("episodes", "episodes"), (schema.ENV_STEPS, "environment steps"), ("updates", "Q updates"),
+        (schema.TRAIN_SECONDS, "train seconds"))
 """(column of `cost_points`, its name in the text): the axes a method can be best on (lower is better)."""
 
 
@@ -37,13 +38,15 @@ def cost_points(runs: pd.DataFrame, information: Mapping[str, str],
     parts = [(str(label), part, False) for label, part in runs.groupby("label", sort=True)]
     parts += [(str(name), part, True) for name, part in (controls or {}).items() if len(part)]
     for label, part, control in parts:
-        done = part[part["outcome"] == "converged"]
+        done = part[part["outcome"] == OUTCOME_CONVERGED]
         rows.append({"label": label, "information": information.get(label, ""), "control": control,
-                     "runs": len(part), "converged": len(done), "episodes": _mean(done["episodes"]),
-                     "env_steps": _mean(metric(part, "env_steps")),
-                     "updates": _mean(metric(part, "q_updates") + metric(part, "planning_updates").fillna(0.0)),
-                     "train_seconds": _mean(metric(part, "train_seconds"))})
-    return pd.DataFrame(rows, columns=["label", "information", "control", "runs", "converged", *[a for a, _ in AXES]])
+                     "runs": len(part), OUTCOME_CONVERGED: len(done), "episodes": _mean(done["episodes"]),
+                     schema.ENV_STEPS: _mean(metric(part, schema.ENV_STEPS)),
+                     "updates": _mean(metric(part, schema.Q_UPDATES)
+                                      + metric(part, schema.PLANNING_UPDATES).fillna(0.0)),
+                     schema.TRAIN_SECONDS: _mean(metric(part, schema.TRAIN_SECONDS))})
+    return pd.DataFrame(rows, columns=["label", "information", "control", "runs", OUTCOME_CONVERGED,
+                                       *[a for a, _ in AXES]])
 
 
 def pareto_front(points: pd.DataFrame) -> list[str]:
@@ -70,7 +73,7 @@ def best_text(points: pd.DataFrame) -> str:
             if mine.empty:
                 continue
             best = mine.sort_values([column, "label"]).iloc[0]
-            digits = 3 if column == "train_seconds" else 1 if column == "episodes" else 0
+            digits = 3 if column == schema.TRAIN_SECONDS else 1 if column == "episodes" else 0
             who = f"{esc(best['label'])} ({fmt(float(best[column]), digits)})"
             per.append(f"{esc(cls)}: {who}" if len(classes) > 1 or cls else who)
         if per:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qpp.report.md import esc, fmt, table
+from qpp.report.runs import OUTCOME_CONVERGED
 from qpp.report.summary import VariantStats
 
 __all__ = ["Ranked", "censored_median", "mixed_classes", "rank_within_classes", "ranking_table"]
@@ -73,5 +74,5 @@ def ranking_table(rows: Sequence[Ranked]) -> list[str]:
                      _median_text(r.v), f"{r.v.summary.converged}/{r.v.n}", fmt(r.v.summary.mean)])
     return ["Ranked within each information class (never across; controls shown, not ranked); rank by the median "
             "episodes over every run, censored runs counting as more than any converged one:", "",
-            table(["information", "rank", "variant", "median episodes (censored last)", "converged",
+            table(["information", "rank", "variant", "median episodes (censored last)", OUTCOME_CONVERGED,
                    "mean episodes (converged)"], body, ["l", "r", "l", "r", "r", "r"]), ""]

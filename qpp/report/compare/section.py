@@ -17,6 +17,7 @@ from qpp.report.compare.select import DEFAULT_BASELINE, baseline_of, comparison_
 from qpp.report.compare.table import COLUMNS, Row, group_rows
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, slug, table
+from qpp.report.runs import OUTCOME_CONVERGED
 from qpp.report.summary import seeds_text, stop_episodes
 from qpp.tracking import schema
 
@@ -95,7 +96,7 @@ def _episodes(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], or
 def _curves(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], order: list[str]):
     if ctx.store is None:
         return {}, []
-    key = schema.TRAIN_PREFIX + "steps"
+    key = schema.TRAIN_PREFIX + schema.STEPS
     curves = {g: {str(label): ctx.store.many(p["run_id"], key) for label, p in part.groupby("label")}
               for g, part in groups.items()}
     if not any(s for c in curves.values() for s in c.values()):
@@ -170,7 +171,7 @@ def _across(ctx: Context, cmp: Comparison, runs: pd.DataFrame, baseline: str | N
     rows = [[esc(r["label"]), str(r["problems"]), f"{r['runs'] - r['censored']}/{r['runs']}", fmt(r["iqm"], 3),
              fmt_ci((r["iqm_ci_lo"], r["iqm_ci_hi"]), 3),
              "baseline" if r["label"] == baseline else fmt(r["p_improvement"], 3)] for r in res.rows]
-    md += [table(["variant", "problems", "converged", "IQM speed-up", "95% CI", "P(improvement)"], rows,
+    md += [table(["variant", "problems", OUTCOME_CONVERGED, "IQM speed-up", "95% CI", "P(improvement)"], rows,
                  ["l", "r", "r", "r", "r", "r"]), ""]
     name = f"{slug(cmp.key)}_across.png"
     fig = figures.across_figure(res, f"{cmp.title}: across {len(res.problems)} problems, against {baseline}")

@@ -19,7 +19,7 @@ import pandas as pd
 from qpp.report import stats
 from qpp.report.context import Context
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p
-from qpp.report.runs import tag
+from qpp.report.runs import OUTCOME_CONVERGED, tag
 from qpp.report.summary import VariantStats, converged_text, known_text, optimal_text, variant_stats, with_criterion
 from qpp.tracking import schema
 
@@ -120,8 +120,8 @@ def _vs(fn: Callable[[Row], str]) -> Callable[[Row], str]:
 
 COLUMNS: dict[str, Column] = {
     "runs": Column("runs", lambda r: str(r.v.n), lambda r: {"runs": r.v.n}),
-    "converged": Column("converged", lambda r: converged_text(r.v), lambda r: {
-        "converged": r.v.summary.converged, "censored": r.v.summary.censored,
+    schema.CONVERGED: Column(OUTCOME_CONVERGED, lambda r: converged_text(r.v), lambda r: {
+        OUTCOME_CONVERGED: r.v.summary.converged, "censored": r.v.summary.censored,
         "censored_at": ";".join(f"{c:g}" for c in r.v.censor_at)}),
     "mean": Column("mean", lambda r: fmt(r.v.summary.mean), lambda r: {"mean": r.v.summary.mean}),
     "sd": Column("SD", lambda r: fmt(r.v.summary.sd), lambda r: {"sd": r.v.summary.sd}),
@@ -130,14 +130,14 @@ COLUMNS: dict[str, Column] = {
                  lambda r: {"ci_lo": r.v.summary.ci[0], "ci_hi": r.v.summary.ci[1]}),
     "optimal": Column("optimal path", lambda r: optimal_text(r.v),
                       lambda r: {"optimal_paths": r.v.optimal[0], "optimal_known": r.v.optimal[1]}),
-    "path_over_optimal": Column("mean path / optimal", lambda r: known_text(r.v.over_optimal, r.v.n, 3),
-                                lambda r: {"path_over_optimal": r.v.over_optimal[0]}),
-    "env_steps": Column("mean env steps", lambda r: known_text(r.v.env_steps, r.v.n, 0),
-                        lambda r: {"env_steps": r.v.env_steps[0]}),
+    schema.PATH_OVER_OPTIMAL: Column("mean path / optimal", lambda r: known_text(r.v.over_optimal, r.v.n, 3),
+                                     lambda r: {schema.PATH_OVER_OPTIMAL: r.v.over_optimal[0]}),
+    schema.ENV_STEPS: Column("mean env steps", lambda r: known_text(r.v.env_steps, r.v.n, 0),
+                             lambda r: {schema.ENV_STEPS: r.v.env_steps[0]}),
     "updates": Column("mean Q updates (incl. planning)", lambda r: known_text(r.updates, r.v.n, 0),
                       lambda r: {"updates": r.updates[0]}),
-    "train_seconds": Column("mean train s", lambda r: known_text(r.v.train_seconds, r.v.n, 3),
-                            lambda r: {"train_seconds": r.v.train_seconds[0]}),
+    schema.TRAIN_SECONDS: Column("mean train s", lambda r: known_text(r.v.train_seconds, r.v.n, 3),
+                                 lambda r: {schema.TRAIN_SECONDS: r.v.train_seconds[0]}),
     "information": Column("information", lambda r: esc(r.information) or "–",
                           lambda r: {"information": r.information}),
     "ratio": Column("mean / baseline's", _vs(lambda r: fmt(r.ratio, 3)), lambda r: {"ratio": r.ratio}),

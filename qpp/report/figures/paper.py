@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from qpp.report.figures.base import figure, mean_band, palette, style
+from qpp.report.runs import OUTCOME_CONVERGED
+from qpp.tracking import schema
 
 __all__ = ["MIN_RUNS", "maps", "per_run", "steps_curve", "still_training", "table_figure"]
 
@@ -49,7 +51,7 @@ def per_run(ax: Any, runs: pd.DataFrame, order: Sequence[str], title: str,
 
     colours = palette(order)
     data = runs[runs["preset"].isin(order)]
-    done = data[data["outcome"] == "converged"]
+    done = data[data["outcome"] == OUTCOME_CONVERGED]
     cens = data[data["outcome"] == "censored"]
     gen = np.random.default_rng(0)
     values = {p: pd.to_numeric(done.loc[done["preset"] == p, value], errors="coerce").dropna().to_numpy(float)
@@ -188,7 +190,7 @@ def steps_curve(ax: Any, curves: Mapping[str, Mapping[str, pd.Series]], represen
         ax.text(0.5, 0.5, "no steps series logged", ha="center", va="center", transform=ax.transAxes)
     ax.set_zorder(counts.get_zorder() + 1)  # the means above the counts
     ax.patch.set_visible(False)
-    ax.set_xlabel("episode")
+    ax.set_xlabel(schema.EPISODE)
     ax.set_ylabel("steps in the episode (log)")
     ax.set_title(title, fontsize=10)
     return ax

@@ -11,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from qpp.report.figures.base import figure, mean_band, palette, panel_grid, style
+from qpp.report.runs import OUTCOME_CONVERGED
+from qpp.tracking import schema
 
 __all__ = ["beyond_episodes", "ratio_family", "scaling", "share_set"]
 
@@ -33,15 +35,15 @@ def scaling(points: pd.DataFrame, fits: pd.DataFrame, quantities: Sequence[tuple
         for ax, (col, label) in zip(axes, quantities):
             data = points[np.isfinite(points[col]) & (points[col] > 0)]
             if not data.empty:
-                sns.scatterplot(data=data, x="free_cells", y=col, hue="preset", hue_order=presets, palette=colours,
+                sns.scatterplot(data=data, x=schema.FREE_CELLS, y=col, hue="preset", hue_order=presets, palette=colours,
                                 ax=ax, s=22, legend=False, alpha=0.8)
             out = censored[np.isfinite(censored[col]) & (censored[col] > 0)]
             for preset in presets:
                 part = out[out["preset"] == preset]
                 if len(part):
-                    ax.scatter(part["free_cells"], part[col], s=30, facecolors="none", edgecolors=[colours[preset]],
-                               linewidths=1.3, zorder=4)
-            xs = np.geomspace(max(points["free_cells"].min(), 1), max(points["free_cells"].max(), 2), 50)
+                    ax.scatter(part[schema.FREE_CELLS], part[col], s=30, facecolors="none",
+                               edgecolors=[colours[preset]], linewidths=1.3, zorder=4)
+            xs = np.geomspace(max(points[schema.FREE_CELLS].min(), 1), max(points[schema.FREE_CELLS].max(), 2), 50)
             handles = []
             from matplotlib.lines import Line2D
 
@@ -88,7 +90,7 @@ def share_set(curves: Mapping[str, Mapping[int, Mapping[str, pd.Series]]]) -> An
                 ax.plot(band.index, band["mean"], color=colours[size], label=f"{size} x {size} ({len(runs)} runs)")
                 ax.fill_between(band.index, band["lo"], band["hi"], color=colours[size], alpha=0.2, linewidth=0)
             ax.set_yscale("log")
-            ax.set_xlabel("episode")
+            ax.set_xlabel(schema.EPISODE)
             ax.set_ylabel("share-set length (states over all chains, log)")
             ax.set_title(f"{preset} (n={n} runs)", fontsize=10)
             ax.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2, frameon=False)
@@ -134,14 +136,14 @@ def beyond_episodes(points: pd.DataFrame, order: list[str], hatched: Sequence[st
         problems = list(dict.fromkeys(points["problem"]))
         fig, axes = panel_grid(len(problems), 3, 5.2, 3.9)
         colours = palette(order)
-        done = points[points["outcome"] == "converged"]
+        done = points[points["outcome"] == OUTCOME_CONVERGED]
         top = float(done["episodes"].max()) if len(done) else 10.0
         for ax, prob in zip(axes, problems):
             mine = points[points["problem"] == prob]
             x = np.arange(len(order))
             for i, p in enumerate(order):
                 runs = mine[mine["preset"] == p]
-                conv = runs[runs["outcome"] == "converged"]["episodes"]
+                conv = runs[runs["outcome"] == OUTCOME_CONVERGED]["episodes"]
                 if runs.empty:
                     continue
                 if len(conv):

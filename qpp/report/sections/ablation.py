@@ -14,11 +14,12 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, slug, table
 from qpp.report.paper import ABLATION_LADDER, ABLATION_LOO, LADDER, LOO, LOO_FULL, Rung
-from qpp.report.runs import metric_column
+from qpp.report.runs import OUTCOME_CONVERGED, metric_column
 from qpp.report.sections.effects import ablation_effects
 from qpp.report.summary import (COST_HEADERS, VariantStats, converged_text, cost_cells, cost_record, differing_text,
                                 others_lines, seeds_text, variant_stats)
 from qpp.report.variants import mixed_reason
+from qpp.tracking import schema
 
 __all__ = ["ablation_section"]
 
@@ -45,7 +46,7 @@ SUBTARGET_NOTE = ("Runs with sub-targets: runs in which at least one state reach
 
 def _with_subtargets(v: VariantStats) -> str:
     """How many of the variant's runs ever had a sub-target ('–' for an older schema without the metric)."""
-    col = v.runs.get(metric_column("n_subtargets"))
+    col = v.runs.get(metric_column(schema.N_SUBTARGETS))
     if col is None or col.isna().all():
         return "–"
     return f"{int((col.fillna(0) > 0).sum())}/{v.n}"
@@ -84,7 +85,7 @@ def _member_cells(r: Rung, v: VariantStats) -> list[str]:
 
 def _member_record(v: VariantStats, delta: float, ci: tuple[float, float], p: float) -> dict:
     """A member's numbers at full precision (the CSV's columns after its name): its statistics and its effect."""
-    return {"runs": v.n, "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
+    return {"runs": v.n, OUTCOME_CONVERGED: v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
             "sd": v.summary.sd, "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
             "effect": delta, "effect_ci_lo": ci[0], "effect_ci_hi": ci[1], "p": p, **cost_record(v)}
 
@@ -92,7 +93,7 @@ def _member_record(v: VariantStats, delta: float, ci: tuple[float, float], p: fl
 def _ladder(ctx: Context, runs: pd.DataFrame, where: str, heading: str
             ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
     members, missing, per = _member_rows(ctx, runs, LADDER, f"{ABLATION_LADDER}{where}")
-    header = ["rung", "switches", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "vs",
+    header = ["rung", "switches", "runs", OUTCOME_CONVERGED, "mean", "SD", "median", "95% CI of mean", "vs",
               "own effect (Δ mean)", "95% CI of Δ", "p (vs parent)", "runs with sub-targets", *COST_HEADERS]
     rows, records = [], []
     for r in members:
@@ -124,7 +125,7 @@ def _loo(ctx: Context, runs: pd.DataFrame, where: str, heading: str
          ) -> tuple[list[str], pd.DataFrame | None, pd.DataFrame | None, str]:
     members, missing, per = _member_rows(ctx, runs, LOO, f"{ABLATION_LOO}{where}")
     full = per.get(LOO_FULL)
-    header = ["member", "removed", "runs", "converged", "mean", "SD", "median", "95% CI of mean",
+    header = ["member", "removed", "runs", OUTCOME_CONVERGED, "mean", "SD", "median", "95% CI of mean",
               "effect of removing (member − full)", "95% CI", "p (vs full)", "runs with sub-targets", *COST_HEADERS]
     rows, records = [], []
     for r in members:

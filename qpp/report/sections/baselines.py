@@ -12,6 +12,7 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_p, table
 from qpp.report.paper import BASELINE_ORDER, BASELINES
+from qpp.report.runs import OUTCOME_CONVERGED
 from qpp.report.summary import (COST_HEADERS, converged_text, cost_cells, cost_record, differing_text, known_text, optimal_text, others_lines, seeds_text,
                                 variant_stats)
 from qpp.report.variants import mixed_reason
@@ -35,7 +36,7 @@ def baselines_section(ctx: Context, cmp: Comparison) -> Section:
         return ctx.refused("baselines", title, refusal)
     per = {p: variant_stats(ctx, runs[runs["preset"] == p], p, name) for p in presets}
     ref = per.get("q")
-    header = ["preset", "runs", "converged", "mean", "SD", "median", "95% CI of mean", "p (vs q)", "optimal path",
+    header = ["preset", "runs", OUTCOME_CONVERGED, "mean", "SD", "median", "95% CI of mean", "p (vs q)", "optimal path",
               "mean path / optimal", *COST_HEADERS, "mean planning updates"]
     rows, records = [], []
     for p in presets:
@@ -45,8 +46,9 @@ def baselines_section(ctx: Context, cmp: Comparison) -> Section:
                      fmt(v.summary.median, 1), fmt_ci(v.summary.ci), fmt_p(pval), optimal_text(v),
                      known_text(v.over_optimal, v.n, 3, " reaching the goal"), *cost_cells(v),
                      fmt(v.planning_updates[0], 0)])
-        records.append({"preset": p, "runs": v.n, "converged": v.summary.converged, "censored": v.summary.censored,
-                        "mean": v.summary.mean, "sd": v.summary.sd, "median": v.summary.median,
+        records.append({"preset": p, "runs": v.n, OUTCOME_CONVERGED: v.summary.converged,
+                        "censored": v.summary.censored, "mean": v.summary.mean, "sd": v.summary.sd,
+                        "median": v.summary.median,
                         "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "p_vs_q": pval,
                         **cost_record(v)})
     missing = [p for p in order if p not in per]

@@ -19,9 +19,10 @@ import pandas as pd
 from qpp.report import figures, stats
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
-from qpp.report.runs import metric, param
+from qpp.report.runs import OUTCOME_CONVERGED, metric, param
 from qpp.report.summary import COST_HEADERS, converged_text, cost_cells, cost_record, optimal_text, seeds_text, variant_stats
 from qpp.report.md import esc, fmt, fmt_ci, table
+from qpp.tracking import schema
 
 __all__ = ["BEYOND", "GEO", "beyond_section", "coverage", "label_problems", "presets_of", "problem_table", "verdict",
            "without_controls"]
@@ -83,14 +84,14 @@ def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str =
                    for p, c in controls.groupby("preset", sort=True)]
     ranks = {r.label: r for r in rank_within_classes(ranked) if not r.control}
     q = per.get("q")
-    header = ["preset", "runs", "converged", "mean episodes", "median", "95% CI of mean", "q / preset (means)",
+    header = ["preset", "runs", OUTCOME_CONVERGED, "mean episodes", "median", "95% CI of mean", "q / preset (means)",
               "optimal path", *COST_HEADERS]
     rows, records = [], []
     for p, v in per.items():
         ratio = q.summary.mean / v.summary.mean if q is not None and v.summary.converged else math.nan
         rows.append([esc(p), str(v.n), converged_text(v), fmt(v.summary.mean), fmt(v.summary.median, 1),
                      fmt_ci(v.summary.ci), fmt(ratio, 1), optimal_text(v), *cost_cells(v)])
-        records.append({"problem": problem, "preset": p, "runs": v.n, "converged": v.summary.converged,
+        records.append({"problem": problem, "preset": p, "runs": v.n, OUTCOME_CONVERGED: v.summary.converged,
                         "censored": v.summary.censored, "mean": v.summary.mean, "median": v.summary.median,
                         "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1], "q_over_preset": ratio,
                         "optimal_paths": v.optimal[0], **cost_record(v), "information": ranks[p].information,
@@ -102,8 +103,8 @@ def problem_table(ctx: Context, part: pd.DataFrame, problem: str, section: str =
 
 
 def _optimal_share(runs: pd.DataFrame) -> tuple[int, int]:
-    opt = metric(runs, "path_optimal")
-    return int(((opt == 1) & (runs["outcome"] == "converged")).sum()), len(runs)
+    opt = metric(runs, schema.PATH_OPTIMAL)
+    return int(((opt == 1) & (runs["outcome"] == OUTCOME_CONVERGED)).sum()), len(runs)
 
 
 def verdict(ok: bool | None) -> str:
@@ -132,7 +133,7 @@ def coverage(runs: pd.DataFrame, what: str) -> tuple[str, bool | None, dict[str,
     (None: no run) and per _geo preset (share of those instances converged, share of runs optimal)."""
     if runs.empty:
         return f"{what}: no run: not measured.", None, {}
-    conv = runs.assign(_c=runs["outcome"] == "converged")
+    conv = runs.assign(_c=runs["outcome"] == OUTCOME_CONVERGED)
     anyone = conv.groupby("_instance")["_c"].any()
     needed = set(anyone[anyone].index)
     parts, oks, per = [], [], {}
@@ -164,16 +165,16 @@ def _target_random(runs: pd.DataFrame) -> tuple[str, list[str], bool | None, pd.
     big = rnd[rnd["_size"] >= 32]
     for p in GEO:
         mine = big[big["preset"] == p]
-        c = int((mine["outcome"] == "converged").sum())
+        c = int((mine["outcome"] == OUTCOME_CONVERGED).sum())
         oks.append(len(mine) > 0 and c == len(mine))
         parts.append(f"{p} converges on {c}/{len(mine)} runs of 32 x 32 and larger")
     ok = all(oks)
     slopes, rows = [], []
-    cells = metric(rnd, "free_cells")
+    cells = metric(rnd, schema.FREE_CELLS)
     for p in presets_of(rnd):
-        mine = rnd[(rnd["preset"] == p) & (rnd["outcome"] == "converged")]
+        mine = rnd[(rnd["preset"] == p) & (rnd["outcome"] == OUTCOME_CONVERGED)]
         e = stats.loglog_slope(cells[mine.index], mine["episodes"])
-        s = stats.loglog_slope(cells[mine.index], metric(mine, "env_steps"))
+        s = stats.loglog_slope(cells[mine.index], metric(mine, schema.ENV_STEPS))
         slopes.append({"preset": p, "slope_episodes": e[0], "slope_env_steps": s[0], "points": e[2]})
         rows.append([esc(p), str(e[2]), fmt(e[0]), fmt(s[0])])
     lines = ["Log-log slopes against free cells on the random maps (least squares over converged runs):", "",

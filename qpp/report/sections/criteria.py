@@ -14,6 +14,7 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, table
 from qpp.paper import TABLES
+from qpp.report.runs import OUTCOME_CONVERGED
 from qpp.report.summary import CRITERIA, VariantStats, ratio, table_runs, variant_stats, with_criterion
 
 __all__ = ["criteria_section"]
@@ -55,7 +56,7 @@ def criteria_section(ctx: Context, cmp: Comparison) -> Section:
             for c in CRITERIA:
                 s = per[c][row.preset].summary
                 records.append({"table": spec.number, "preset": row.preset, "criterion": c, "runs": s.n,
-                                "converged": s.converged, "mean": s.mean, "sd": s.sd, "median": s.median,
+                                OUTCOME_CONVERGED: s.converged, "mean": s.mean, "sd": s.sd, "median": s.median,
                                 "ci_lo": s.ci[0], "ci_hi": s.ci[1], "paper_mean": row.mean, "paper_sd": row.sd})
                 if s.converged > 1 and s.mean > 0:
                     cvs[c].append((s.sd / s.mean) / (row.sd / row.mean))

@@ -11,7 +11,7 @@ import pandas as pd
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, table
-from qpp.report.runs import IDENTITY_PARAMS, map_params, unflatten
+from qpp.report.runs import IDENTITY_PARAMS, OUTCOME_CONVERGED, map_params, unflatten
 
 __all__ = ["CELLS", "NO_OPTIMUM", "REACHES", "TIE_MISS", "design_breaks_section", "eq910_optimum", "verdict_text"]
 
@@ -64,7 +64,7 @@ def verdict_text(frame: pd.DataFrame, preset: str) -> str:
 
     def part(outcome: str) -> tuple[int, int, int]:
         rows = known[known["outcome"] == outcome]
-        return len(rows), int(rows["converged"].sum()), int(rows["runs"].sum())
+        return len(rows), int(rows[OUTCOME_CONVERGED].sum()), int(rows["runs"].sum())
 
     (n_none, c_none, r_none), (n_tie, c_tie, r_tie), (n_ok, c_ok, r_ok) = (part(NO_OPTIMUM), part(TIE_MISS),
                                                                           part(REACHES))
@@ -96,7 +96,7 @@ def design_breaks_section(ctx: Context, cmp: Comparison) -> Section:
     records = []
     for key, part in runs.groupby(ident, dropna=False, sort=True):
         outcome, why = eq910_optimum(part.iloc[0])
-        conv = int((part["outcome"] == "converged").sum())
+        conv = int((part["outcome"] == OUTCOME_CONVERGED).sum())
         labels = dict(zip(ident, key if isinstance(key, tuple) else (key,)))
         where = ", ".join(f"{k.split('.', 1)[1].removeprefix('map.')}={v}" for k, v in labels.items()
                           if k.startswith("params.") and v is not None and str(v) not in ("null", "nan", "None"))
@@ -104,7 +104,7 @@ def design_breaks_section(ctx: Context, cmp: Comparison) -> Section:
                         "outcome": outcome,
                         "optimum_reaches_goal": None if outcome is None else outcome == REACHES,
                         "any_optimum_reaches_goal": None if outcome is None else outcome != NO_OPTIMUM,
-                        "why_unknown": why, "runs": len(part), "converged": conv})
+                        "why_unknown": why, "runs": len(part), OUTCOME_CONVERGED: conv})
     frame = pd.DataFrame(records)
     md = [f"## {title}", ""]
     if frame.empty:

@@ -13,6 +13,7 @@ from qpp.report import figures, stats
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
 from qpp.report.paper import ABLATION_LADDER, ABLATION_LOO, LADDER, LOO, LOO_FULL
+from qpp.report.runs import OUTCOME_CONVERGED
 from qpp.report.summary import VariantStats, variant_stats, with_criterion
 
 __all__ = ["ablation_effects"]
@@ -59,7 +60,7 @@ def ablation_effects(ctx: Context, maps: Sequence[str]) -> Section:
                     effect, ci = _effect_of(ctx, per[r.preset], per[ref_key], f"{name}/{m}/{c}")
                     records.append({"ablation": kind, "member": r.preset, "label": r.label, "map": m, "criterion": c,
                                     "effect": effect, "ci_lo": ci[0], "ci_hi": ci[1],
-                                    "converged": f"{per[r.preset].summary.converged}/{per[r.preset].n}",
+                                    OUTCOME_CONVERGED: f"{per[r.preset].summary.converged}/{per[r.preset].n}",
                                     "sign": _sign(effect, ci)})
     frame = pd.DataFrame(records)
     title = "Each switch's effect on every map and criterion"

@@ -19,7 +19,7 @@ from qpp.report import figures
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt
-from qpp.report.runs import param, tag_column
+from qpp.report.runs import OUTCOME_CONVERGED, param, tag_column
 from qpp.report.sections.beyond import (GEO, coverage, label_problems, presets_of, problem_table, verdict,
                                          without_controls)
 from qpp.report.summary import seeds_text
@@ -81,7 +81,7 @@ def _fewest(records: list[dict]) -> str:
     frame = pd.DataFrame(records)
     if frame.empty:
         return ""
-    full = frame[frame["converged"] == frame["runs"]]
+    full = frame[frame[OUTCOME_CONVERGED] == frame["runs"]]
     out = []
     for cls, mine in full.groupby(full["information"].astype(str), sort=True):
         wins = mine.loc[mine.groupby("problem")["median"].idxmin()]

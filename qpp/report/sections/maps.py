@@ -15,7 +15,7 @@ from qpp.report import figures
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc
-from qpp.report.runs import map_params
+from qpp.report.runs import OUTCOME_CONVERGED, map_params
 from qpp.tracking import schema
 
 __all__ = ["maps_section"]
@@ -39,7 +39,7 @@ def _greedy(q: np.ndarray, grid: Any, max_steps: int) -> list[tuple[int, int]]:
 def _ranked(ctx: Context, name: str) -> pd.DataFrame:
     """The used runs on map `name`, the one to draw first: converged, of table2, of sspfq, then by seed."""
     runs = ctx.runs[ctx.runs["used"] & (ctx.runs["map"] == name)]
-    rank = (runs["outcome"] != "converged").astype(int) * 4 + (runs["experiment"] != "table2").astype(int) * 2 \
+    rank = (runs["outcome"] != OUTCOME_CONVERGED).astype(int) * 4 + (runs["experiment"] != "table2").astype(int) * 2 \
         + (runs["preset"] != "sspfq").astype(int)
     return runs.assign(_r=rank, _s=pd.to_numeric(runs["seed"], errors="coerce")).sort_values(["_r", "_s"])
 

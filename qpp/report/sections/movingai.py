@@ -13,7 +13,7 @@ import pandas as pd
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
-from qpp.report.runs import metric, param, tag_column
+from qpp.report.runs import OUTCOME_CONVERGED, metric, param, tag_column
 from qpp.report.summary import (COST_HEADERS, converged_text, cost_cells, cost_record, known_text, optimal_text,
                                 seeds_text, variant_stats)
 from qpp.report.variants import mixed_maps
@@ -42,23 +42,23 @@ def movingai_section(ctx: Context, cmp: Comparison) -> Section:
     mixed = mixed_maps(runs, MOVINGAI, by=("map", "_scen", "_moves"))
     if mixed is not None:  # a row would pool runs of an edited map: one line, no numbers
         return ctx.refused(MOVINGAI, title, mixed)
-    header = ["map", "scenario", "moves", "preset", "runs", "converged", "mean episodes", "median", "95% CI of mean",
-              "optimal length", "mean path / optimal", "optimal path", *COST_HEADERS]
+    header = ["map", "scenario", "moves", "preset", "runs", OUTCOME_CONVERGED, "mean episodes", "median",
+              "95% CI of mean", "optimal length", "mean path / optimal", "optimal path", *COST_HEADERS]
     rows, records = [], []
     for (m, scen, moves, preset), part in runs.groupby(["map", "_scen", "_moves", "preset"], sort=True):
         v = variant_stats(ctx, part, preset, f"{name}/{m}/{scen}/{moves}")
-        opt = metric(part, "optimal_length").dropna()
+        opt = metric(part, schema.OPTIMAL_LENGTH).dropna()
         opt_text = fmt(opt.iloc[0], 2) if len(opt) and opt.nunique() == 1 else (
             "varies" if len(opt) else "not logged")
         rows.append([esc(m), esc(scen), esc(moves), esc(preset), str(v.n), converged_text(v), fmt(v.summary.mean),
                      fmt(v.summary.median, 1), fmt_ci(v.summary.ci), opt_text,
                      known_text(v.over_optimal, v.n, 3, " reaching the goal"), optimal_text(v), *cost_cells(v)])
         records.append({"map": m, "scen_index": scen, "moves": moves, "preset": preset, "runs": v.n,
-                        "converged": v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
+                        OUTCOME_CONVERGED: v.summary.converged, "censored": v.summary.censored, "mean": v.summary.mean,
                         "median": v.summary.median, "ci_lo": v.summary.ci[0], "ci_hi": v.summary.ci[1],
-                        "optimal_length": opt.iloc[0] if len(opt) else math.nan,
-                        "path_over_optimal": v.over_optimal[0], "optimal_paths": v.optimal[0], **cost_record(v)})
-    summary_header = ["map", "moves", "scored against", "preset", "runs", "converged", "median episodes",
+                        schema.OPTIMAL_LENGTH: opt.iloc[0] if len(opt) else math.nan,
+                        schema.PATH_OVER_OPTIMAL: v.over_optimal[0], "optimal_paths": v.optimal[0], **cost_record(v)})
+    summary_header = ["map", "moves", "scored against", "preset", "runs", OUTCOME_CONVERGED, "median episodes",
                       "mean path / optimal", "optimal path", *COST_HEADERS]
     summary_rows = []
     for (m, moves, optimum, preset), part in runs.groupby(["map", "_moves", "_optimum", "preset"], sort=True):

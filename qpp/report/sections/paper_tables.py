@@ -15,7 +15,7 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, fmt_int, fmt_p, table
 from qpp.paper import PAPER_TABLES, TableSpec
-from qpp.report.runs import tag_column
+from qpp.report.runs import OUTCOME_CONVERGED, tag_column
 from qpp.report.summary import (COST_HEADERS, VariantStats, converged_text, cost_cells, differing_text, known_text, optimal_text, others_lines,
                                 representative_run, seeds_text, stats_cells, stop_episodes, variant_stats)
 from qpp.report.variants import mixed_reason
@@ -103,7 +103,7 @@ def paper_table_section(ctx: Context, cmp: Comparison) -> Section:
         rows.append([esc(row.name), esc(row.preset), f"{row.mean:.2f}", f"{row.sd:.2f}", fmt_int(row.max),
                      fmt_int(row.min), *ours])
     lines += [table(header, rows, ["l", "l"] + ["r"] * 8), ""]
-    header = ["preset", "runs", "converged", "median", "95% CI of mean", "optimal path", "mean path / optimal",
+    header = ["preset", "runs", OUTCOME_CONVERGED, "median", "95% CI of mean", "optimal path", "mean path / optimal",
               *COST_HEADERS]
     rows = []
     for p in spec.presets:
@@ -144,7 +144,7 @@ def paper_table_section(ctx: Context, cmp: Comparison) -> Section:
             fig_runs, order, f"Figure 2 (Table 1, {spec.map}): episodes to convergence of each run; {n_text}",
             paper_means)
     else:
-        curves, reps = _curves(ctx, per, schema.TRAIN_PREFIX + "steps")
+        curves, reps = _curves(ctx, per, schema.TRAIN_PREFIX + schema.STEPS)
         phase = " (phase 2, after training on env1)" if spec.transfer else ""
         figs[spec.figure] = figures.table_figure(
             fig_runs, order, f"episodes to convergence of each run{phase}; {n_text}", paper_means,
@@ -211,11 +211,11 @@ def _row_dict(spec: TableSpec, v: VariantStats) -> dict[str, Any]:
     return {
         "table": spec.number, "preset": v.preset, "paper_name": paper.name, "paper_mean": paper.mean,
         "paper_sd": paper.sd, "paper_max": paper.max, "paper_min": paper.min, "runs": s.n,
-        "converged": s.converged, "censored": s.censored, "unknown": s.unknown,
+        OUTCOME_CONVERGED: s.converged, "censored": s.censored, "unknown": s.unknown,
         "censored_at": ";".join(fmt_int(c) for c in v.censor_at), "mean": s.mean, "sd": s.sd, "max": s.max,
         "min": s.min, "median": s.median, "ci_lo": s.ci[0], "ci_hi": s.ci[1], "optimal_paths": v.optimal[0],
-        "optimal_known": v.optimal[1], "path_over_optimal": v.over_optimal[0], "train_seconds": v.train_seconds[0],
-        "env_steps": v.env_steps[0], "updates": v.updates[0],
+        "optimal_known": v.optimal[1], schema.PATH_OVER_OPTIMAL: v.over_optimal[0],
+        schema.TRAIN_SECONDS: v.train_seconds[0], schema.ENV_STEPS: v.env_steps[0], "updates": v.updates[0],
     }
 
 
@@ -227,7 +227,7 @@ def _source_phase(ctx: Context, spec: TableSpec, runs: pd.DataFrame) -> list[str
     for p in spec.presets:
         v = variant_stats(ctx, runs[runs["preset"] == p], p, spec.key, prefix=schema.SOURCE_PREFIX)
         censored += v.summary.censored
-        if schema.SOURCE_PREFIX + "converged" in v.missing and v.summary.unknown == v.n:
+        if schema.SOURCE_PREFIX + schema.CONVERGED in v.missing and v.summary.unknown == v.n:
             rows.append([esc(p), str(v.n), "not logged", *["–"] * 6])
             continue
         rows.append([esc(p), str(v.n), converged_text(v), *stats_cells(v), fmt(v.summary.median, 1),

@@ -13,7 +13,7 @@ from qpp.report import figures, stats
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_int, table
-from qpp.report.runs import metric, param
+from qpp.report.runs import OUTCOME_CONVERGED, metric, param
 from qpp.report.summary import converged_text, seeds_text, variant_stats
 from qpp.tracking import schema
 
@@ -21,14 +21,14 @@ __all__ = ["free_cells", "scaling_section"]
 
 SCALING = "scaling"
 
-QUANTITIES = (("episodes", "episodes to convergence"), ("env_steps", "environment steps"),
-              ("q_updates", "Q updates"), ("train_seconds", "train seconds"))
+QUANTITIES = (("episodes", "episodes to convergence"), (schema.ENV_STEPS, "environment steps"),
+              (schema.Q_UPDATES, "Q updates"), (schema.TRAIN_SECONDS, "train seconds"))
 """The scaling study's quantities (columns of the points frame) and their labels."""
 
 
 def free_cells(runs: pd.DataFrame) -> pd.Series:
     """Free cells of each run's random map: metric free_cells, else size^2 - round(density size^2)."""
-    logged = metric(runs, "free_cells")
+    logged = metric(runs, schema.FREE_CELLS)
     size = pd.to_numeric(param(runs, "map.random.size"), errors="coerce")
     density = pd.to_numeric(param(runs, "map.random.density"), errors="coerce")
     n = size * size
@@ -38,15 +38,16 @@ def free_cells(runs: pd.DataFrame) -> pd.Series:
 
 def _scaling_costs(runs: pd.DataFrame) -> list[str]:
     """Per preset and map size, over every run (censored ones too): what a run costs until it stops."""
-    header = ["preset", "size", "free cells", "runs", "converged", "median episodes (converged)",
+    header = ["preset", "size", "free cells", "runs", OUTCOME_CONVERGED, "median episodes (converged)",
               "mean env steps", "mean Q updates", "mean train s", "max train s"]
     rows = []
     for (preset, size), part in runs.groupby(["preset", "size"], sort=True):
-        conv = part[part["outcome"] == "converged"]
-        secs = metric(part, "train_seconds")
-        rows.append([esc(preset), fmt_int(size), fmt_int(part["free_cells"].iloc[0]), str(len(part)),
+        conv = part[part["outcome"] == OUTCOME_CONVERGED]
+        secs = metric(part, schema.TRAIN_SECONDS)
+        rows.append([esc(preset), fmt_int(size), fmt_int(part[schema.FREE_CELLS].iloc[0]), str(len(part)),
                      f"{len(conv)}/{len(part)}", fmt(conv["episodes"].median(), 1) if len(conv) else "–",
-                     fmt_int(round(metric(part, "env_steps").mean())), fmt_int(round(metric(part, "q_updates").mean())),
+                     fmt_int(round(metric(part, schema.ENV_STEPS).mean())),
+                     fmt_int(round(metric(part, schema.Q_UPDATES).mean())),
                      fmt(secs.mean(), 2), fmt(secs.max(), 2)])
     return ["Cost per run until it stops, every run (censored ones included: a run stops at convergence, at "
             "train.max_episodes or at the step budget train.max_total_steps):", "",
@@ -62,23 +63,24 @@ def scaling_section(ctx: Context, cmp: Comparison) -> Section:
         return gate
     runs = ctx.experiment(name).copy()
     runs["size"] = pd.to_numeric(param(runs, "map.random.size"), errors="coerce")
-    runs["free_cells"] = free_cells(runs)
-    no_size = runs["free_cells"].isna()
+    runs[schema.FREE_CELLS] = free_cells(runs)
+    no_size = runs[schema.FREE_CELLS].isna()
     notes = []
     if no_size.any():
         notes.append(f"{int(no_size.sum())} runs without map.random.size or free_cells left out.")
     runs = runs[~no_size]
-    conv = runs[runs["outcome"] == "converged"]
+    conv = runs[runs["outcome"] == OUTCOME_CONVERGED]
     points = pd.DataFrame({
-        "preset": conv["preset"], "size": conv["size"], "free_cells": conv["free_cells"],
-        "episodes": conv["episodes"], "env_steps": metric(conv, "env_steps"), "q_updates": metric(conv, "q_updates"),
-        "train_seconds": metric(conv, "train_seconds"),
+        "preset": conv["preset"], "size": conv["size"], schema.FREE_CELLS: conv[schema.FREE_CELLS],
+        "episodes": conv["episodes"], schema.ENV_STEPS: metric(conv, schema.ENV_STEPS),
+        schema.Q_UPDATES: metric(conv, schema.Q_UPDATES),
+        schema.TRAIN_SECONDS: metric(conv, schema.TRAIN_SECONDS),
     })
     cens = runs[runs["outcome"] == "censored"]
     censored = pd.DataFrame({  # stopped at their cap: drawn hollow in the figure, outside the fits
-        "preset": cens["preset"], "size": cens["size"], "free_cells": cens["free_cells"],
-        "episodes": pd.to_numeric(cens["censor_at"], errors="coerce"), "env_steps": metric(cens, "env_steps"),
-        "q_updates": metric(cens, "q_updates"), "train_seconds": metric(cens, "train_seconds"),
+        "preset": cens["preset"], "size": cens["size"], schema.FREE_CELLS: cens[schema.FREE_CELLS],
+        "episodes": pd.to_numeric(cens["censor_at"], errors="coerce"), schema.ENV_STEPS: metric(cens, schema.ENV_STEPS),
+        schema.Q_UPDATES: metric(cens, schema.Q_UPDATES), schema.TRAIN_SECONDS: metric(cens, schema.TRAIN_SECONDS),
     })
     fits, rows = [], []
     for preset in sorted(runs["preset"].unique()):
@@ -88,12 +90,12 @@ def scaling_section(ctx: Context, cmp: Comparison) -> Section:
         cells = [esc(preset), converged_text(v),
                  ", ".join(fmt_int(s) for s in sorted(part["size"].dropna().unique()))]
         for col, _ in QUANTITIES:
-            slope, intercept, k = stats.loglog_slope(pts["free_cells"], pts[col])
+            slope, intercept, k = stats.loglog_slope(pts[schema.FREE_CELLS], pts[col])
             fits.append({"preset": preset, "quantity": col, "slope": slope, "intercept": intercept, "points": k})
             cells.append(fmt(slope))
         rows.append(cells)
     fits_df = pd.DataFrame(fits, columns=["preset", "quantity", "slope", "intercept", "points"])
-    header = ["preset", "converged", "sizes", *[f"slope: {label}" for _, label in QUANTITIES]]
+    header = ["preset", OUTCOME_CONVERGED, "sizes", *[f"slope: {label}" for _, label in QUANTITIES]]
     md = [f"## {title}", "",
           f"Experiment {name} ({seeds_text(runs)}): random square maps (param map.random.size). Each slope is the "
           "least-squares fit of log10(quantity) on log10(free cells) over the converged runs (numpy polyfit); a "
@@ -110,7 +112,7 @@ def scaling_section(ctx: Context, cmp: Comparison) -> Section:
     if ctx.store is not None and chains.any():
         curves: dict[str, dict[int, dict]] = {}
         for (preset, size), part in runs[chains].groupby(["preset", "size"]):
-            found = ctx.store.many(part["run_id"], schema.TRAIN_PREFIX + "share_set_length")
+            found = ctx.store.many(part["run_id"], schema.TRAIN_PREFIX + schema.SHARE_SET_LENGTH)
             if found:
                 curves.setdefault(preset, {})[int(size)] = found
         if curves:

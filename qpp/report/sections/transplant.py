@@ -18,7 +18,8 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.compare.select import comparison_runs
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
-from qpp.report.runs import metric
+from qpp.report.runs import OUTCOME_CONVERGED, metric
+from qpp.tracking import schema
 
 __all__ = ["BASES", "SWITCHES", "Effect", "effect", "sign", "signs_text", "transplant_section"]
 
@@ -41,13 +42,14 @@ class Effect:
 
 def updates_of(runs: pd.DataFrame) -> np.ndarray:
     """All Q updates of each run that logged q_updates: q_updates + planning_updates (0 when absent)."""
-    total = metric(runs, "q_updates") + metric(runs, "planning_updates").fillna(0.0)
+    total = metric(runs, schema.Q_UPDATES) + metric(runs, schema.PLANNING_UPDATES).fillna(0.0)
     return total.dropna().to_numpy(float)
 
 
 def episodes_of(runs: pd.DataFrame) -> np.ndarray:
     """Episodes to convergence of the converged runs."""
-    return pd.to_numeric(runs.loc[runs["outcome"] == "converged", "episodes"], errors="coerce").dropna().to_numpy(float)
+    done = runs.loc[runs["outcome"] == OUTCOME_CONVERGED, "episodes"]
+    return pd.to_numeric(done, errors="coerce").dropna().to_numpy(float)
 
 
 def effect(ctx: Context, a: np.ndarray, b: np.ndarray, *labels: str) -> Effect:
@@ -117,8 +119,10 @@ def transplant_section(ctx: Context, cmp: Comparison) -> Section:
                 signs_e.append(sign(e))
                 signs_u.append(sign(u))
                 records.append({"base": base, "switch": switch, "member": member, "map": m,
-                                "member_converged": int((own["outcome"] == "converged").sum()), "member_runs": len(own),
-                                "base_converged": int((ref["outcome"] == "converged").sum()), "base_runs": len(ref),
+                                "member_converged": int((own["outcome"] == OUTCOME_CONVERGED).sum()),
+                                "member_runs": len(own),
+                                "base_converged": int((ref["outcome"] == OUTCOME_CONVERGED).sum()),
+                                "base_runs": len(ref),
                                 "episodes_ratio": e.ratio, "episodes_ci_lo": e.ci[0], "episodes_ci_hi": e.ci[1],
                                 "updates_ratio": u.ratio, "updates_ci_lo": u.ci[0], "updates_ci_hi": u.ci[1],
                                 "episodes_sign": signs_e[-1], "updates_sign": signs_u[-1]})
