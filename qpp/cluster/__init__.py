@@ -6,7 +6,8 @@ MariaDB and slurmdbd (SLURM's accounting, which ``sacct`` and so submitit read),
 (`qpp.tracking.pg_server`). What the daemons need in a sandbox is in docs/cluster.md.
 """
 
-from qpp.cluster.control import INSTALL, Status, down, missing, slurm_env, status, up
+from qpp.cluster.control import INSTALL, Status, down, missing, status, up
+from qpp.cluster.daemon_steps import slurm_env
 from qpp.cluster.daemons import ClusterError
 from qpp.cluster.layout import Layout, Ports
 
