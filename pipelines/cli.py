@@ -67,11 +67,14 @@ def configure() -> None:
 
 
 def register_configs() -> None:
-    """The config schemas (`qpp.config.register_configs`) and hydra/sweeper=qpp's class, registered with Hydra.
+    """The config schemas (`qpp.config.register_configs`), hydra/sweeper=qpp's class, and qpp's joblib launcher
+    (`hydra_plugins.qpp_sweeper.launcher`) as ``hydra/launcher=joblib``, registered with Hydra.
 
-    An editable install hides the sweeper from Hydra's plugin scan, so it is registered here; the scan runs
+    An editable install hides qpp's plugins from Hydra's plugin scan, so they are registered here; the scan runs
     first (`Plugins.instance`): it re-executes the plugin modules, and the sweeper must subclass the
-    `BasicSweeper` that results. Idempotent."""
+    `BasicSweeper` that results; the joblib launcher's config, which the scan stores, is then replaced by
+    qpp's (the same keys). Idempotent."""
+    from hydra.core.config_store import ConfigStore
     from hydra.core.plugins import Plugins
 
     from qpp.config import register_configs as register_schemas
@@ -79,8 +82,11 @@ def register_configs() -> None:
     register_schemas()
     plugins = Plugins.instance()
     from hydra_plugins.qpp_sweeper import QppSweeper
+    from hydra_plugins.qpp_sweeper.launcher import QppLauncher, QppLauncherConf
 
     plugins.register(QppSweeper)
+    plugins.register(QppLauncher)
+    ConfigStore.instance().store(group="hydra/launcher", name="joblib", node=QppLauncherConf, provider="qpp")
 
 
 def take_credentials() -> None:

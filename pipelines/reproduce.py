@@ -7,8 +7,11 @@
 
 Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
 launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
-so an interrupted reproduction resumes where it stopped. ``--full`` runs the tuning (``python -m pipelines.tune``:
-it resumes too, and writes conf/algorithm/tuned_*.yaml) after the study's experiments, then `FULL`'s experiments,
+so an interrupted reproduction resumes where it stopped. The sweeps run one after the other in this process, so
+that one pool of workers serves them all (`qpp.sweep.pool`: each worker imports MLflow and loads the kernels once,
+not once a sweep); ``--process-per-sweep`` runs each in a process of its own instead. A sweep stopped by a
+signal (exit 129, 130, 143) stops the study there. ``--full`` runs the tuning (``python -m pipelines.tune``: it
+resumes too, and writes conf/algorithm/tuned_*.yaml) after the study's experiments, then `FULL`'s experiments,
 which would take ``make study`` past ~30 minutes on 2 cores. The report stage then rewrites ``reports/``
 (``report.out=reports``; it refuses to replace a committed report with one that would lose sections, e.g.
 after ``--experiments table1``: ``--force`` replaces it anyway, ``--report-out DIR`` writes elsewhere).
@@ -48,9 +51,46 @@ def tune_command(jobs: int, overrides: list[str]) -> list[str]:
     return [sys.executable, "-m", "pipelines.tune", "--jobs", str(jobs), *(["--store", store[-1]] if store else [])]
 
 
-def run(cmd: list[str]) -> int:
+TRAIN = ["-m", "pipelines.train"]
+"""How a stage's command names the training entry point (its sweeps run in this process, `sweep_here`)."""
+STOPPED = (129, 130, 143)
+"""Exit statuses of a sweep stopped by SIGHUP, Ctrl-C or SIGTERM: the study stops there."""
+
+
+def run(cmd: list[str], here: bool = True) -> int:
+    """A stage's command: a sweep of the training entry point in this process (`sweep_here`) when `here`, any other
+    command (or with `here` false) in a process of its own, in the checkout's root; its exit status."""
     print("+ " + " ".join(cmd), flush=True)
+    if here and cmd[1:3] == TRAIN:
+        return sweep_here(cmd[3:])
+    from qpp.sweep import pool
+
+    pool.shutdown()  # another program's stage: the workers kept for the sweeps would only wait
     return subprocess.call(cmd, cwd=ROOT)
+
+
+def sweep_here(argv: list[str]) -> int:
+    """``python -m pipelines.train ARGV`` in this process (`pipelines.train.cli`), in the checkout's root, with its
+    own command line (sys.argv, and QPP_ARGV for its runs' command.txt); its exit status. The workers of its
+    parallel sweep stay for the next one (`qpp.sweep.pool`)."""
+    import shlex
+
+    from pipelines import train
+
+    saved = sys.argv, os.environ.get("QPP_ARGV"), os.getcwd()
+    sys.argv = [train.__file__, *argv]
+    os.environ["QPP_ARGV"] = shlex.join(["python", *TRAIN, *argv])
+    try:
+        if ROOT is not None:
+            os.chdir(ROOT)
+        return train.cli()
+    finally:
+        sys.argv = saved[0]
+        if saved[1] is None:
+            os.environ.pop("QPP_ARGV", None)
+        else:
+            os.environ["QPP_ARGV"] = saved[1]
+        os.chdir(saved[2])
 
 
 REFUSAL = "error: not replacing the report"
@@ -107,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--full", action="store_true", help="--all, then the tuning and FULL (make study-full)")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="joblib workers per sweep")
     parser.add_argument("--serial", action="store_true", help="run the sweeps in one process (basic launcher)")
+    parser.add_argument("--process-per-sweep", action="store_true",
+                        help="run each sweep in a process of its own (its own workers), not in this one")
     parser.add_argument("--no-report", action="store_true")
     parser.add_argument("--report-out", default="reports", help="report folder (default: reports/)")
     parser.add_argument("--force", action="store_true", help="replace the report even if it would lose sections")
@@ -123,15 +165,23 @@ def main(argv: list[str] | None = None) -> int:
     names = [*STUDY, TUNE, *FULL] if args.full else STUDY if study else (args.experiments or TABLES)
     conf = shell.conf_dir()
     names = [n for n in names if n == TUNE or (conf / "experiment" / f"{n}.yaml").is_file() or not study]
-    for name in names:
-        t0 = time.perf_counter()
-        if name == TUNE:
-            code = run(tune_command(1 if args.serial else args.jobs, args.overrides))
-        else:
-            code = run([sys.executable, "-m", "pipelines.train", "-m", f"experiment={name}", *launcher,
-                        *args.overrides])
-        timings.append((name, time.perf_counter() - t0, code))
-        failed += code != 0
+    from qpp.sweep import pool
+
+    try:
+        for name in names:
+            t0 = time.perf_counter()
+            if name == TUNE:
+                code = run(tune_command(1 if args.serial else args.jobs, args.overrides))
+            else:
+                code = run([sys.executable, *TRAIN, "-m", f"experiment={name}", *launcher, *args.overrides],
+                           here=not args.process_per_sweep)
+            timings.append((name, time.perf_counter() - t0, code))
+            failed += code != 0
+            if code in STOPPED:
+                print(stage_table(timings))
+                return code
+    finally:
+        pool.shutdown()
     if not args.no_report:
         t0 = time.perf_counter()
         code, written = report(args.report_out, args.force)

@@ -261,6 +261,10 @@ def test_hydra_private_internals_are_where_qpp_looks():
     assert issubclass(private.BasicSweeper, Sweeper)
     loader = private.config_loader(str(CONF_DIR))
     assert loader.repository.group_exists("algorithm")
+    from hydra.core import utils
+
+    assert callable(utils._save_config) and callable(utils._flush_loggers)  # qpp's launcher's run_job
+    assert private.callbacks(None) is not None
     root = CONF_DIR.parent
     users = sorted(str(p.relative_to(root)) for d in ("qpp", "pipelines", "benchmarks", "tests")
                    for p in (root / d).rglob("*.py")

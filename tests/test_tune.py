@@ -192,7 +192,7 @@ def test_study_full_runs_the_study_then_the_tuning_then_transplant_and_tuned(mon
     from pipelines import reproduce
 
     calls: list[list[str]] = []
-    monkeypatch.setattr(reproduce, "run", lambda cmd: calls.append(cmd[1:]) or 0)
+    monkeypatch.setattr(reproduce, "run", lambda cmd, **_: calls.append(cmd[1:]) or 0)
     assert reproduce.main(["--full", "--no-report", "--jobs", "2", "tracking.uri=sqlite:////x/mlflow.db"]) == 0
     stages = [c[3].removeprefix("experiment=") if c[1] == "pipelines.train" else c[1] for c in calls]
     present = [e for e in reproduce.STUDY if (CONF_DIR / "experiment" / f"{e}.yaml").is_file()]

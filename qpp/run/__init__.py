@@ -14,7 +14,7 @@ from qpp.run.artifacts import (EPISODES_FILE, SUMMARY_FILE, command_argv, comman
                                write_episodes_csv, write_summary_json)
 from qpp.run.checks import (FOLDER_ERRNOS, NAME_KEYS, DivergedError, OutputError, check_artifact_root, check_config,
                             check_name, check_names, check_values, check_writable, load_maps)
-from qpp.run.job import COMPILING, progress_enabled, run_job, train_and_log, warm_kernels
+from qpp.run.job import COMPILING, progress_enabled, run_job, train_and_log, warm_kernels, warm_worker
 from qpp.run.lifecycle import Terminated, TrackedRun, interrupt_behind, sigterm_as_interrupt, tracked_run
 from qpp.run.plan import RunPlan, experiment_label, open_experiment, prepare, run_description, switches_on
 
@@ -24,6 +24,7 @@ __all__ = [
     "Terminated", "TrackedRun", "check_artifact_root", "check_config", "check_name", "check_names", "check_values",
     "check_writable", "command_argv", "command_text", "experiment_label", "interrupt_behind", "load_maps",
     "logged_series", "open_experiment", "prepare", "progress_enabled", "run_description", "run_ends", "run_job",
-    "sigterm_as_interrupt", "switches_on", "tracked_run", "train_and_log", "warm_kernels", "write_episodes_csv",
+    "sigterm_as_interrupt", "switches_on", "tracked_run", "train_and_log", "warm_kernels", "warm_worker",
+    "write_episodes_csv",
     "write_summary_json",
 ]

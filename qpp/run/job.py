@@ -180,6 +180,24 @@ def warm_kernels() -> None:
     warmup()
 
 
+def warm_worker() -> None:
+    """What a worker process's first job would import, imported now (a pool's workers call it as they start,
+    `qpp.sweep.pool`): the training entry point, MLflow's client and SQL store, and the numba kernels from their
+    cache (never compiled here: a cold cache is the launching process's to fill, once). matplotlib is not: only
+    the jobs that draw pictures import it."""
+    import importlib
+
+    for name in ("pipelines.train", "qpp.sweep.task", "mlflow.tracking", "mlflow.store.tracking.sqlalchemy_store"):
+        try:
+            importlib.import_module(name)
+        except ImportError:  # an installed qpp without pipelines, or an MLflow that moved: the job imports it
+            continue
+    from qpp.learn import kernels_cached, warmup
+
+    if kernels_cached():
+        warmup()
+
+
 def progress_enabled() -> bool:
     """tqdm bars: on when stderr is a terminal; QPP_PROGRESS=0/1 forces."""
     forced = os.environ.get("QPP_PROGRESS")

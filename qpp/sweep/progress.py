@@ -16,7 +16,7 @@ from qpp.console import say
 from qpp.sweep.markers import MarkerReader, count_outcomes
 
 LAUNCHER_LOGGERS = ("hydra._internal.core_plugins.basic_launcher", "hydra_plugins.hydra_joblib_launcher._core",
-                    "hydra_plugins.hydra_joblib_launcher.joblib_launcher",
+                    "hydra_plugins.hydra_joblib_launcher.joblib_launcher", "hydra_plugins.qpp_sweeper.launcher",
                     "hydra_plugins.hydra_submitit_launcher.submitit_launcher")
 """Hydra's launchers: "Launching N jobs locally", one "#k : overrides" line per job, joblib's
 "Joblib.Parallel(n_jobs=...) is launching N jobs" (INFO lines, hidden unless ``-v``; qpp's sweep line and

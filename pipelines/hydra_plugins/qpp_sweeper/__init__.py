@@ -46,7 +46,7 @@ from omegaconf import DictConfig
 
 from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper, apply_overrides, overrides_dirname
 
-__all__ = ["CachingConfigLoader", "QppSweeper", "job_check", "validate_batch"]
+__all__ = ["CachingConfigLoader", "QppSweeper", "forget_composed", "job_check", "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
@@ -60,6 +60,7 @@ class QppSweeper(BasicSweeper):
     def setup(self, *, hydra_context: Any, task_function: Any, config: DictConfig) -> None:
         from hydra.types import HydraContext
 
+        forget_composed()
         loader = hydra_context.config_loader
         if not isinstance(loader, CachingConfigLoader):
             hydra_context = HydraContext(config_loader=CachingConfigLoader(loader), callbacks=hydra_context.callbacks)
@@ -155,7 +156,14 @@ def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:
 
 
 _COMPOSED: dict[tuple, DictConfig] = {}
-"""This process's composed job configs, one per (master overrides, config-group shape, value keys)."""
+"""This process's composed job configs of the current sweep, one per (master overrides, config-group shape, value
+keys)."""
+
+
+def forget_composed() -> None:
+    """Empty `_COMPOSED`: at the start of a sweep, so that a process that runs several (a kept worker, or
+    `pipelines.reproduce`) composes from the config files as they are now."""
+    _COMPOSED.clear()
 
 
 class CachingConfigLoader:

@@ -8,7 +8,11 @@ Hydra 1.3 exposes none of these publicly:
   None: every job is composed in full, as Hydra's own sweeper does);
 * `overrides_dirname`: ``get_overrides_dirname`` (``hydra.job.override_dirname`` of a job; fallback None: as
   above);
-* `config_loader`: a ``ConfigLoaderImpl`` over a config folder (the benchmarks compose sweeps with it).
+* `config_loader`: a ``ConfigLoaderImpl`` over a config folder (the benchmarks compose sweeps with it);
+* `save_config` and `flush_loggers`: ``hydra.core.utils._save_config`` and ``_flush_loggers``, what Hydra's
+  ``run_job`` writes and flushes (qpp's launcher's `run_job` does the same; no fallback);
+* `callbacks`: ``hydra._internal.callbacks.Callbacks``, a job's callbacks as Hydra builds them (tests/test_launcher.py
+  runs a job with them; no fallback).
 
 tests/test_sweeper.py fails when Hydra moves any of them (test_hydra_private_internals_are_where_qpp_looks).
 """
@@ -45,3 +49,24 @@ def config_loader(conf_dir: str) -> Any:
     if _ConfigLoaderImpl is None:  # pragma: no cover
         raise ImportError("hydra._internal.config_loader_impl.ConfigLoaderImpl: moved in this Hydra version")
     return _ConfigLoaderImpl(config_search_path=create_config_search_path(conf_dir))
+
+
+def save_config(cfg: Any, filename: str, output_dir: Any) -> None:
+    """Hydra's ``_save_config``: `cfg` as YAML in ``output_dir/filename`` (a job's ``.hydra/`` files)."""
+    from hydra.core.utils import _save_config
+
+    _save_config(cfg, filename, output_dir)
+
+
+def flush_loggers() -> None:
+    """Hydra's ``_flush_loggers``: every logging handler flushed (the end of a job)."""
+    from hydra.core.utils import _flush_loggers
+
+    _flush_loggers()
+
+
+def callbacks(config: Any) -> Any:
+    """Hydra's ``Callbacks`` of `config` (``hydra.callbacks``), as Hydra builds them for a job's ``HydraContext``."""
+    from hydra._internal.callbacks import Callbacks
+
+    return Callbacks(config)
