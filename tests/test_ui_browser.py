@@ -192,6 +192,7 @@ def test_a_runs_pictures_show_on_its_artifacts_page(ui_server, browser, tmp_path
     _wait_text(browser, "q-env1-s0")
     for name in ("path.png", "q_values.png"):
         eid = re.search(r"#/experiments/(\w+)/", urls["table1"]).group(1)
+        browser.get("about:blank")  # a whole page load: a URL that differs only after its # would not reload it
         browser.get(f"{base}/#/experiments/{eid}/runs/{ids['q-env1-s0']}/artifacts/{name}")
 
         def loaded(d):  # the UI shows the file it fetched as a blob: image, under the artifact's path
