@@ -45,15 +45,6 @@ ALLOWED = {
     ("qpp/mdp.py", "optimal_length"),
     ("pipelines/maps.py", "steps"),
     ("pipelines/maps.py", "optimal_length"),
-    # pending re-layout: modules being rewritten by another change, to use the schema's names afterwards
-    ("qpp/learn/loop.py", "steps"),
-    ("qpp/learn/loop.py", "epsilon"),
-    ("qpp/learn/loop.py", "q_updates"),
-    ("qpp/learn/loop.py", "planning_updates"),
-    ("qpp/run/job.py", "episode"),
-    ("qpp/learn/pieces/share_set.py", "share_set_size"),
-    ("qpp/learn/pieces/share_set.py", "share_set_length"),
-    ("qpp/learn/pieces/subtargets.py", "subtargets"),
 }
 """(file, literal) pairs where the literal is not the schema's name but a word that happens to equal one."""
 

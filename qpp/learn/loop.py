@@ -32,6 +32,7 @@ from qpp.learn.pieces import potential_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
 from qpp.maps import Grid
 from qpp.planning import octile_scored, scored_plan
+from qpp.tracking import schema as S
 
 _TRAIN, _CONVERGENCE = TrainConfig(), ConvergenceConfig()
 """The schema's defaults: a run given no train or convergence config (or a key of them) takes these."""
@@ -159,7 +160,7 @@ def train(
                 rec[ep.R_GREEDY, n_done - 1] = convergence.judge(cv, Q, tables.next_state, tables.start, tables.goal,
                                                                  lim.max_steps, n_done)
             if progress is not None:
-                progress(n_done, {"steps": int(stats[ep.STEPS]), "epsilon": float(rec[ep.R_EPSILON, n_done - 1])})
+                progress(n_done, {S.STEPS: int(stats[ep.STEPS]), S.EPSILON: float(rec[ep.R_EPSILON, n_done - 1])})
             total_steps += int(stats[ep.STEPS])
             if lim.stop and convergence.stopped(cv.state) or 0 < lim.budget <= total_steps:
                 break
@@ -189,9 +190,9 @@ def result(grid: Grid, tables: EnvTables, Q: np.ndarray, lim: Limits, cv, run, n
         optimal_length=optimal,
         path_optimal=bool(ok) and abs(length - optimal) <= convergence.OPTIMAL_TOL,
         train_seconds=train_seconds,
-        env_steps=int(episodes["steps"].sum()),
-        q_updates=int(episodes["q_updates"].sum()),
-        planning_updates=int(episodes["planning_updates"].sum()),
+        env_steps=int(episodes[S.STEPS].sum()),
+        q_updates=int(episodes[S.Q_UPDATES].sum()),
+        planning_updates=int(episodes[S.PLANNING_UPDATES].sum()),
         n_episodes=n_done,
         episodes=episodes,
         q_table=Q,

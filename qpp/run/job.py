@@ -124,7 +124,7 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
     seed = int(cfg.seed)
     source = None
     if plan.source is not None:
-        # SPEC 6, Table 4: phase 1 trains on the source map until convergence, always under SPEC 2's stop rule
+        # docs/readings.md §6, Table 4: phase 1 trains on the source map until convergence, always under §2's stop rule
         # (length and identical both converged, whatever convergence.criterion heads), so the source Q table
         # handed to env2 is the same for every criterion; source/episodes_to_convergence is the configured one's
         conv = {"patience": int(cfg.convergence.patience), "stop": True,
@@ -146,9 +146,9 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
 
     all_series = cfg.tracking.get("series", "charted") == "all"
     metrics = dict(result.summary())
-    rows = tracking.series_rows(logged_series(result, all_series), result.episodes["episode"], prefix=S.TRAIN_PREFIX)
+    rows = tracking.series_rows(logged_series(result, all_series), result.episodes[S.EPISODE], prefix=S.TRAIN_PREFIX)
     if source is not None:
-        rows += tracking.series_rows(logged_series(source, all_series), source.episodes["episode"],
+        rows += tracking.series_rows(logged_series(source, all_series), source.episodes[S.EPISODE],
                                      prefix=S.SOURCE_PREFIX + S.TRAIN_PREFIX)
         metrics.update({f"{S.SOURCE_PREFIX}{k}": v for k, v in source.summary().items()})
     tracking.log_rows(client, run_id, rows + tracking.metric_rows(metrics))

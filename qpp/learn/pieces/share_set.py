@@ -23,6 +23,7 @@ from numba import njit
 
 from qpp.learn.chains.kernel import _grow, episode_chains
 from qpp.learn.core import q_update
+from qpp.tracking import schema as S
 
 
 @njit(cache=True)
@@ -215,8 +216,8 @@ class ShareSet:
             joining = self.store.n_joining
             self.store.add_flat(*self.chains)
             self.contributing += self.store.n_joining > joining
-        run.record("share_set_size", len(self.store))
-        run.record("share_set_length", self.store.total_length)
+        run.record(S.SHARE_SET_SIZE, len(self.store))
+        run.record(S.SHARE_SET_LENGTH, self.store.total_length)
         return 0
 
 

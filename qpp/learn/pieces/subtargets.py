@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from qpp.env import distances_by
+from qpp.tracking import schema as S
 
 
 def find_subtargets(cfg, holding: np.ndarray, n_chains: int, start: int, goal: int, free: np.ndarray) -> np.ndarray:
@@ -119,7 +120,7 @@ class Subtargets:
         set_bonus(run.pieces.subtargets, self.cfg, mask, t.dist_goal)
         run.new_subtargets = mask & ~run.subtargets
         run.subtargets |= mask
-        run.record("subtargets", np.count_nonzero(mask))
+        run.record(S.SUBTARGETS, np.count_nonzero(mask))
         return 0
 
 
