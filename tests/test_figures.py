@@ -79,3 +79,13 @@ def test_scaling_draws_censored_runs_hollow_at_their_cap_and_share_set_is_log():
     assert "1 censored" in ax.get_title()
     curves = {"ssq": {16: {"a": pd.Series([1.0, 10.0, 100.0])}}}
     assert figures.share_set(curves).axes[0].get_yscale() == "log"
+
+
+def test_tick_labels_break_before_a_labels_bracket_not_inside_a_preset_name():
+    """A variant label wraps before its ``[``; a preset name breaks at an underscore only when it is too long."""
+    from qpp.report.figures.paper import _wrapped
+
+    assert _wrapped("q_pathnum[alpha=0.25]") == "q_pathnum\n[alpha=0.25]"
+    assert _wrapped("dyna_sspfq_geo") == "dyna_sspfq_geo"  # 14 characters: fits
+    assert _wrapped("prioritized_sweeping") == "prioritized_\nsweeping"
+    assert _wrapped("q") == "q"

@@ -29,9 +29,13 @@ def _nudged(values: Sequence[float], span: float, gap: float = 0.045) -> list[fl
 
 
 def _wrapped(name: str, width: int = 14) -> str:
-    """A long preset or label on several lines, broken after an underscore or a space (tick labels side by side)."""
+    """A long preset or label on several lines (tick labels side by side): broken before a label's ``[`` and after
+    a space; a part still longer than `width` also after its underscores (``q_pathnum[alpha=0.25]`` becomes
+    ``q_pathnum`` over ``[alpha=0.25]``, not ``q_`` over ``pathnum[...``)."""
+    parts = [p for p in re.split(r"(?<= )|(?=\[)", name) if p]
+    pieces = [q for p in parts for q in (re.split(r"(?<=_)", p) if len(p) > width else [p])]
     lines, line = [], ""
-    for piece in re.split(r"(?<=[_ ])", name):
+    for piece in pieces:
         if line and len(line) + len(piece) > width:
             lines.append(line.rstrip())
             line = ""
