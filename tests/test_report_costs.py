@@ -25,9 +25,10 @@ def _points() -> pd.DataFrame:
                          "updates": [1e5, 1e3, 1e4, 4e5, 5e3], "train_seconds": [0.2, 0.1, 0.3, 0.5, 0.01]})
 
 
-def test_pareto_front_keeps_the_methods_no_other_beats_on_both_axes_and_never_a_control():
-    """c is beaten by b on both episodes and updates, g by a; the control m beats b but is not a method."""
-    assert pareto_front(_points()) == ["b", "a"]
+def test_pareto_front_keeps_the_methods_no_other_of_their_class_beats_and_never_a_control():
+    """c is beaten by b on both episodes and updates; g (oracle) is beaten by a (none) but fronts are per class;
+    the control m beats b but is not a method."""
+    assert pareto_front(_points()) == {"none": ["b", "a"], "oracle": ["g"]}
 
 
 def test_best_on_each_axis_is_named_within_each_information_class():
@@ -54,9 +55,9 @@ def test_cost_points_are_means_over_runs_with_episodes_over_converged_runs_only(
 
 def test_pareto_figure_draws_log_log_points_by_class_with_hollow_controls_and_the_front():
     """One scatter per (class, control) at (updates, episodes); log axes; the control's faces are empty; the
-    dashed front passes through b then a."""
+    dashed front of the class none passes through b then a (oracle's front of one point draws no line)."""
     points = _points()
-    fig = figures.pareto_figure(points, ["b", "a"], "t")
+    fig = figures.pareto_figure(points, {"none": ["b", "a"], "oracle": ["g"]}, "t")
     ax = fig.axes[0]
     assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
     by_label = {c.get_label(): c for c in ax.collections}
@@ -65,7 +66,8 @@ def test_pareto_figure_draws_log_log_points_by_class_with_hollow_controls_and_th
     assert by_label["none"].get_paths() != by_label["oracle"].get_paths()  # another marker per class
     assert len(by_label["oracle (control)"].get_facecolors()) == 0 or \
         by_label["oracle (control)"].get_facecolors()[0][3] == 0  # hollow
-    (front,) = [line for line in ax.lines if line.get_label().startswith("Pareto front")]
+    (front,) = [line for line in ax.lines if line.get_label().startswith("Pareto front")]  # one point: no line
+    assert front.get_label() == "Pareto front: none"
     assert list(front.get_xdata()) == [1e3, 1e5] and list(front.get_ydata()) == [100.0, 10.0]
     assert sorted(t.get_text() for t in ax.texts)[0] == "a (5/5)"
 

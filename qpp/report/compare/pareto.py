@@ -1,6 +1,6 @@
 """The cost axes of a comparison per map family: each variant's mean episodes to convergence beside its mean
 environment steps, all Q updates and train seconds (`cost_points`), the variants no other beats on both
-episodes and updates (`pareto_front`), and the sentence that names the best method on each axis within each
+episodes and updates within its information class (`pareto_front`), and the sentence that names the best method on each axis within each
 information class (`best_text`): the Pareto figure's data and its caption (docs/comparisons.md).
 """
 
@@ -49,15 +49,17 @@ def cost_points(runs: pd.DataFrame, information: Mapping[str, str],
                                        *[a for a, _ in AXES]])
 
 
-def pareto_front(points: pd.DataFrame) -> list[str]:
-    """The labels of the methods (controls left out) that no other method beats on both episodes and updates
-    (at most as many of each and fewer of one), by increasing updates."""
+def pareto_front(points: pd.DataFrame) -> dict[str, list[str]]:
+    """Per information class, the labels of its methods (controls left out) that no other method of the class
+    beats on both episodes and updates (at most as many of each and fewer of one), by increasing updates: fronts
+    within a class, never across."""
     methods = points[~points["control"].astype(bool)].dropna(subset=["episodes", "updates"])
-    e, u = methods["episodes"].to_numpy(float), methods["updates"].to_numpy(float)
-    keep = [i for i in range(len(methods))
-            if not np.any((e <= e[i]) & (u <= u[i]) & ((e < e[i]) | (u < u[i])))]
-    front = methods.iloc[keep].sort_values(["updates", "episodes", "label"])
-    return [str(x) for x in front["label"]]
+    out = {}
+    for cls, mine in methods.groupby(methods["information"].astype(str), sort=True):
+        e, u = mine["episodes"].to_numpy(float), mine["updates"].to_numpy(float)
+        keep = [i for i in range(len(mine)) if not np.any((e <= e[i]) & (u <= u[i]) & ((e < e[i]) | (u < u[i])))]
+        out[str(cls)] = [str(x) for x in mine.iloc[keep].sort_values(["updates", "episodes", "label"])["label"]]
+    return out
 
 
 def best_text(points: pd.DataFrame) -> str:

@@ -124,16 +124,18 @@ def _pareto(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], orde
         info = {str(label): information_of(p) for label, p in part.groupby("label")}
         info.update({name: information_of(c) for name, c in mine.items() if len(c)})
         points = cost_points(part, info, mine)
-        front = pareto_front(points)
+        fronts = pareto_front(points)
         name = f"{slug(cmp.key)}_pareto_{slug(str(problem))}.png"
-        figs[name] = figures.pareto_figure(points, front, f"{cmp.title}, {problem}: episodes against Q updates")
+        figs[name] = figures.pareto_figure(points, fronts, f"{cmp.title}, {problem}: episodes against Q updates")
         best = best_text(points)
         md += [f"![{esc(cmp.title)}, {esc(str(problem))}: episodes against Q updates](figures/{name})", "",
                f"**Cost axes, {esc(str(problem))}** (means per run; episodes over converged runs, the costs over "
                "every run; marker and colour: information class, hollow: controls): "
                + (f"{best}. " if best else "")
-               + ("Pareto front of the methods (no other needs both fewer episodes and fewer updates): "
-                  + ", ".join(esc(f) for f in front) + "." if front else "No method converged: no front."), ""]
+               + ("Pareto front within each class (no method of the class needs both fewer episodes and fewer "
+                  "updates): " + "; ".join(f"{esc(c) or '–'}: {', '.join(esc(f) for f in labels)}"
+                                           for c, labels in fronts.items()) + "."
+                  if fronts else "No method converged: no front."), ""]
     return figs, md
 
 

@@ -107,10 +107,11 @@ CLASS_MARKERS = {"none": "o", "geometry": "s", "oracle": "^"}
 """The marker of each information class in the Pareto figure (a class not listed: a diamond)."""
 
 
-def pareto_figure(points: pd.DataFrame, front: Sequence[str], title: str) -> Any:
+def pareto_figure(points: pd.DataFrame, fronts: Mapping[str, Sequence[str]], title: str) -> Any:
     """Mean episodes to convergence against mean Q updates (log-log), one point per variant (`points`: columns
     label, information, control, episodes, updates, converged, runs), marker and colour by information class,
-    controls hollow; the methods on the Pareto front (`front`, by increasing updates) joined by a dashed line."""
+    controls hollow; each class's Pareto front (`fronts`: class -> labels by increasing updates) joined by a dashed
+    line of its colour."""
     drawn = points.dropna(subset=["episodes", "updates"])
     drawn = drawn[(drawn["episodes"] > 0) & (drawn["updates"] > 0)]
     classes = sorted(set(drawn["information"].astype(str)))
@@ -128,10 +129,11 @@ def pareto_figure(points: pd.DataFrame, front: Sequence[str], title: str) -> Any
         for r in drawn.itertuples():
             ax.annotate(f"{r.label} ({r.converged}/{r.runs})", (r.updates, r.episodes), xytext=(5, 4),
                         textcoords="offset points", fontsize=7.5)
-        on_front = drawn.set_index("label").reindex([f for f in front if f in set(drawn["label"])])
-        if len(on_front) > 1:
-            ax.plot(on_front["updates"], on_front["episodes"], linestyle="--", color="0.35", linewidth=1,
-                    label="Pareto front (methods)", zorder=2)
+        for cls, front in fronts.items():
+            on_front = drawn.set_index("label").reindex([f for f in front if f in set(drawn["label"])])
+            if len(on_front) > 1:
+                ax.plot(on_front["updates"], on_front["episodes"], linestyle="--", linewidth=1,
+                        color=colours.get(cls, "0.35"), label=f"Pareto front: {cls or 'unknown'}", zorder=2)
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel("mean Q updates per run, real and planning (log)")
