@@ -137,5 +137,5 @@ def transplant_section(ctx: Context, cmp: Comparison) -> Section:
         md += [f"Improvements that save episodes for {esc(base)} on every map: {found}.", ""]
         headline.append(f"{esc(base)}: {found}")
     return Section(name, title, "\n".join(md), tables={name: pd.DataFrame(records)},
-                   headline=f"Transplant (improvements that save episodes on every map): " + "; ".join(headline) + "."
+                   headline="Transplant (improvements that save episodes on every map): " + "; ".join(headline) + "."
                    if headline else "")
