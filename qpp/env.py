@@ -106,6 +106,10 @@ def build_env(grid: Grid, algo) -> EnvTables:
     `distance_reward.form: shaping` replaces Eq. 9-10 by potential-based shaping of Eq. 11's rewards,
     r' = r + gamma Phi(s') - Phi(s), Phi = -k_phi d(s, goal), with the constant gamma: Phi(goal) = 0, so the
     optimal policy is that of the unshaped task (Ng, Harada and Russell 1999).
+
+    Switch R lives here rather than among the pieces of ``qpp.learn``: it changes no step of learning but the task
+    itself, the reward of every (s, a) and the discount of every state that every kernel (real steps, chains,
+    Dyna-2, the baselines' planning) and value iteration (``qpp.mdp``) read from these tables, built once per map.
     """
     next_state, collide = transition_tables(grid)
     dist_goal = distances_to(grid, grid.goal)
