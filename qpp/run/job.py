@@ -187,7 +187,9 @@ def warm_worker() -> None:
     the jobs that draw pictures import it."""
     import importlib
 
-    for name in ("pipelines.train", "qpp.sweep.task", "mlflow.tracking", "mlflow.store.tracking.sqlalchemy_store"):
+    from qpp.tracking import CLIENT_MODULES
+
+    for name in ("pipelines.train", "qpp.sweep.task", *CLIENT_MODULES):
         try:
             importlib.import_module(name)
         except ImportError:  # an installed qpp without pipelines, or an MLflow that moved: the job imports it

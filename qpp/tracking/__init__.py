@@ -36,7 +36,7 @@ module                 concern
 
 from __future__ import annotations
 
-from qpp.tracking._mlflow import read_artifact_uris, read_histories, read_runs, run_status
+from qpp.tracking._mlflow import CLIENT_MODULES, read_artifact_uris, read_histories, read_runs, run_status
 from qpp.tracking.environment import configure_environment
 from qpp.tracking.experiments import (CHECKED_TAG, Target, artifact_location_for, ensure_experiment,
                                       experiment_artifact_location, experiment_name, foreign_artifacts, forget,
@@ -50,6 +50,7 @@ from qpp.tracking.uri import (DEFAULT_STORE_VAR, TrackingError, check_server, de
 
 __all__ = [
     "CHECKED_TAG",
+    "CLIENT_MODULES",
     "DEFAULT_STORE_VAR",
     "PARAM_MAX_CHARS",
     "RUN_KEY_EXCLUDED",

@@ -253,3 +253,9 @@ def read_artifact_uris(client: Any) -> dict[str, str] | None:
     except SQLAlchemyError:
         return None
     return {str(r[0]): r[1] for r in rows}
+
+
+CLIENT_MODULES = ("mlflow.tracking", "mlflow.store.tracking.sqlalchemy_store")
+"""MLflow's modules a run's first client call imports (its client and its SQL store): a pool's worker imports them
+as it starts (`qpp.run.warm_worker`), so its first job does not."""
+
