@@ -125,12 +125,6 @@ class Switch:
         """The gate's dotted key (``algorithm.learning_rate.schedule``)."""
         return f"algorithm.{self.node}.{self.gate}"
 
-    @property
-    def meaning(self) -> str:
-        """What "on" means, in one line (``algorithm.chains.share=true, with C``)."""
-        text = f"{self.gate_key}={_text(self.on)}"
-        return text + (f", with {', '.join(self.requires)}" if self.requires else "")
-
 
 SWITCHES: tuple[Switch, ...] = (
     Switch("L", "learning_rate", "schedule", "paper", "the learning rate lambda_a / episode^(1/5) in every update",

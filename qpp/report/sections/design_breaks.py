@@ -15,7 +15,6 @@ from qpp.report.runs import IDENTITY_PARAMS, OUTCOME_CONVERGED, map_params, unfl
 
 __all__ = ["CELLS", "NO_OPTIMUM", "REACHES", "TIE_MISS", "design_breaks_section", "eq910_optimum", "verdict_text"]
 
-BREAK_EXPERIMENTS = ("movingai", "scaling")
 BREAK_PRESET = "sspfq"
 
 

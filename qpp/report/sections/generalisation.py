@@ -27,7 +27,6 @@ from qpp.tracking import schema
 
 __all__ = ["generalisation_section"]
 
-GENERALISATION = "generalisation"
 TUNED_ON = "beyond"
 """The experiment of the maps the presets were chosen on (the packaged Moving AI maps), for the comparison."""
 

@@ -19,8 +19,6 @@ from qpp.tracking import schema
 
 __all__ = ["free_cells", "scaling_section"]
 
-SCALING = "scaling"
-
 QUANTITIES = (("episodes", "episodes to convergence"), (schema.ENV_STEPS, "environment steps"),
               (schema.Q_UPDATES, "Q updates"), (schema.TRAIN_SECONDS, "train seconds"))
 """The scaling study's quantities (columns of the points frame) and their labels."""

@@ -26,7 +26,6 @@ FLOOR_EPISODES = 25.0
 transferred Q table whose greedy path needs little or no change converges in a few episodes whatever the method,
 so a ratio of two such means says how close to the floor each lands, not which learns faster."""
 
-TABLE4_FAMILY = "table4_family"
 PERTURB_SEED = "map.perturb.seed"
 BLOCKS_ROUTE = ("map.perturb.blocks_route", "map.blocks_route")
 """Params that tell whether a perturbation blocks env1's optimal route (the first one present is used)."""
