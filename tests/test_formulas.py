@@ -301,44 +301,52 @@ def watkins_python(tables, seed: int, episodes: int, max_steps: int, alpha: floa
     return np.array(Q), steps_per_episode
 
 
+def episodes_python(tables, seed: int, episodes: int, max_steps: int, learn):
+    """The kernels' episode loop in plain Python: epsilon = 1 / episode, actions drawn as the kernels draw them
+    (`epsilon_greedy_python`), ``learn(Q, s, a, s2, r, eps, rand)`` after each real step (its own draws from the
+    same generator), an episode ending at the goal or after `max_steps`. Returns (Q, steps per episode)."""
+    rand = np.random.default_rng(seed).random
+    next_state, reward = tables.next_state.tolist(), tables.reward.tolist()
+    Q = [[0.0] * tables.n_actions for _ in range(tables.n_states)]
+    act = epsilon_greedy_python(Q, rand, tables.n_actions)
+    steps_per_episode = []
+    for e in range(1, episodes + 1):
+        eps = 1.0 / e
+        s, t = tables.start, 0
+        while t < max_steps:
+            a = act(s, eps)
+            s2, r = next_state[s][a], reward[s][a]
+            learn(Q, s, a, s2, r, eps, rand)
+            t += 1
+            s = s2
+            if s2 == tables.goal:
+                break
+        steps_per_episode.append(t)
+    return np.array(Q), steps_per_episode
+
+
 def dynaq_python(tables, seed: int, episodes: int, max_steps: int, alpha: float, n: int):
     """Tabular Dyna-Q, Sutton & Barto (2nd ed.) 8.2, in plain Python: after each real step's update the model
     records (s, a) -> (r, s'), then n updates on observed pairs drawn uniformly (one draw each). epsilon =
     1 / episode. Returns (Q, steps per episode)."""
-    rng = np.random.default_rng(seed)
-    rand = rng.random
-    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
-    goal = tables.goal
-    Q = [[0.0] * tables.n_actions for _ in range(tables.n_states)]
-    act = epsilon_greedy_python(Q, rand, tables.n_actions)
+    gamma, goal = tables.gamma.tolist(), tables.goal
+    model: dict[tuple[int, int], tuple[int, float]] = {}
+    observed: list[tuple[int, int]] = []  # in order of first observation
 
-    def update(s, a, s2, r):
+    def update(Q, s, a, s2, r):
         target = r if s2 == goal else r + gamma[s2] * max(Q[s2])
         Q[s][a] += alpha * (target - Q[s][a])
 
-    model: dict[tuple[int, int], tuple[int, float]] = {}
-    observed: list[tuple[int, int]] = []  # in order of first observation
-    steps_per_episode = []
-    for e in range(1, episodes + 1):
-        eps = 1.0 / e
-        s = tables.start
-        t = 0
-        while t < max_steps:
-            a = act(s, eps)
-            s2, r = next_state[s][a], reward[s][a]
-            update(s, a, s2, r)
-            if (s, a) not in model:
-                observed.append((s, a))
-            model[(s, a)] = (s2, r)
-            for _ in range(n):
-                ps, pa = observed[min(int(rand() * len(observed)), len(observed) - 1)]
-                update(ps, pa, *model[(ps, pa)])
-            t += 1
-            s = s2
-            if s2 == goal:
-                break
-        steps_per_episode.append(t)
-    return np.array(Q), steps_per_episode
+    def learn(Q, s, a, s2, r, eps, rand):
+        update(Q, s, a, s2, r)
+        if (s, a) not in model:
+            observed.append((s, a))
+        model[(s, a)] = (s2, r)
+        for _ in range(n):
+            ps, pa = observed[min(int(rand() * len(observed)), len(observed) - 1)]
+            update(Q, ps, pa, *model[(ps, pa)])
+
+    return episodes_python(tables, seed, episodes, max_steps, learn)
 
 
 def test_dynaq_kernel_equals_plain_python_dyna_q():

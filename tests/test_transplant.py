@@ -67,20 +67,17 @@ def test_the_experiment_declares_every_composable_member_on_three_maps_and_50_se
 
 def ps_with_backtracking_python(tables, seed: int, episodes: int, max_steps: int, alpha: float) -> np.ndarray:
     """Prioritized sweeping with n = 0 (its queue never updates Q) and B after every step, in plain Python: the
-    kernels' random draws (``qpp.learn.reference``), then after real step t the sweep k = t-1, ..., 0 over the
+    kernels' random draws (`epsilon_greedy_python`), then after real step t the sweep k = t-1, ..., 0 over the
     episode's memory, Q(s_k, a_k) += alpha (r_k + gamma max Q(s_k+1) - Q(s_k, a_k)), no bootstrap past the goal."""
-    rand = np.random.default_rng(seed).random
-    A, goal = tables.n_actions, tables.goal
-    Q = np.zeros((tables.n_states, A))
+    from test_formulas import epsilon_greedy_python
+
+    goal = tables.goal
+    Q = np.zeros((tables.n_states, tables.n_actions))
+    act = epsilon_greedy_python(Q, np.random.default_rng(seed).random, tables.n_actions)
     for e in range(1, episodes + 1):
         eps, s, memory = 1.0 / e, tables.start, []
         for _ in range(max_steps):
-            u = rand()
-            if u < eps:
-                a = min(int(u / eps * A), A - 1)
-            else:
-                ties = [i for i in range(A) if Q[s, i] == Q[s].max()]
-                a = ties[0] if len(ties) == 1 else ties[min(int(rand() * len(ties)), len(ties) - 1)]
+            a = act(s, eps)
             s2, r = int(tables.next_state[s, a]), float(tables.reward[s, a])
             for k in range(len(memory) - 1, -1, -1):
                 sk, ak, rk = memory[k]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
-from test_formulas import epsilon_greedy_python
+from test_formulas import episodes_python
 
 from qpp.config import algorithm_config
 from qpp.env import build_env
@@ -61,29 +61,17 @@ def expected_sarsa_python(tables, seed: int, episodes: int, max_steps: int, alph
     """Expected SARSA, Sutton & Barto (2nd ed.) 6.6, in plain Python: the target is r + gamma sum_a pi(a|s')
     Q(s', a), pi the epsilon-greedy policy the agent acts by (epsilon = 1 / episode; r alone into the goal), and
     actions are drawn as the kernels draw them (`epsilon_greedy_python`). Returns (Q, steps per episode)."""
-    next_state, reward, gamma = tables.next_state.tolist(), tables.reward.tolist(), tables.gamma.tolist()
-    n_actions, goal = tables.n_actions, tables.goal
-    Q = [[0.0] * n_actions for _ in range(tables.n_states)]
-    act = epsilon_greedy_python(Q, np.random.default_rng(seed).random, n_actions)
-    steps_per_episode = []
-    for e in range(1, episodes + 1):
-        eps = 1.0 / e
-        s, t = tables.start, 0
-        while t < max_steps:
-            a = act(s, eps)
-            s2, r = next_state[s][a], reward[s][a]
-            if s2 == goal:
-                target = r
-            else:
-                q2 = Q[s2]
-                target = r + gamma[s2] * (eps * sum(q2) / n_actions + (1.0 - eps) * max(q2))
-            Q[s][a] += alpha * (target - Q[s][a])
-            t += 1
-            s = s2
-            if s2 == goal:
-                break
-        steps_per_episode.append(t)
-    return np.array(Q), steps_per_episode
+    gamma, goal, n_actions = tables.gamma.tolist(), tables.goal, tables.n_actions
+
+    def learn(Q, s, a, s2, r, eps, rand):
+        if s2 == goal:
+            target = r
+        else:
+            q2 = Q[s2]
+            target = r + gamma[s2] * (eps * sum(q2) / n_actions + (1.0 - eps) * max(q2))
+        Q[s][a] += alpha * (target - Q[s][a])
+
+    return episodes_python(tables, seed, episodes, max_steps, learn)
 
 
 def test_the_kernel_equals_a_plain_python_expected_sarsa():
