@@ -135,25 +135,26 @@ def roll_back(db: Path) -> None:
         con.close()
 
 
-def mark(path: Path) -> None:
-    """Write `MARKER_TABLE` into the new database file `path` (qpp's creation has begun)."""
+def _write(path: Path, *statements: tuple[str, tuple]) -> None:
+    """Run `statements` ((sql, parameters) each) on the SQLite file `path` in one transaction."""
     con = sqlite3.connect(str(path))
     try:
-        con.execute(f"CREATE TABLE {MARKER_TABLE} (pid INTEGER)")
-        con.execute(f"INSERT INTO {MARKER_TABLE} VALUES (?)", (os.getpid(),))
+        for sql, parameters in statements:
+            con.execute(sql, parameters)
         con.commit()
     finally:
         con.close()
+
+
+def mark(path: Path) -> None:
+    """Write `MARKER_TABLE` into the new database file `path` (qpp's creation has begun)."""
+    _write(path, (f"CREATE TABLE {MARKER_TABLE} (pid INTEGER)", ()),
+           (f"INSERT INTO {MARKER_TABLE} VALUES (?)", (os.getpid(),)))
 
 
 def unmark(path: Path) -> None:
     """Drop `MARKER_TABLE` from `path` (qpp's creation is complete)."""
-    con = sqlite3.connect(str(path))
-    try:
-        con.execute(f"DROP TABLE {MARKER_TABLE}")
-        con.commit()
-    finally:
-        con.close()
+    _write(path, (f"DROP TABLE {MARKER_TABLE}", ()))
 
 
 def checked_experiment(db: Path, name: str, tag: str, value: str) -> tuple[str, str] | None:
