@@ -21,10 +21,10 @@ install: $(VENV)/.installed
 reproduce: install  ## Tables 1-4 (50 seeds each, parallel workers) into the embedded store, then the report
 	$(BIN)/python -m pipelines.reproduce
 
-study: install  ## every experiment of the committed report (resumable: finished runs are skipped), then the report
+study: install  ## the committed report's experiments but those of study-full (resumable: finished runs are skipped), then the report
 	$(BIN)/python -m pipelines.reproduce --all
 
-study-full: install  ## make study, then the tuning (conf/algorithm/tuned_*.yaml) and experiments transplant and tuned, then the report
+study-full: install  ## make study, then the tuning (conf/algorithm/tuned_*.yaml), experiments scaling and scaling_kinds (maps up to 256 x 256), transplant and tuned, then the report
 	$(BIN)/python -m pipelines.reproduce --full
 
 report: install  ## regenerate reports/ from the runs in the store (refuses to lose sections: FORCE=1 replaces anyway)

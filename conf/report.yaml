@@ -8,7 +8,7 @@ defaults:
   - report_schema       # the typed schema (qpp/config/report.py)
   - tracking: sqlite    # where the runs are: the embedded SQLite store (default), or server
   - report/comparisons: [maps, table1, table2, table3, table4, criteria, table4_family, readings, ablation,
-                         baselines, movingai, scaling, design_breaks, beyond, generalisation, transplant,
+                         baselines, movingai, scaling, scaling_kinds, design_breaks, beyond, generalisation, transplant,
                          tuned]
   - _self_
 

@@ -2,8 +2,8 @@
 
     python -m pipelines.reproduce [--experiments table1 table2 table3 table4] [--jobs N] [--serial]
                                   [-- extra Hydra overrides for every sweep]
-    python -m pipelines.reproduce --all      # the whole study of the committed report (make study)
-    python -m pipelines.reproduce --full     # --all, then the tuning and the experiments on it (make study-full)
+    python -m pipelines.reproduce --all      # the committed report's experiments but the longest ones (make study)
+    python -m pipelines.reproduce --full     # --all, then the tuning, the scaling studies, transplant and tuned (make study-full)
 
 Each table is one Hydra multirun (``python -m pipelines.train -m experiment=tableN``) on the joblib
 launcher with N workers (default: the machine's cores); jobs already FINISHED in the store are skipped,
@@ -11,8 +11,9 @@ so an interrupted reproduction resumes where it stopped. The sweeps run one afte
 that one pool of workers serves them all (`qpp.sweep.pool`: each worker imports MLflow and loads the kernels once,
 not once a sweep); ``--process-per-sweep`` runs each in a process of its own instead. A sweep stopped by a
 signal (exit 129, 130, 143) stops the study there. ``--full`` runs the tuning (``python -m pipelines.tune``: it
-resumes too, and writes conf/algorithm/tuned_*.yaml) after the study's experiments, then `FULL`'s experiments,
-which would take ``make study`` past ~30 minutes on 2 cores. The report stage then rewrites ``reports/``
+resumes too, and writes conf/algorithm/tuned_*.yaml) after the study's experiments, then `FULL`'s experiments
+(the scaling studies up to 256 x 256, transplant and tuned), which would take ``make study`` far past 30 minutes
+on 2 cores. The report stage then rewrites ``reports/``
 (``report.out=reports``; it refuses to replace a committed report with one that would lose sections, e.g.
 after ``--experiments table1``: ``--force`` replaces it anyway, ``--report-out DIR`` writes elsewhere).
 Prints the wall time of every stage and where the report is.
@@ -32,12 +33,14 @@ from pipelines import cli as shell
 ROOT = shell.checkout_root()
 """The checkout the sweeps run in (its outputs/ and reports/); None for an installed qpp: the current folder."""
 TABLES = ["table1", "table2", "table3", "table4"]
-STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai", "scaling",
+STUDY = [*TABLES, "readings", "table4_family", "ablation_ladder", "ablation_loo", "baselines", "movingai",
          "beyond", "beyond_env1", "beyond_random", "generalisation"]
-"""Every experiment of the committed report, in the order `--all` runs them (those without a config are skipped)."""
-FULL = ["transplant", "tuned"]
-"""What `--full` (make study-full) runs after `STUDY` and the tuning (docs/fair-comparisons.md); tuned evaluates the
-tuning's presets."""
+"""The committed report's experiments that `--all` (make study) runs, in this order (those without a config are
+skipped); `FULL` holds the rest."""
+FULL = ["scaling", "scaling_kinds", "transplant", "tuned"]
+"""What `--full` (make study-full) runs after `STUDY` and the tuning: the scaling studies at benchmark size
+(docs/benchmarks.md) and the fair-comparison experiments (docs/fair-comparisons.md; tuned evaluates the tuning's
+presets)."""
 
 
 TUNE = "tune"

@@ -127,6 +127,55 @@ def test_step_budget_stops_a_run_censored(overrides):
     assert not res.converged and res.episodes_to_convergence is None
 
 
+@pytest.mark.parametrize("preset", ["q", "sspfq", "dynaq_classic"])
+def test_update_budget_stops_a_run_after_the_episode_that_crosses_it(preset):
+    """train.max_total_updates counts real, planning and chain (SQ) updates together: the run ends after the
+    episode whose updates reach it, censored (q: one kernel call otherwise, here episode by episode)."""
+    from conftest import compose_config
+
+    algo = compose_config([f"algorithm={preset}"]).algorithm
+    grid = load_map(ENV1)
+    res = train(algo, grid, seed=0, train_cfg={"max_total_updates": 20_000})
+    spent = np.cumsum(res.episodes["q_updates"] + res.episodes["planning_updates"])
+    assert spent[-1] >= 20_000 and (len(spent) == 1 or spent[-2] < 20_000)
+    assert not res.converged and res.q_updates + res.planning_updates == spent[-1]
+    free = train(algo, grid, seed=0, train_cfg={"max_episodes": res.n_episodes})
+    assert np.array_equal(free.q_table, res.q_table)  # the budget only stops the run: the same episodes
+
+
+def test_limits_scaled_with_the_map_by_hand():
+    """train.episodes_per_cell and train.steps_per_cell_length replace the cap and the budget by ceil(k x free
+    cells) and ceil(k x free cells x optimal moves), worked by hand on a 3 x 3 map with one wall: 8 free cells,
+    an optimal path of 4 moves."""
+    from qpp.learn.loop import limits
+    from qpp.tracking import schema as S
+
+    grid = parse_layout("S..\n.#.\n..G", name="ring")
+    lim = limits(grid, {"max_episodes": 7, "max_total_steps": 99, "episodes_per_cell": 2.5,
+                        "steps_per_cell_length": 0.3})
+    assert (lim.max_episodes, lim.budget) == (20, 10)  # ceil(2.5 x 8) = 20, ceil(0.3 x 8 x 4) = ceil(9.6) = 10
+    assert lim.scaled == {S.EPISODE_CAP: 20, S.STEP_BUDGET: 10}
+    plain_lim = limits(grid, {"max_episodes": 7, "max_total_steps": 99})
+    assert (plain_lim.max_episodes, plain_lim.budget, plain_lim.scaled) == (7, 99, {})
+    assert limits(grid, {"episodes_per_cell": 1e-9}).max_episodes == 1  # never below one episode
+
+
+def test_scaled_limits_stop_the_run_and_are_logged_in_its_summary():
+    """A run under a map-scaled budget stops after the episode that crosses it, and its summary carries the
+    cap and budget it was given (metrics episode_cap and step_budget); a run without them logs neither."""
+    from qpp.tracking import schema as S
+
+    grid = load_map(ENV1)
+    n_free, moves = grid.n_free, 38  # env1: 314 free cells, a BFS optimum of 38 moves
+    res = train(algorithm_config(), grid, seed=0, train_cfg={"steps_per_cell_length": 0.1, "episodes_per_cell": 2})
+    budget = math.ceil(0.1 * n_free * moves)
+    steps = res.episodes["steps"]
+    assert steps.sum() >= budget and steps[:-1].sum() < budget and not res.converged
+    assert res.summary()[S.STEP_BUDGET] == budget and res.summary()[S.EPISODE_CAP] == 2 * n_free
+    assert not set(S.SCALED_LIMITS) & set(train(algorithm_config(), grid, seed=0,
+                                                train_cfg={"max_episodes": 3}).summary())
+
+
 def test_kernel_cache_is_marked_warm_only_for_these_sources(tmp_path, monkeypatch):
     """warmup marks the cache warm for these sources; an edit of any source, one in a subfolder too, unmarks
     it, and refreshing for the new sources drops the compiled kernels of every folder and the mark."""

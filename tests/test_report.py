@@ -523,6 +523,47 @@ def test_scaling_slopes_are_loglog_least_squares_fits(tmp_path):
     assert (report.out / "figures" / "scaling.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_scaling_says_what_stopped_each_run_and_counts_every_update(tmp_path):
+    """Each censored scaling run is put down to the limit it reached: its logged episode cap (train.episodes_per_cell),
+    its step budget (metric step_budget) or train.max_total_updates (real + planning + chain updates); the updates
+    column adds planning updates (prioritized sweeping has no real ones) and updates / s is their sum over the
+    seconds; the limits are stated from the params."""
+    runs = synthetic("scaling", {"prioritized_sweeping": [10, None, None, None]}, cap=2000)
+    runs["params.map.random.size"] = "16"
+    runs["metrics.free_cells"] = 205.0
+    runs["params.train.episodes_per_cell"] = "20"
+    runs["params.train.steps_per_cell_length"] = "30"
+    runs["params.train.max_total_updates"] = "1000"
+    runs["metrics.episode_cap"] = 4100.0
+    runs["metrics.step_budget"] = 5000.0
+    runs["metrics.q_updates"] = 0.0
+    runs["metrics.planning_updates"] = [400.0, 400.0, 1000.0, 400.0]  # run 2 reaches the update budget
+    runs["metrics.env_steps"] = [100.0, 5000.0, 200.0, 300.0]  # run 1 reaches the step budget
+    runs["metrics.n_episodes"] = [20.0, 50.0, 60.0, 4100.0]  # run 3 reaches the episode cap
+    runs["metrics.train_seconds"] = 0.5
+    text = section(build_report(runs, tmp_path / "r", bootstrap=50).path.read_text(), "## Scaling")
+    costs = md_tables(text)[1]
+    row = row_of(costs, "preset", "prioritized_sweeping")
+    assert row["stopped by"] == "converged 1, episode cap 1, step budget 1, update budget 1"
+    assert row["mean Q updates (all)"] == "550" and row["updates / s"] == "1100"  # 2200 updates / 2 s
+    assert "an episode cap of ceil(20 x free cells)" in text and "at most 1000 Q updates" in text
+    assert "ceil(30 x free cells x the optimal path's moves)" in text
+
+
+def test_scaling_kinds_are_told_apart_and_sized_by_map_size(tmp_path):
+    """Generated maps (param map.size, map.kind) are sized by map.size and each preset gets one row a kind."""
+    runs = synthetic("scaling_kinds", {"q": [10, 20, 30, 40]})
+    runs["params.map.size"] = ["16", "32", "16", "32"]
+    runs["params.map.kind"] = ["maze", "maze", "rooms", "rooms"]
+    runs["metrics.free_cells"] = [100.0, 400.0, 90.0, 500.0]
+    report = build_report(runs, tmp_path / "r", bootstrap=50, experiments=["scaling_kinds"])
+    text = section(report.path.read_text(), "## Scaling with map size: generated mazes and rooms")
+    slopes = md_tables(text)[0]
+    assert {r["preset"] for r in slopes} == {"q · maze", "q · rooms"}
+    assert row_of(slopes, "preset", "q · maze")["sizes"] == "16, 32"
+    assert (report.out / "figures" / "scaling_kinds.png").read_bytes()[:4] == b"\x89PNG"
+
+
 # --------------------------------------------------------------------------------------------------
 # the extra studies from real runs
 

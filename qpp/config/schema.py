@@ -85,6 +85,17 @@ class TrainConfig:
     max_total_steps: Optional[int] = None
     """Budget of environment steps for the whole run (the episode that crosses it is the last); null: none.
     A run stopped by the budget before converging is censored, like one that reaches max_episodes; in [1, 2**62]."""
+    max_total_updates: Optional[int] = None
+    """Budget of Q updates for the whole run: real, planning and chain (SQ) updates together (the episode that
+    crosses it is the last); it bounds what a run spends where steps do not (the chain presets' SQ sweeps). A run
+    stopped by it before converging is censored; null: none; in [1, 2**62]."""
+    episodes_per_cell: Optional[float] = None
+    """An episode cap that grows with the map: when set, it replaces max_episodes by ceil(episodes_per_cell x the
+    map's free cells), at most 1_000_000 (the scaling experiments); null: max_episodes; in (0, 1000]."""
+    steps_per_cell_length: Optional[float] = None
+    """A step budget that grows with the map: when set, it replaces max_total_steps by ceil(steps_per_cell_length x
+    free cells x the optimal path's moves) environment steps (the scaling experiments); null: max_total_steps;
+    in (0, 1e6]."""
 
 
 @dataclass

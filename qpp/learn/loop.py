@@ -30,6 +30,7 @@ from qpp.learn import between, cache, convergence, episode as ep
 from qpp.learn.core import alloc_update, greedy_path
 from qpp.learn.pieces import potential_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
+from qpp.limits import MAX_EPISODES, MAX_TOTAL_STEPS
 from qpp.maps import Grid
 from qpp.planning import octile_scored, scored_plan
 from qpp.tracking import schema as S
@@ -93,19 +94,42 @@ def scoring(grid: Grid) -> tuple[int, float]:
     return convergence.METRIC_STEPS, float(plan.steps)
 
 
-Limits = namedtuple("Limits", "max_episodes max_steps budget patience stop criterion")
-"""A run's limits and stop rule (``train`` and ``convergence`` configs, or the schema's defaults)."""
+Limits = namedtuple("Limits", "max_episodes max_steps budget updates patience stop criterion scaled")
+"""A run's limits and stop rule (``train`` and ``convergence`` configs, or the schema's defaults); `scaled` maps
+`S.EPISODE_CAP` / `S.STEP_BUDGET` to the limits the map scaled (empty when none)."""
 
 
 def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
-    """The run's `Limits` on `grid` (``train.max_steps`` null: 10 x its free cells)."""
+    """The run's `Limits` on `grid` (``train.max_steps`` null: 10 x its free cells; ``train.episodes_per_cell`` and
+    ``train.steps_per_cell_length``, when set, scale the episode cap and the step budget with the map)."""
     criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
     if criterion not in convergence.CRITERIA:
         raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
-    return Limits(int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes)),
-                  int(_get(train_cfg, "max_steps", 10 * grid.n_free)), int(_get(train_cfg, "max_total_steps", 0)),
-                  int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
-                  bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop)), criterion)
+    max_episodes = int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes))
+    budget = int(_get(train_cfg, "max_total_steps", 0))
+    scaled = {}
+    per_cell = _get(train_cfg, "episodes_per_cell")
+    if per_cell is not None:
+        max_episodes = scaled[S.EPISODE_CAP] = scaled_episodes(float(per_cell), grid)
+    per_cell_length = _get(train_cfg, "steps_per_cell_length")
+    if per_cell_length is not None:
+        budget = scaled[S.STEP_BUDGET] = scaled_budget(float(per_cell_length), grid)
+    return Limits(max_episodes, int(_get(train_cfg, "max_steps", 10 * grid.n_free)), budget,
+                  int(_get(train_cfg, "max_total_updates", 0)), int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
+                  bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop)), criterion, scaled)
+
+
+def scaled_episodes(per_cell: float, grid: Grid) -> int:
+    """``train.episodes_per_cell``'s episode cap on `grid`: ceil(per_cell x free cells), within [1, MAX_EPISODES]."""
+    return max(1, min(MAX_EPISODES, math.ceil(per_cell * grid.n_free)))
+
+
+def scaled_budget(per_cell_length: float, grid: Grid) -> int:
+    """``train.steps_per_cell_length``'s step budget on `grid`: ceil(k x free cells x the optimal path's moves)
+    (the scored plan's moves; 1 when the goal is unreachable), within [1, MAX_TOTAL_STEPS]."""
+    plan = scored_plan(grid)
+    moves = max(1, int(plan.steps)) if plan is not None else 1
+    return max(1, min(MAX_TOTAL_STEPS, math.ceil(per_cell_length * grid.n_free * moves)))
 
 
 def initial_q(algo, tables: EnvTables, init_q: np.ndarray | None) -> np.ndarray:
@@ -149,10 +173,10 @@ def train(
     rec, stats = mem.rec, mem.stats
 
     t0 = time.perf_counter()
-    if not hooks and progress is None:  # nothing happens between episodes in Python: the run is one kernel call
+    if not hooks and progress is None and not lim.updates:  # nothing between episodes in Python: one kernel call
         n_done = ep.run_block(1, lim.max_episodes, True, 0, Q, rng, env, update, pieces, mem, cv)
     else:
-        n_done = total_steps = 0
+        n_done = total_steps = total_updates = 0
         for n_done in range(1, lim.max_episodes + 1):
             ep.run_block(n_done, n_done, not hooks, total_steps, Q, rng, env, update, pieces, mem, cv)
             if hooks:
@@ -162,7 +186,9 @@ def train(
             if progress is not None:
                 progress(n_done, {S.STEPS: int(stats[ep.STEPS]), S.EPSILON: float(rec[ep.R_EPSILON, n_done - 1])})
             total_steps += int(stats[ep.STEPS])
-            if lim.stop and convergence.stopped(cv.state) or 0 < lim.budget <= total_steps:
+            total_updates += int(rec[ep.R_Q_UPDATES, n_done - 1] + rec[ep.R_PLANNING, n_done - 1])
+            if (lim.stop and convergence.stopped(cv.state) or 0 < lim.budget <= total_steps
+                    or 0 < lim.updates <= total_updates):
                 break
     return result(grid, tables, Q, lim, cv, run, n_done, time.perf_counter() - t0)
 
@@ -200,4 +226,5 @@ def result(grid: Grid, tables: EnvTables, Q: np.ndarray, lim: Limits, cv, run, n
         share_set_length=store.total_length if store is not None else 0,
         subtargets=[grid.cell(int(s)) for s in np.flatnonzero(run.subtargets)],
         free_cells=grid.n_free,
+        scaled_limits=dict(lim.scaled),
     )

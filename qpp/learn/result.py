@@ -47,6 +47,9 @@ class RunResult:
     """The configured convergence criterion (``convergence.criterion``)."""
     e_star: dict[str, int | None] = field(default_factory=dict)
     """e* of every criterion of ``qpp.learn.convergence.CRITERIA``; None when censored."""
+    scaled_limits: dict[str, int] = field(default_factory=dict)
+    """The episode cap and step budget (`S.SCALED_LIMITS`) that the map scaled (``train.episodes_per_cell``,
+    ``train.steps_per_cell_length``); empty when neither is set."""
 
     def summary(self) -> dict[str, Any]:
         """The summary metrics, as plain numbers (an episodes_to_convergence* is None when censored)."""
@@ -73,4 +76,5 @@ class RunResult:
             S.SHARE_SET_LENGTH: self.share_set_length,
             S.N_SUBTARGETS: len(self.subtargets),
             S.FREE_CELLS: self.free_cells,
+            **self.scaled_limits,
         }

@@ -60,5 +60,6 @@ BASELINE_ORDER = ("q", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping", "w
 EXPERIMENT_COMMANDS = {
     "movingai": "python -m pipelines.train -m experiment=movingai",
     "scaling": "python -m pipelines.train -m experiment=scaling",
+    "scaling_kinds": "python -m pipelines.train -m experiment=scaling_kinds",
 }
 """Commands of the extra studies; every other experiment runs as ``python -m pipelines.train -m experiment=<name>``."""

@@ -40,7 +40,7 @@ IDENTITY_PARAMS = ("map.scen_index", "map.scen_sample", "map.moves", "map.random
                    "map.diagonal_cost")
 """Params that tell apart runs of one experiment, preset, map name and seed (besides those)."""
 
-_METRICS = frozenset(schema.SUMMARY_METRICS)
+_METRICS = frozenset((*schema.SUMMARY_METRICS, *schema.SCALED_LIMITS))
 
 
 def metric_column(name: str) -> str:

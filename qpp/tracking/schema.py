@@ -121,6 +121,10 @@ ENV_STEPS = "env_steps"
 N_EPISODES = "n_episodes"
 N_SUBTARGETS = "n_subtargets"
 FREE_CELLS = "free_cells"
+EPISODE_CAP = "episode_cap"
+"""The run's episode cap, logged when ``train.episodes_per_cell`` scales it with the map."""
+STEP_BUDGET = "step_budget"
+"""The run's step budget, logged when ``train.steps_per_cell_length`` scales it with the map."""
 
 CRITERIA = ("length", "identical", "optimal")
 """The convergence criteria whose e* every run logs (`qpp.learn.convergence.CRITERIA`, checked equal by a test)."""
@@ -142,7 +146,11 @@ SUMMARY_METRICS = (
     PATH_OVER_OPTIMAL, TRAIN_SECONDS, ENV_STEPS, Q_UPDATES, PLANNING_UPDATES, N_EPISODES,
     SHARE_SET_SIZE, SHARE_SET_LENGTH, N_SUBTARGETS, FREE_CELLS,
 )
-"""Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least)."""
+"""Per-run summary metrics, logged at step 0: every key of `qpp.learn.RunResult.summary` (these at least; also
+`SCALED_LIMITS` when the run's config scales them)."""
+
+SCALED_LIMITS = (EPISODE_CAP, STEP_BUDGET)
+"""The limits a run logs when ``train.episodes_per_cell`` / ``train.steps_per_cell_length`` set them from the map."""
 
 # tuning trials' own metrics (`qpp.tune.study`; beside CONVERGED, ENV_STEPS and TRAIN_SECONDS, means over seeds)
 TUNE_OBJECTIVE = "objective"
