@@ -130,7 +130,8 @@ def test_step_budget_stops_a_run_censored(overrides):
 @pytest.mark.parametrize("preset", ["q", "sspfq", "dynaq_classic"])
 def test_update_budget_stops_a_run_after_the_episode_that_crosses_it(preset):
     """train.max_total_updates counts real, planning and chain (SQ) updates together: the run ends after the
-    episode whose updates reach it, censored (q: one kernel call otherwise, here episode by episode)."""
+    episode whose updates reach it, censored (q and dynaq_classic: in the one kernel call; sspfq: episode by episode,
+    its chain updates counted)."""
     from conftest import compose_config
 
     algo = compose_config([f"algorithm={preset}"]).algorithm

@@ -32,9 +32,9 @@ PIECES = (learning_rate, pathnum, backtracking, dyna2, subtargets, count_bonus, 
 Pieces = namedtuple("Pieces", [piece.__name__.rsplit(".", 1)[-1] for piece in PIECES])
 """One group per piece of `PIECES` (``pieces.dyna2`` is ``dyna2.alloc``'s Dyna2)."""
 
-Env = namedtuple("Env", "next_state reward start goal max_steps budget")
+Env = namedtuple("Env", "next_state reward start goal max_steps budget update_budget")
 """The env tables (``qpp.env.EnvTables``; the discount is the update's) and the run's limits: steps an episode,
-environment steps a run (0: none)."""
+environment steps a run and the kernels' Q updates a run (0: none)."""
 
 Memory = namedtuple("Memory", "traj_s traj_a traj_r obs_reward stats rec")
 """The episode's trajectory (traj_s[T] = last state), the last reward seen for each (s, a), the episode's
@@ -53,9 +53,10 @@ def alloc_pieces(tables, algo, max_steps: int) -> Pieces:
     return Pieces(*(piece.alloc(tables, algo, max_steps) for piece in PIECES))
 
 
-def alloc_env(tables, max_steps: int, budget: int) -> Env:
+def alloc_env(tables, max_steps: int, budget: int, update_budget: int = 0) -> Env:
     """The kernels' view of `tables` with the run's limits."""
-    return Env(tables.next_state, tables.reward, int(tables.start), int(tables.goal), int(max_steps), int(budget))
+    return Env(tables.next_state, tables.reward, int(tables.start), int(tables.goal), int(max_steps), int(budget),
+               int(update_budget))
 
 
 def alloc_memory(tables, max_steps: int, max_episodes: int) -> Memory:
@@ -156,9 +157,12 @@ def run_block(e_first, e_last, judging, steps_before, Q, rng, env, update, p, me
     (variants without episode-level Python pieces run whole in one call, stopping when ``cv.stop`` and
     ``convergence.stopped``); without it the caller does its share-set work first and then calls
     ``convergence.judge`` itself. ``env.budget`` > 0 stops after the episode at which the run's environment
-    steps (`steps_before` of the episodes before e_first, plus these) reach it.
+    steps (`steps_before` of the episodes before e_first, plus these) reach it; ``env.update_budget`` > 0 after
+    the episode at which these episodes' Q updates (real and planning) reach it (the whole run in one call; a
+    caller running episodes one at a time counts the between-episode updates too and stops itself).
     """
     total = steps_before
+    updates = 0
     rec, stats = mem.rec, mem.stats
     for e in range(e_first, e_last + 1):
         lr = learning_rate.rate(p.learning_rate, e)
@@ -179,5 +183,8 @@ def run_block(e_first, e_last, judging, steps_before, Q, rng, env, update, p, me
                 return e
         total += stats[STEPS]
         if env.budget > 0 and total >= env.budget:
+            return e
+        updates += stats[Q_UPDATES] + stats[PLANNING_UPDATES]
+        if env.update_budget > 0 and updates >= env.update_budget:
             return e
     return e_last

@@ -164,7 +164,7 @@ def train(
     metric, optimal = scoring(grid)
     rng = np.random.default_rng(seed)
     Q = initial_q(algo, tables, init_q)
-    env, update = ep.alloc_env(tables, lim.max_steps, lim.budget), alloc_update(tables, algo)
+    env, update = ep.alloc_env(tables, lim.max_steps, lim.budget, lim.updates), alloc_update(tables, algo)
     pieces = ep.alloc_pieces(tables, algo, lim.max_steps)
     mem = ep.alloc_memory(tables, lim.max_steps, lim.max_episodes)
     cv = convergence.alloc(lim.patience, lim.stop, grid.W, metric, optimal, min(lim.max_steps, tables.n_states) + 2)
@@ -173,7 +173,7 @@ def train(
     rec, stats = mem.rec, mem.stats
 
     t0 = time.perf_counter()
-    if not hooks and progress is None and not lim.updates:  # nothing between episodes in Python: one kernel call
+    if not hooks and progress is None:  # nothing happens between episodes in Python: the run is one kernel call
         n_done = ep.run_block(1, lim.max_episodes, True, 0, Q, rng, env, update, pieces, mem, cv)
     else:
         n_done = total_steps = total_updates = 0
