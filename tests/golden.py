@@ -44,10 +44,20 @@ SWEEPS = {
 }
 IGNORED_PARAMS = ("qpp.version", "tracking.uri", "tracking.artifacts",  # where the store is, not what ran
                   "tracking.figures")  # which pictures a run draws, not what it computes
-ADDED_PARAMS = {key: param_value(default) for key, default in switches.added_params().items()}
-"""Config keys added since the record (the keys of the switches the record does not know, `qpp.switches`), with
-their default (the switch off): a run that has one at this value and is otherwise identical is the recorded run (at
-any other value, or missing, it is a difference)."""
+def _train_defaults() -> dict[str, Any]:
+    """{``train.<key>``: its schema default} of every key of `qpp.config.TrainConfig`."""
+    from dataclasses import fields
+
+    from qpp.config import TrainConfig
+
+    return {f"train.{f.name}": f.default for f in fields(TrainConfig)}
+
+
+ADDED_PARAMS = {key: param_value(default) for key, default in {**_train_defaults(), **switches.added_params()}.items()}
+"""Config keys that may have been added since the record, with their default: the keys of the switches the record
+does not know (`qpp.switches`, at the switch's off value) and every ``train`` key (at the schema's default, e.g. the
+limits that scale with the map, null). A run that has one the record lacks, at this value, and is otherwise
+identical is the recorded run (at any other value, or missing, it is a difference)."""
 
 
 def recorded_presets(expected: dict[str, Any]) -> list[str]:
