@@ -87,8 +87,9 @@ def row(preset: str, figures: dict | None, rss_gb: float, wall: float, error: st
     else:
         ended = "censored: episode cap"
     rate = figures["updates"] / figures["seconds"] / 1e6 if figures["seconds"] > 0 else float("nan")
-    return (f"{preset:22s} {ended:28s} {figures['episodes']:>9d} {figures['env_steps']:>13,d} {figures['updates']:>14,d} "
-            f"{figures['seconds']:>9.1f} {rate:>9.1f} {rss_gb:>8.2f}{' OVER' if rss_gb > LIMIT_GB else ''} {wall:>7.0f}")
+    over = " OVER" if rss_gb > LIMIT_GB else ""
+    return (f"{preset:22s} {ended:28s} {figures['episodes']:>9d} {figures['env_steps']:>13,d} "
+            f"{figures['updates']:>14,d} {figures['seconds']:>9.1f} {rate:>9.1f} {rss_gb:>8.2f}{over} {wall:>7.0f}")
 
 
 def main() -> int:

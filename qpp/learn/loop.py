@@ -115,7 +115,8 @@ def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
     if per_cell_length is not None:
         budget = scaled[S.STEP_BUDGET] = scaled_budget(float(per_cell_length), grid)
     return Limits(max_episodes, int(_get(train_cfg, "max_steps", 10 * grid.n_free)), budget,
-                  int(_get(train_cfg, "max_total_updates", 0)), int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
+                  int(_get(train_cfg, "max_total_updates", 0)),
+                  int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
                   bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop)), criterion, scaled)
 
 
