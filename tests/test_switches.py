@@ -38,6 +38,8 @@ PRESETS = {  # preset: (switches on, information class), from the presets' YAML 
     "watkins_q_lambda": (["traces"], "none"),
     "memoriser_geo": (["R"], "oracle"),
 }
+PRESETS.update({f"tuned_{base}": PRESETS[base] for base in  # the tuning's twins (pipelines.tune): the same switches
+                ("q", "q_pathnum", "sspfq", "dyna_sspfq", "dynaq_classic", "prioritized_sweeping")})
 
 
 def composed(*overrides: str):
@@ -145,11 +147,14 @@ def test_the_warmup_turns_every_switch_on_in_runs_the_checks_accept():
 
 
 def test_the_golden_test_knows_the_new_switches_keys_from_their_descriptors():
-    """tests/golden.py's ADDED_PARAMS is every key of the switches not in the record, at its default, as a param."""
+    """tests/golden.py's ADDED_PARAMS is every key of the switches not in the record and every train key, each at
+    its default, as a param."""
     added = {s.node for s in switches.SWITCHES if not s.recorded}
     assert added >= {"count_bonus", "expected_sarsa"}
     assert golden.ADDED_PARAMS == {k: v for k, v in flatten_params(composed()).items()
-                                   if k.startswith("algorithm.") and k.split(".")[1] in added}
+                                   if k.startswith("algorithm.") and k.split(".")[1] in added
+                                   or k.startswith("train.")}
+    assert golden.ADDED_PARAMS["train.steps_per_cell_length"] == "null"
 
 
 OWN_FILES = {  # a switch beyond the paper: the files that build it (config, descriptor, implementation, its call)

@@ -187,8 +187,8 @@ def test_a_tuned_preset_not_written_yet_is_one_line_naming_the_command_that_writ
 
 
 def test_study_full_runs_the_study_then_the_tuning_then_transplant_and_tuned(monkeypatch, capsys):
-    """reproduce --full: every experiment of --all, then pipelines.tune on the sweeps' store and workers, then
-    transplant and tuned; --all runs none of those three."""
+    """reproduce --full: every experiment of --all, then pipelines.tune on the sweeps' store and workers, then FULL
+    (the scaling studies, transplant and tuned); --all runs none of those."""
     from pipelines import reproduce
 
     calls: list[list[str]] = []
@@ -196,7 +196,8 @@ def test_study_full_runs_the_study_then_the_tuning_then_transplant_and_tuned(mon
     assert reproduce.main(["--full", "--no-report", "--jobs", "2", "tracking.uri=sqlite:////x/mlflow.db"]) == 0
     stages = [c[3].removeprefix("experiment=") if c[1] == "pipelines.train" else c[1] for c in calls]
     present = [e for e in reproduce.STUDY if (CONF_DIR / "experiment" / f"{e}.yaml").is_file()]
-    assert stages == [*present, "pipelines.tune", "transplant", "tuned"]
+    assert stages == [*present, "pipelines.tune", *reproduce.FULL]
+    assert reproduce.FULL[-2:] == ["transplant", "tuned"] and "scaling" in reproduce.FULL
     assert calls[len(present)] == ["-m", "pipelines.tune", "--jobs", "2", "--store", "sqlite:////x/mlflow.db"]
     calls.clear()
     assert reproduce.main(["--all", "--no-report"]) == 0
