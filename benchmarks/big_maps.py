@@ -18,7 +18,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -107,16 +106,15 @@ def main() -> int:
     print(f"{'preset':22s} {'ended':28s} {'episodes':>9s} {'env steps':>13s} {'Q updates (all)':>14s} "
           f"{'train s':>9s} {'M upd/s':>9s} {'peak GB':>8s} {'wall s':>7s}")
     pending, running, worst = list(presets), {}, 0.0
-    with tempfile.TemporaryDirectory():
-        while pending or running:
-            while pending and len(running) < max(1, args.jobs):
-                preset = pending.pop(0)
-                running[preset] = (start(preset, args), time.perf_counter())
-            preset = next(iter(running))
-            proc, t0 = running.pop(preset)
-            figures, rss_gb, error = finish(proc)
-            worst = max(worst, rss_gb)
-            print(row(preset, figures, rss_gb, time.perf_counter() - t0, error), flush=True)
+    while pending or running:
+        while pending and len(running) < max(1, args.jobs):
+            preset = pending.pop(0)
+            running[preset] = (start(preset, args), time.perf_counter())
+        preset = next(iter(running))
+        proc, t0 = running.pop(preset)
+        figures, rss_gb, error = finish(proc)
+        worst = max(worst, rss_gb)
+        print(row(preset, figures, rss_gb, time.perf_counter() - t0, error), flush=True)
     print(f"largest peak: {worst:.2f} GB ({'within' if worst <= LIMIT_GB else 'OVER'} the {LIMIT_GB:g} GB bound)")
     return 0 if worst <= LIMIT_GB else 1
 

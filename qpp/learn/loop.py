@@ -105,12 +105,9 @@ def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
     criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
     if criterion not in convergence.CRITERIA:
         raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
-    max_episodes = int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes))
+    max_episodes = episode_cap(grid, train_cfg)
     budget = int(_get(train_cfg, "max_total_steps", 0))
-    scaled = {}
-    per_cell = _get(train_cfg, "episodes_per_cell")
-    if per_cell is not None:
-        max_episodes = scaled[S.EPISODE_CAP] = scaled_episodes(float(per_cell), grid)
+    scaled = {S.EPISODE_CAP: max_episodes} if _get(train_cfg, "episodes_per_cell") is not None else {}
     per_cell_length = _get(train_cfg, "steps_per_cell_length")
     if per_cell_length is not None:
         budget = scaled[S.STEP_BUDGET] = scaled_budget(float(per_cell_length), grid)
@@ -120,9 +117,13 @@ def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
                   bool(_get(convergence_cfg, "stop", _CONVERGENCE.stop)), criterion, scaled)
 
 
-def scaled_episodes(per_cell: float, grid: Grid) -> int:
-    """``train.episodes_per_cell``'s episode cap on `grid`: ceil(per_cell x free cells), within [1, MAX_EPISODES]."""
-    return max(1, min(MAX_EPISODES, math.ceil(per_cell * grid.n_free)))
+def episode_cap(grid: Grid, train_cfg=None) -> int:
+    """The run's episode cap on `grid`: ``train.max_episodes``, or with ``train.episodes_per_cell`` set
+    ceil(episodes_per_cell x free cells), within [1, MAX_EPISODES]."""
+    per_cell = _get(train_cfg, "episodes_per_cell")
+    if per_cell is None:
+        return int(_get(train_cfg, "max_episodes", _TRAIN.max_episodes))
+    return max(1, min(MAX_EPISODES, math.ceil(float(per_cell) * grid.n_free)))
 
 
 def scaled_budget(per_cell_length: float, grid: Grid) -> int:

@@ -64,6 +64,13 @@ def metric(frame: pd.DataFrame, name: str) -> pd.Series:
     return pd.to_numeric(frame[col], errors="coerce").astype(float)
 
 
+
+def total_updates(frame: pd.DataFrame, prefix: str = "") -> pd.Series:
+    """All Q updates of each run: real, planning and chain (metrics q_updates + planning_updates, the latter 0 when
+    absent; NaN where q_updates is not logged); `prefix` as in `metric_column` (a transfer run's first phase)."""
+    return metric(frame, prefix + schema.Q_UPDATES) + metric(frame, prefix + schema.PLANNING_UPDATES).fillna(0.0)
+
+
 def param(frame: pd.DataFrame, name: str) -> pd.Series:
     """``params.<name>`` as strings (None where missing; ``null`` params read as None)."""
     col = f"params.{name}"

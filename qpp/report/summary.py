@@ -19,7 +19,7 @@ from qpp.report import stats
 from qpp.report.context import Context
 from qpp.report.md import esc, fmt, fmt_int, table
 from qpp.paper import TableSpec
-from qpp.report.runs import OUTCOME_CONVERGED, metric, metric_column, param
+from qpp.report.runs import OUTCOME_CONVERGED, metric, metric_column, param, total_updates
 from qpp.report.variants import differing_keys
 from qpp.tracking import schema
 
@@ -95,8 +95,7 @@ def variant_stats(ctx: Context, runs: pd.DataFrame, preset: str, label: str,
         train_seconds=_mean_known(metric(runs, prefix + schema.TRAIN_SECONDS)),
         env_steps=_mean_known(metric(runs, prefix + schema.ENV_STEPS)),
         planning_updates=_mean_known(metric(runs, prefix + schema.PLANNING_UPDATES)),
-        updates=_mean_known(metric(runs, prefix + schema.Q_UPDATES)
-                            + metric(runs, prefix + schema.PLANNING_UPDATES).fillna(0.0)),
+        updates=_mean_known(total_updates(runs, prefix)),
         missing=missing,
     )
 

@@ -112,7 +112,7 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
     import numpy as np
 
     from qpp.learn import train
-    from qpp.learn.loop import limits
+    from qpp.learn.loop import episode_cap
 
     client, run_id, out = run.client, run.run_id, run.out
     artifacts = local_folder(run.artifact_uri) or run.artifact_uri
@@ -131,13 +131,13 @@ def train_and_log(run: TrackedRun, cfg: DictConfig, plan: RunPlan, overrides: Se
         conv = {"patience": int(cfg.convergence.patience), "stop": True,
                 "criterion": str(cfg.convergence.criterion)}
         update, close = episode_bar(f"{plan.run_name} [source {plan.source.name}]",
-                                    limits(plan.source, cfg.train, conv).max_episodes, show, position)
+                                    episode_cap(plan.source, cfg.train), show, position)
         try:
             source = train(cfg.algorithm, plan.source, seed, cfg.train, conv, progress=update)
         finally:
             close()
         check_q_finite(source.q_table, "source phase")
-    update, close = episode_bar(plan.run_name, limits(plan.grid, cfg.train, cfg.convergence).max_episodes, show,
+    update, close = episode_bar(plan.run_name, episode_cap(plan.grid, cfg.train), show,
                                 position)  # the cap the map may scale (train.episodes_per_cell)
     try:
         result = train(cfg.algorithm, plan.grid, seed, cfg.train, cfg.convergence,

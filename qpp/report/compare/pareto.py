@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 
 from qpp.report.md import esc, fmt
-from qpp.report.runs import OUTCOME_CONVERGED, metric
+from qpp.report.runs import OUTCOME_CONVERGED, metric, total_updates
 from qpp.tracking import schema
 
 __all__ = ["AXES", "best_text", "cost_points", "pareto_front"]
@@ -42,8 +42,7 @@ def cost_points(runs: pd.DataFrame, information: Mapping[str, str],
         rows.append({"label": label, "information": information.get(label, ""), "control": control,
                      "runs": len(part), OUTCOME_CONVERGED: len(done), "episodes": _mean(done["episodes"]),
                      schema.ENV_STEPS: _mean(metric(part, schema.ENV_STEPS)),
-                     "updates": _mean(metric(part, schema.Q_UPDATES)
-                                      + metric(part, schema.PLANNING_UPDATES).fillna(0.0)),
+                     "updates": _mean(total_updates(part)),
                      schema.TRAIN_SECONDS: _mean(metric(part, schema.TRAIN_SECONDS))})
     return pd.DataFrame(rows, columns=["label", "information", "control", "runs", OUTCOME_CONVERGED,
                                        *[a for a, _ in AXES]])

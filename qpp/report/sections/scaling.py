@@ -16,11 +16,11 @@ from qpp.report import figures, stats
 from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_int, table
-from qpp.report.runs import OUTCOME_CONVERGED, metric, param
+from qpp.report.runs import OUTCOME_CONVERGED, metric, param, total_updates
 from qpp.report.summary import converged_text, seeds_text, variant_stats
 from qpp.tracking import schema
 
-__all__ = ["free_cells", "map_kind", "map_size", "scaling_section", "stopped_by", "total_updates"]
+__all__ = ["free_cells", "map_kind", "map_size", "scaling_section", "stopped_by"]
 
 UPDATES = "updates"
 """The points frame's column of all Q updates: real, planning and chain (metrics q_updates + planning_updates)."""
@@ -57,11 +57,6 @@ def map_kind(runs: pd.DataFrame) -> pd.Series:
     return pd.Series(np.where(random_size.notna(), "random", kind.where(kind.notna(), "random")), index=runs.index)
 
 
-def total_updates(runs: pd.DataFrame) -> pd.Series:
-    """All Q updates of each run: real, planning and chain (q_updates + planning_updates)."""
-    return metric(runs, schema.Q_UPDATES) + metric(runs, schema.PLANNING_UPDATES).fillna(0.0)
-
-
 def _limit(runs: pd.DataFrame, logged: str, key: str) -> pd.Series:
     """A run's limit: its logged metric (a cap the map scaled), else the param `key` (NaN when unset)."""
     value = metric(runs, logged) if logged else pd.Series(np.nan, index=runs.index)
@@ -85,6 +80,7 @@ def stopped_by(runs: pd.DataFrame) -> pd.Series:
 
 def _budget_text(runs: pd.DataFrame) -> str:
     """The experiment's limits, as its params state them."""
+    replaced = {"train.max_total_steps": "train.steps_per_cell_length", "train.max_episodes": "train.episodes_per_cell"}
     parts = []
     for key, text in (("train.episodes_per_cell", "an episode cap of ceil({} x free cells)"),
                       ("train.steps_per_cell_length",
@@ -92,12 +88,9 @@ def _budget_text(runs: pd.DataFrame) -> str:
                       ("train.max_total_updates", "at most {} Q updates (real, planning and chain together)"),
                       ("train.max_total_steps", "at most {} environment steps"),
                       ("train.max_episodes", "at most {} episodes")):
+        if key in replaced and param(runs, replaced[key]).notna().all():
+            continue  # every run's map-scaled limit replaces this fixed one
         values = sorted(set(param(runs, key).dropna().astype(str)))
-        if key == "train.max_episodes" and "train.episodes_per_cell" in runs.columns and \
-                param(runs, "train.episodes_per_cell").notna().all():
-            continue
-        if key == "train.max_total_steps" and param(runs, "train.steps_per_cell_length").notna().all():
-            continue
         if values:
             parts.append(text.format(" or ".join(values)))
     return "Limits of a run: " + "; ".join(parts) + "." if parts else ""

@@ -18,7 +18,7 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.compare.select import comparison_runs
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_ci, table
-from qpp.report.runs import OUTCOME_CONVERGED, metric
+from qpp.report.runs import OUTCOME_CONVERGED, metric, total_updates
 from qpp.tracking import schema
 
 __all__ = ["BASES", "SWITCHES", "Effect", "effect", "sign", "signs_text", "transplant_section"]
@@ -42,8 +42,7 @@ class Effect:
 
 def updates_of(runs: pd.DataFrame) -> np.ndarray:
     """All Q updates of each run that logged q_updates: q_updates + planning_updates (0 when absent)."""
-    total = metric(runs, schema.Q_UPDATES) + metric(runs, schema.PLANNING_UPDATES).fillna(0.0)
-    return total.dropna().to_numpy(float)
+    return total_updates(runs).dropna().to_numpy(float)
 
 
 def episodes_of(runs: pd.DataFrame) -> np.ndarray:
