@@ -564,6 +564,27 @@ def test_scaling_kinds_are_told_apart_and_sized_by_map_size(tmp_path):
     assert (report.out / "figures" / "scaling_kinds.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_scaling_keeps_one_variant_and_shows_the_others_apart(tmp_path):
+    """Runs of an older config of the scaling experiment (another episode cap, not from the experiment's own sweep)
+    beside those of its sweep are not pooled into the scaling tables: each cell keeps its sweep's runs and the others
+    get a table of their own, named by the key that differs. Two variants that nothing tells apart are refused."""
+    runs = synthetic("scaling", {"q": [10, 10, 500, 500]}, free_cells=100.0)
+    runs["params.algorithm.name"] = "q"
+    runs["params.map.random.size"] = "16"
+    runs["params.train.episodes_per_cell"] = ["20", "20", "5", "5"]
+    runs["tags.qpp.overrides"] = ["", "", "train.episodes_per_cell=5", "train.episodes_per_cell=5"]
+    text = section(build_report(runs, tmp_path / "r", bootstrap=50).path.read_text(), "## Scaling")
+    costs = md_tables(text)[1]
+    assert row_of(costs, "preset", "q")["runs"] == "2"
+    assert row_of(costs, "preset", "q")["median episodes (converged)"] == "10.0"
+    assert "Other variants in experiment scaling" in text and r"q (train.episodes\_per\_cell=5)" in text
+
+    runs["tags.qpp.overrides"] = None  # untagged: which one is declared cannot be told without conf/
+    runs = pd.concat([runs, synthetic("baselines", {"q": [10, 11]})], ignore_index=True)
+    text = section(build_report(runs, tmp_path / "r2", bootstrap=50).path.read_text(), "## Scaling")
+    assert "Refused" in text and r"train.episodes\_per\_cell" in text and "| q |" not in text
+
+
 # --------------------------------------------------------------------------------------------------
 # the extra studies from real runs
 

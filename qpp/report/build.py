@@ -28,8 +28,8 @@ from qpp.report.md import esc, slug
 from qpp.report.owner import MARKER, check_owner, going, marker_text, recover, write_atomically
 from qpp.report.page import contents, deviations, header, headline, run_counts, safe_uri, title
 from qpp.report.runs import normalize
-from qpp.report.sections import RENDERERS
-from qpp.report.variants import select as select_variants
+from qpp.report.sections import ONE_VARIANT, RENDERERS
+from qpp.report.variants import SINGLE, select as select_variants
 
 __all__ = ["Report", "build_report", "find_conf"]
 
@@ -208,12 +208,13 @@ def build_report(
         raise ReportError("the runs frame has no 'status' column (expected mlflow.search_runs columns)")
     runs = normalize(frame) if not frame.empty else frame.assign(experiment=[], used=[], excluded=[])
     conf = Path(conf_dir) if conf_dir is not None else None
-    selection = select_variants(runs, conf) if not runs.empty else None
-    _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
-                     else "the given runs frame")
     if comparisons is None:
         where = conf if conf is not None else find_conf()
         comparisons = read_declarations(where) if where is not None else []
+    single = {*SINGLE, *(e for c in comparisons if c.renderer in ONE_VARIANT for e in c.experiments)}
+    selection = select_variants(runs, conf, single) if not runs.empty else None
+    _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
+                     else "the given runs frame")
     found = sorted(runs["experiment"].unique()) if len(runs) else []
     todo = plan(comparisons, [e for e in found if selected is None or e in selected])
     _check_comparisons(todo)

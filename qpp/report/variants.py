@@ -5,7 +5,8 @@ without config params, such as older or synthetic ones, have the empty variant).
 digest tags has an unknown digest: it takes the one digest of the runs of its experiment, preset, map and config
 when they agree on one, and otherwise stays unknown (its params alone make its variant); the optimal length of
 every run is compared all the same (`mixed_maps`). For each experiment whose sections compare presets as one variant each
-(`SINGLE`: the paper's tables, the ablations, the baselines) and each preset and map in it (a *cell*), `select`
+(`SINGLE`: the paper's tables, the ablations, the baselines; and every experiment a one-variant renderer draws,
+`qpp.report.sections.ONE_VARIANT`, such as the scaling studies) and each preset and map in it (a *cell*), `select`
 keeps the runs of one variant:
 
 1. the variant of the runs tagged with empty ``qpp.overrides`` (run by the experiment's own sweep, nothing
@@ -202,14 +203,15 @@ class Selection:
     """Experiments whose declared variants were composed from conf/ (rule 3)."""
 
 
-def select(runs: pd.DataFrame, conf_dir: str | Path | None) -> Selection:
+def select(runs: pd.DataFrame, conf_dir: str | Path | None, single: Iterable[str] = SINGLE) -> Selection:
     """Mark, in place, the FINISHED runs (``excluded == ''``) of `runs` (a normalised frame with a ``variant``
     column) that their cell does not use (`OTHER`, `REFUSED`), and add ``variant_label`` (the preset and the keys
     in which a run's variant differs from the one its cell uses, e.g. ``q (alpha=0.25)``). See the module doc.
-    `conf_dir` is the app's conf/ folder that rule 3 composes the declared variants from; None: rule 3 finds none."""
+    `conf_dir` is the app's conf/ folder that rule 3 composes the declared variants from; None: rule 3 finds none.
+    `single`: the experiments whose cells keep one variant (`SINGLE`, and those a one-variant renderer draws)."""
     sel = Selection()
     runs["variant_label"] = runs["preset"].astype(str)
-    live = runs[(runs["excluded"] == "") & runs["experiment"].isin(SINGLE)]
+    live = runs[(runs["excluded"] == "") & runs["experiment"].isin(list(single))]
     if live.empty:
         return sel
     col = f"tags.{schema.OVERRIDES}"

@@ -31,7 +31,7 @@ from qpp.report.sections.table4_family import table4_family_section
 from qpp.report.sections.transplant import transplant_section
 from qpp.report.sections.tuned import tuned_section
 
-__all__ = ["RENDERERS"]
+__all__ = ["ONE_VARIANT", "RENDERERS"]
 
 RENDERERS: dict[str, Callable[[Context, object], Section]] = {
     "maps": maps_section, "paper_table": paper_table_section, "criteria": criteria_section,
@@ -41,3 +41,7 @@ RENDERERS: dict[str, Callable[[Context, object], Section]] = {
     "transplant": transplant_section, "tuned": tuned_section,
 }
 """Renderer name (a comparison's ``renderer``) -> its function."""
+
+ONE_VARIANT = frozenset({"paper_table", "ablation", "baselines", "scaling"})
+"""Renderers whose rows pool a preset's runs on a map as one config: the experiments they draw keep one variant per
+preset and map (`qpp.report.variants.select`); runs of other variants are shown apart, never pooled."""

@@ -17,7 +17,7 @@ from qpp.report.compare.declare import Comparison
 from qpp.report.context import Context, Section
 from qpp.report.md import esc, fmt, fmt_int, table
 from qpp.report.runs import OUTCOME_CONVERGED, metric, param, total_updates
-from qpp.report.summary import converged_text, seeds_text, variant_stats
+from qpp.report.summary import converged_text, others_lines, seeds_text, variant_stats
 from qpp.tracking import schema
 
 __all__ = ["free_cells", "map_kind", "map_size", "scaling_section", "stopped_by"]
@@ -139,10 +139,11 @@ def scaling_section(ctx: Context, cmp: Comparison) -> Section:
     if gate is not None:
         return gate
     runs = ctx.experiment(name).copy()
+    refusals = ctx.selection.refusals if ctx.selection is not None else {}
+    notes = [f"**Refused:** {esc(line)}." for (e, _), line in refusals.items() if e == name]
     runs["size"] = map_size(runs)
     runs[schema.FREE_CELLS] = free_cells(runs)
     no_size = runs[schema.FREE_CELLS].isna() | runs["size"].isna()
-    notes = []
     if no_size.any():
         notes.append(f"{int(no_size.sum())} runs without map.random.size, map.size or free_cells left out.")
     runs = runs[~no_size].copy()
@@ -203,6 +204,7 @@ def scaling_section(ctx: Context, cmp: Comparison) -> Section:
             md += [f"![Share-set growth per episode](figures/{name}_share_set.png)", "",
                    "Share-set growth: train/share\\_set\\_length per episode (mean over the runs still training, "
                    "95% band), per map size, for the presets with the chain update.", ""]
+    md += others_lines(ctx, name, what="the scaling tables")
     if notes:
         md += ["Notes: " + " ".join(notes), ""]
     return Section(name, title, "\n".join(md), figures=figs,
