@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
@@ -218,6 +220,53 @@ def test_sq_update_bootstraps_each_pair_from_its_later_state_on_a_four_state_cha
     assert Q[2, right] == pytest.approx(5.0) and Q[1, right] == pytest.approx(1.875)
     assert Q[0, right] == pytest.approx(0.5 * (-1 + 0.95 * 1.875))
     assert np.count_nonzero(Q) == 3
+
+
+def _sq_pair_by_pair(Q, u, states, actions, offsets, obs_reward):
+    """The SQ sweep as Algorithm 3.1 states it: `q_update` on every pair, goal outward, chain after chain."""
+    from qpp.learn.core import q_update
+
+    for c in range(len(offsets) - 1):
+        for j in range(offsets[c] + 1, offsets[c + 1]):
+            q_update(Q, u, int(states[j]), int(actions[j]), int(states[j - 1]), obs_reward[states[j], actions[j]])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), n_chains=st.integers(1, 30), values=st.sampled_from(["ties", "spread"]))
+def test_sq_sweep_equals_q_update_pair_by_pair_bit_for_bit(seed, n_chains, values):
+    """The SQ sweep's kernel, which keeps each row's maximum instead of scanning the row at every pair, leaves the
+    same Q table, to the last bit, as `q_update` applied pair by pair: on random chains (repeated pairs, chains
+    sharing states) of a 5 x 5 map, from Q tables full of ties and signed zeros, or of spread values, with rewards
+    of both signs and the goal inside chains."""
+    rng = np.random.default_rng(seed)
+    grid = parse_layout("S....\n.....\n..#..\n.....\n....G", name="t5")
+    t = build_env(grid, algorithm_config())
+    chains = []
+    for _ in range(n_chains):  # random walks on the map's moves, consecutive repeats dropped
+        s = int(rng.integers(t.n_states))
+        walk = [s]
+        for _ in range(int(rng.integers(1, 12))):
+            s2 = int(t.next_state[s, rng.integers(t.n_actions)])
+            if s2 != walk[-1]:
+                walk.append(s2)
+            s = s2
+        if len(walk) >= 2:
+            chains.append(walk[::-1])
+    if not chains:
+        return
+    store = ChainStore(t.next_state, t.start, unique=False)
+    store.add(chains)
+    states, actions, offsets = store.arrays()
+    if values == "ties":
+        Q0 = rng.choice([0.0, -0.0, 1.0, -1.0, 2.5], size=(t.n_states, t.n_actions))
+    else:
+        Q0 = rng.normal(0, 3, size=(t.n_states, t.n_actions))
+    obs = rng.choice([-1.0, 0.0, -0.0, 10.0, 0.3], size=(t.n_states, t.n_actions))
+    u = update(t, float(rng.choice([0.1, 0.5, 1.0])))
+    fast, slow = Q0.copy(), Q0.copy()
+    assert sq_update(fast, u, states, actions, offsets, 0, len(store), obs) == len(states) - len(store)
+    _sq_pair_by_pair(slow, u, states, actions, offsets, obs)
+    assert fast.tobytes() == slow.tobytes()
 
 
 def test_dyna2_search_updates_in_the_known_model():

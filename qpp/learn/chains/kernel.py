@@ -2,7 +2,7 @@
 
 The training loop calls `episode_chains` on an episode's trajectory; `chain_set` computes exactly what :func:`qpp.learn.chains.reference.single_chain_set` computes (the readings and the fix
 to case iii documented there; tests compare the two on random and adversarial trajectories), for states
-that are non-negative ints, as int64 arrays instead of tuples. The pure-Python builder stays the
+that are non-negative ints, as int32 arrays instead of tuples. The pure-Python builder stays the
 reference; it spent ~3 us a state in per-element heap and list work (half of an sspfq run on env1). Measured
 on 5000-step random walks on a 20 x 20 grid: this kernel 0.4 us a state, `chain_set` with its Python
 wrapper 0.8 us; sspfq on env1 went from 0.29 s to 0.16 s a run, with bit-identical results.
@@ -89,13 +89,13 @@ def _push(pool, hbase, hsize, x, key):
 def _chain_set_kernel(path, n_states):
     """All chains of the state-chain `path` (goal first, no self-loops), in creation order: (flat, offsets)."""
     n = path.shape[0]
-    buf = np.empty(max(16, 2 * n), np.int64)
+    buf = np.empty(max(16, 2 * n), np.int32)
     used = 0
     start = np.empty(16, np.int64)
     length = np.zeros(16, np.int64)
     n_chains = 1
     cur_id = 0
-    cur = np.empty(max(1, n), np.int64)
+    cur = np.empty(max(1, n), np.int32)
     cur_len = 0
     pool = np.empty(max(64, 8 * n), np.int64)  # every state's heap is a segment of the pool
     pool_used = 0
@@ -103,8 +103,8 @@ def _chain_set_kernel(path, n_states):
     hcap = np.zeros(n_states, np.int64)
     hsize = np.zeros(n_states, np.int64)
     where = np.full(n_states, -1, np.int64)  # loop-erasure scratch: position of a state on the walk
-    walk = np.empty(max(1, n), np.int64)
-    tmp = np.empty(max(1, n), np.int64)
+    walk = np.empty(max(1, n), np.int32)
+    tmp = np.empty(max(1, n), np.int32)
 
     for t in range(n):
         s = path[t]
@@ -195,7 +195,7 @@ def _chain_set_kernel(path, n_states):
     offsets[0] = 0
     for c in range(n_chains):
         offsets[c + 1] = offsets[c] + (cur_len if c == cur_id else length[c])
-    flat = np.empty(offsets[n_chains], np.int64)
+    flat = np.empty(offsets[n_chains], np.int32)
     for c in range(n_chains):
         if c == cur_id:
             flat[offsets[c]: offsets[c + 1]] = cur[:cur_len]
@@ -223,7 +223,7 @@ def episode_chains(traj, n):
 
 
 def chain_set(states) -> list[np.ndarray]:
-    """The single-chain set of an episode's states (ints >= 0, start first, goal last) as int64 arrays,
+    """The single-chain set of an episode's states (ints >= 0, start first, goal last) as int32 arrays,
     each chain goal first: `qpp.learn.chains.reference.single_chain_set`'s chains, in its order, without tuples
     (`episode_chains` without its chains of fewer than 2 states and its repeats)."""
     traj = np.asarray(states, dtype=np.int64).ravel()

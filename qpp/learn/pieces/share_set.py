@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from qpp.learn.chains.kernel import _grow, episode_chains
-from qpp.learn.core import q_update
+from qpp.learn.core import MAX, max_q, q_update
 from qpp.tracking import schema as S
 
 
@@ -44,7 +44,10 @@ def chain_actions(next_state, chain, out):
 @njit(cache=True)
 def sq_update(Q, u, states, actions, offsets, c0, c1, obs_reward):
     """The SQ update (with the update `u`) over chains c0..c1-1, each from the goal outward; returns the number
-    of updates."""
+    of updates. Under Q-learning's target (`MAX`) it runs `_sq_max`, which computes the same values in the same
+    order with each row's maximum kept up to date; otherwise (expected SARSA) `q_update` pair by pair."""
+    if u.kind == MAX:
+        return _sq_max(Q, u, states, actions, offsets, c0, c1, obs_reward)
     updates = 0
     for c in range(c0, c1):
         for j in range(offsets[c] + 1, offsets[c + 1]):
@@ -55,8 +58,47 @@ def sq_update(Q, u, states, actions, offsets, c0, c1, obs_reward):
     return updates
 
 
+@njit(cache=True)
+def _sq_max(Q, u, states, actions, offsets, c0, c1, obs_reward):
+    """`sq_update` under the `MAX` target, bit for bit: the same updates in the same order, each
+    Q(e, a) <- Q(e, a) + lr (r + gamma(l) max_b Q(l, b) - Q(e, a)) (`q_update`), but max_b Q(l, b) is read from
+    `best`, every row's maximum (`max_q`), instead of a pass over the row. A sweep spends most of its time on that
+    pass: the later state of a pair is the earlier state of the pair before, whose row was just written, so each
+    update waited on the previous one's row. `best` is computed once a sweep and kept exact: after a write,
+    a new value above the row's maximum is the maximum; one below it that replaced a value below it leaves the
+    maximum; anything else (a tie, the maximum lowered, NaN) recomputes the row with `max_q`."""
+    best = np.empty(Q.shape[0])
+    for s in range(Q.shape[0]):
+        best[s] = max_q(Q, s)
+    goal, gamma, lr = u.goal, u.gamma, u.lr
+    updates = 0
+    for c in range(c0, c1):
+        for j in range(offsets[c] + 1, offsets[c + 1]):
+            e = states[j]
+            a = actions[j]
+            later = states[j - 1]
+            r = obs_reward[e, a]
+            target = r if later == goal else r + gamma[later] * best[later]
+            old = Q[e, a]
+            new = old + lr * (target - old)
+            Q[e, a] = new
+            top = best[e]
+            if new > top:
+                best[e] = new
+            elif not (new < top and old < top):
+                best[e] = max_q(Q, e)
+            updates += 1
+    return updates
+
+
 _EMPTY = -1
 """A free slot of the share-set's hash table."""
+
+STATE = np.int32
+"""The share-set's states: a map has fewer than 2**31 cells, and at benchmark size (256 x 256) the share-set's
+states and actions are most of a chain preset's memory (int32 and int8: 5 bytes a state instead of 16)."""
+ACTION = np.int8
+"""The share-set's actions (at most 8, and -1 at a chain's goal)."""
 
 
 @njit(cache=True)
@@ -92,7 +134,7 @@ def _find(slots, hashes, st, off, flat, a, b, h):
 @njit(cache=True)
 def _rehash(slots, hashes, n):
     """A table twice the size of `slots` holding chains 0..n-1."""
-    out = np.full(2 * slots.shape[0], _EMPTY, np.int64)
+    out = np.full(2 * slots.shape[0], _EMPTY, slots.dtype)
     mask = out.shape[0] - 1
     for k in range(n):
         i = hashes[k] & mask
@@ -154,11 +196,11 @@ class ChainStore:
         self._next_state = next_state
         self._start = start
         self._unique = unique
-        self._states = np.empty(1024, dtype=np.int64)
-        self._actions = np.empty(1024, dtype=np.int64)
+        self._states = np.empty(1024, dtype=STATE)
+        self._actions = np.empty(1024, dtype=ACTION)
         self._offsets = np.zeros(64, dtype=np.int64)
         self._hashes = np.empty(64, dtype=np.int64)
-        self._slots = np.full(128, _EMPTY, dtype=np.int64)
+        self._slots = np.full(128, _EMPTY, dtype=np.int32)
         self._n = 0
         self.holding = np.zeros(next_state.shape[0], dtype=np.int64)
         """Number of chains that contain each state (each chain holds a state at most once)."""
