@@ -5,7 +5,7 @@
 For each size, one run of the preset on the scaling experiment's random map of that side (seed 0) is trained until
 its update budget (--updates), and the share-set and Q table of its last SQ sweep are kept. Both kernels then
 sweep that share-set from copies of that Q table, --repeats times each, alternating: "row scan" is the kernel of
-before (`q_update` a pair: max_a Q(later, a) by a pass over the later state's row), "kept max" is
+before (`share_set.sq_pairs`: `q_update` a pair, max_a Q(later, a) by a pass over the later state's row), "kept max" is
 `qpp.learn.pieces.share_set.sq_update` (each row's maximum kept exact). Prints the share-set's size, both kernels'
 median updates per second, their ratio, and whether the two Q tables are equal bit for bit (they must be).
 """
@@ -18,30 +18,18 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
 from hydra import compose, initialize_config_dir
-from numba import njit
 
 from qpp.config import register_configs
 from qpp.learn import train, warmup
-from qpp.learn.core import q_update
 from qpp.learn.pieces import share_set
 from qpp.maps import load_map
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@njit(cache=True)
-def row_scan(Q, u, states, actions, offsets, c0, c1, obs_reward):
-    """The SQ sweep as it was: `q_update` on every pair (its target scans the later state's row)."""
-    updates = 0
-    for c in range(c0, c1):
-        for j in range(offsets[c] + 1, offsets[c + 1]):
-            earlier = states[j]
-            a = actions[j]
-            q_update(Q, u, earlier, a, states[j - 1], obs_reward[earlier, a])
-            updates += 1
-    return updates
+row_scan = share_set.sq_pairs
+"""The SQ sweep as it was: `q_update` on every pair (its target scans the later state's row)."""
 
 
 def last_sweep(size: int, updates: int, preset: str):

@@ -48,6 +48,13 @@ def sq_update(Q, u, states, actions, offsets, c0, c1, obs_reward):
     order with each row's maximum kept up to date; otherwise (expected SARSA) `q_update` pair by pair."""
     if u.kind == MAX:
         return _sq_max(Q, u, states, actions, offsets, c0, c1, obs_reward)
+    return sq_pairs(Q, u, states, actions, offsets, c0, c1, obs_reward)
+
+
+@njit(cache=True)
+def sq_pairs(Q, u, states, actions, offsets, c0, c1, obs_reward):
+    """`sq_update` as Algorithm 3.1 states it: `q_update` on every pair (under `MAX` its target scans the later
+    state's row; `_sq_max` computes the same without that pass)."""
     updates = 0
     for c in range(c0, c1):
         for j in range(offsets[c] + 1, offsets[c + 1]):
