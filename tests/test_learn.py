@@ -161,6 +161,22 @@ def test_limits_scaled_with_the_map_by_hand():
     assert limits(grid, {"episodes_per_cell": 1e-9}).max_episodes == 1  # never below one episode
 
 
+def test_a_run_with_a_map_scaled_budget_searches_the_map_once(monkeypatch):
+    """The optimal path that scores a run also sizes its step budget: one search a run (a BFS of a 256 x 256 map is
+    not free), with the budget and the score those of two separate searches."""
+    from qpp.learn import loop
+    from qpp.tracking import schema as S
+
+    grid = load_map(ENV1)
+    calls = []
+    real = loop.scored_plan
+    monkeypatch.setattr(loop, "scored_plan", lambda g: calls.append(g) or real(g))
+    res = train(algorithm_config(), grid, seed=0, train_cfg={"steps_per_cell_length": 0.1, "max_episodes": 3})
+    assert len(calls) == 1
+    assert res.optimal_length == loop.scoring(grid)[1] == 38
+    assert res.summary()[S.STEP_BUDGET] == loop.scaled_budget(0.1, grid) == math.ceil(0.1 * grid.n_free * 38)
+
+
 def test_scaled_limits_stop_the_run_and_are_logged_in_its_summary():
     """A run under a map-scaled budget stops after the episode that crosses it, and its summary carries the
     cap and budget it was given (metrics episode_cap and step_budget); a run without them logs neither."""

@@ -31,7 +31,7 @@ from qpp.learn.core import alloc_update, greedy_path
 from qpp.learn.pieces import potential_field
 from qpp.learn.result import RECORD_FIELDS, RunResult
 from qpp.limits import MAX_EPISODES, MAX_TOTAL_STEPS
-from qpp.maps import Grid
+from qpp.maps import Grid, Route
 from qpp.planning import octile_scored, scored_plan
 from qpp.tracking import schema as S
 
@@ -83,11 +83,16 @@ def _get(cfg, key, default=None):
     return default if value is None else value
 
 
-def scoring(grid: Grid) -> tuple[int, float]:
+_SEARCH = object()
+"""The default `plan` of `scoring`, `limits` and `scaled_budget`: search for it."""
+
+
+def scoring(grid: Grid, plan: Route | None | object = _SEARCH) -> tuple[int, float]:
     """The path-cost metric of `grid` and its optimal cost (docs/readings.md §8, `qpp.planning.scored_plan`):
     moves, against BFS (4 moves) or the fewest-moves BFS (8 moves, ``map.diagonal_cost: "1"``); or with ``sqrt2``
-    the octile length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s."""
-    plan = scored_plan(grid)
+    the octile length, against the scenario's own optimum when the map came from a .scen line, else octile A*'s.
+    `plan`: `scored_plan(grid)` when the caller has it (by default it is computed here)."""
+    plan = scored_plan(grid) if plan is _SEARCH else plan
     if octile_scored(grid):
         optimal = float(grid.optimal_length) if grid.optimal_length else float(plan.length)
         return convergence.METRIC_OCTILE, optimal
@@ -99,9 +104,10 @@ Limits = namedtuple("Limits", "max_episodes max_steps budget updates patience st
 `S.EPISODE_CAP` / `S.STEP_BUDGET` to the limits the map scaled (empty when none)."""
 
 
-def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
+def limits(grid: Grid, train_cfg=None, convergence_cfg=None, plan: Route | None | object = _SEARCH) -> Limits:
     """The run's `Limits` on `grid` (``train.max_steps`` null: 10 x its free cells; ``train.episodes_per_cell`` and
-    ``train.steps_per_cell_length``, when set, scale the episode cap and the step budget with the map)."""
+    ``train.steps_per_cell_length``, when set, scale the episode cap and the step budget with the map; `plan` as
+    `scoring` takes it)."""
     criterion = str(_get(convergence_cfg, "criterion", _CONVERGENCE.criterion))
     if criterion not in convergence.CRITERIA:
         raise ValueError(f"convergence.criterion={criterion!r}: must be one of {', '.join(convergence.CRITERIA)}")
@@ -110,7 +116,7 @@ def limits(grid: Grid, train_cfg=None, convergence_cfg=None) -> Limits:
     scaled = {S.EPISODE_CAP: max_episodes} if _get(train_cfg, "episodes_per_cell") is not None else {}
     per_cell_length = _get(train_cfg, "steps_per_cell_length")
     if per_cell_length is not None:
-        budget = scaled[S.STEP_BUDGET] = scaled_budget(float(per_cell_length), grid)
+        budget = scaled[S.STEP_BUDGET] = scaled_budget(float(per_cell_length), grid, plan)
     return Limits(max_episodes, int(_get(train_cfg, "max_steps", 10 * grid.n_free)), budget,
                   int(_get(train_cfg, "max_total_updates", 0)),
                   int(_get(convergence_cfg, "patience", _CONVERGENCE.patience)),
@@ -126,10 +132,11 @@ def episode_cap(grid: Grid, train_cfg=None) -> int:
     return max(1, min(MAX_EPISODES, math.ceil(float(per_cell) * grid.n_free)))
 
 
-def scaled_budget(per_cell_length: float, grid: Grid) -> int:
+def scaled_budget(per_cell_length: float, grid: Grid, plan: Route | None | object = _SEARCH) -> int:
     """``train.steps_per_cell_length``'s step budget on `grid`: ceil(k x free cells x the optimal path's moves)
-    (the scored plan's moves; 1 when the goal is unreachable), within [1, MAX_TOTAL_STEPS]."""
-    plan = scored_plan(grid)
+    (the scored plan's moves; 1 when the goal is unreachable), within [1, MAX_TOTAL_STEPS]; `plan` as `scoring`
+    takes it."""
+    plan = scored_plan(grid) if plan is _SEARCH else plan
     moves = max(1, int(plan.steps)) if plan is not None else 1
     return max(1, min(MAX_TOTAL_STEPS, math.ceil(per_cell_length * grid.n_free * moves)))
 
@@ -162,8 +169,9 @@ def train(
     cache.refresh()
     algo = plain(algo)  # attribute access on OmegaConf nodes costs microseconds: read them once
     tables = tables if tables is not None else build_env(grid, algo)
-    lim = limits(grid, train_cfg, convergence_cfg)
-    metric, optimal = scoring(grid)
+    plan = scored_plan(grid)  # one search scores the run and sizes its step budget
+    lim = limits(grid, train_cfg, convergence_cfg, plan)
+    metric, optimal = scoring(grid, plan)
     rng = np.random.default_rng(seed)
     Q = initial_q(algo, tables, init_q)
     env, update = ep.alloc_env(tables, lim.max_steps, lim.budget, lim.updates), alloc_update(tables, algo)
