@@ -90,3 +90,22 @@ def test_the_default_comparison_shows_the_cost_axes_and_a_pareto_figure_per_map_
     names = {p.name for p in report.figures}
     assert {"mine_pareto_env1.png", "mine_pareto_env2.png"} <= names
     assert "**Cost axes, env1**" in part and "fewest Q updates: q (100)" in part
+
+
+def test_a_map_family_where_no_method_converged_gets_no_pareto_figure(tmp_path):
+    """On env2 no run converged: no Pareto figure is drawn for it (an empty one, warning of no legend, was), and the
+    text says why; env1's figure is still drawn."""
+    import warnings
+
+    a = synthetic("mine", {"q": [10, 12], "dynaq_classic": [3, 4]})
+    b = synthetic("mine", {"q": [None, None], "dynaq_classic": [None, None]})
+    b["tags.qpp.map"] = "env2"
+    b["run_id"] += "-env2"
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message="No artists with labels")
+        report = build_report(pd.concat([a, b], ignore_index=True), tmp_path / "out", bootstrap=100, comparisons=[])
+    names = {p.name for p in report.figures}
+    assert "mine_pareto_env1.png" in names and "mine_pareto_env2.png" not in names
+    part = section(report.path.read_text(), "## Experiment mine")
+    assert "**Cost axes, env2**" in part and "No method converged: no front, and no figure." in part
+    assert "mine_pareto_env2.png" not in part

@@ -126,16 +126,17 @@ def _pareto(ctx: Context, cmp: Comparison, groups: dict[str, pd.DataFrame], orde
         points = cost_points(part, info, mine)
         fronts = pareto_front(points)
         name = f"{slug(cmp.key)}_pareto_{slug(str(problem))}.png"
-        figs[name] = figures.pareto_figure(points, fronts, f"{cmp.title}, {problem}: episodes against Q updates")
+        if len(figures.drawable(points)):
+            figs[name] = figures.pareto_figure(points, fronts, f"{cmp.title}, {problem}: episodes against Q updates")
+            md += [f"![{esc(cmp.title)}, {esc(str(problem))}: episodes against Q updates](figures/{name})", ""]
         best = best_text(points)
-        md += [f"![{esc(cmp.title)}, {esc(str(problem))}: episodes against Q updates](figures/{name})", "",
-               f"**Cost axes, {esc(str(problem))}** (means per run; episodes over converged runs, the costs over "
+        md += [f"**Cost axes, {esc(str(problem))}** (means per run; episodes over converged runs, the costs over "
                "every run; marker and colour: information class, hollow: controls): "
                + (f"{best}. " if best else "")
                + ("Pareto front within each class (no method of the class needs both fewer episodes and fewer "
                   "updates): " + "; ".join(f"{esc(c) or '–'}: {', '.join(esc(f) for f in labels)}"
                                            for c, labels in fronts.items()) + "."
-                  if fronts else "No method converged: no front."), ""]
+                  if fronts else "No method converged: no front, and no figure."), ""]
     return figs, md
 
 

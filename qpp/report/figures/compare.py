@@ -15,7 +15,7 @@ from qpp.report.figures.base import DPI, figure, palette, panel_grid, style
 from qpp.report.figures.paper import per_run, steps_curve
 
 __all__ = ["CLASS_MARKERS", "MAX_COLUMNS", "MAX_WIDTH_PX", "across_figure", "curves_panels", "episodes_panels",
-           "pareto_figure"]
+           "drawable", "pareto_figure"]
 
 MAX_COLUMNS = 2
 """Panels per row of a facetted figure."""
@@ -107,13 +107,18 @@ CLASS_MARKERS = {"none": "o", "geometry": "s", "oracle": "^"}
 """The marker of each information class in the Pareto figure (a class not listed: a diamond)."""
 
 
+def drawable(points: pd.DataFrame) -> pd.DataFrame:
+    """The points a Pareto figure can place on log-log axes: positive mean episodes (some run converged) and updates."""
+    drawn = points.dropna(subset=["episodes", "updates"])
+    return drawn[(drawn["episodes"] > 0) & (drawn["updates"] > 0)]
+
+
 def pareto_figure(points: pd.DataFrame, fronts: Mapping[str, Sequence[str]], title: str) -> Any:
     """Mean episodes to convergence against mean Q updates (log-log), one point per variant (`points`: columns
     label, information, control, episodes, updates, converged, runs), marker and colour by information class,
     controls hollow; each class's Pareto front (`fronts`: class -> labels by increasing updates) joined by a dashed
     line of its colour."""
-    drawn = points.dropna(subset=["episodes", "updates"])
-    drawn = drawn[(drawn["episodes"] > 0) & (drawn["updates"] > 0)]
+    drawn = drawable(points)
     classes = sorted(set(drawn["information"].astype(str)))
     colours = palette(classes)
     with style():
