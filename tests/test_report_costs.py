@@ -109,3 +109,23 @@ def test_a_map_family_where_no_method_converged_gets_no_pareto_figure(tmp_path):
     part = section(report.path.read_text(), "## Experiment mine")
     assert "**Cost axes, env2**" in part and "No method converged: no front, and no figure." in part
     assert "mine_pareto_env2.png" not in part
+
+
+def test_tuning_trials_get_a_section_of_their_own_not_a_comparison(tmp_path):
+    """An experiment of tuning trials (tag qpp.tune.protocol; metric objective, and `converged` a count of seeds) is
+    not compared as training runs (it got a default comparison reading 0 converged, and a headline line): the
+    section "Tuning studies" gives its trials, trial 0's objective and the best one; the training experiment beside
+    it keeps its comparison."""
+    trials = synthetic("tune_q", {"q": [None] * 4})
+    trials["tags.qpp.tune.protocol"] = "abc123"
+    trials["metrics.objective"] = [245.2, 180.0, 96.5, 300.0]
+    trials["metrics.converged"] = 5.0
+    trials["tags.mlflow.runName"] = [f"q-trial{i:02d}" for i in range(4)]
+    runs = pd.concat([synthetic("mine", {"q": [10, 12]}), trials], ignore_index=True)
+    report = build_report(runs, tmp_path / "out", bootstrap=100, comparisons=[])
+    text = report.path.read_text()
+    assert "## Experiment tune" not in text and "tune\\_q: no variant" not in text
+    assert "## Experiment mine" in text
+    row = md_tables(section(text, "## Tuning studies"))[0][0]
+    assert row["study"] == "tune_q" and row["trials"] == "4"
+    assert row["objective, the preset's own values"] == "245.20" and row["best objective"] == "96.50"

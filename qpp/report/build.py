@@ -29,6 +29,7 @@ from qpp.report.owner import MARKER, check_owner, going, marker_text, recover, w
 from qpp.report.page import contents, deviations, header, headline, run_counts, safe_uri, title
 from qpp.report.runs import normalize
 from qpp.report.sections import ONE_VARIANT, RENDERERS
+from qpp.report.sections.tuning import tuning_experiments, tuning_section
 from qpp.report.variants import SINGLE, select as select_variants
 
 __all__ = ["Report", "build_report", "find_conf"]
@@ -216,13 +217,16 @@ def build_report(
     _check_selection(runs, selected, f"the MLflow store at {safe_uri(uri)}" if not isinstance(source, pd.DataFrame)
                      else "the given runs frame")
     found = sorted(runs["experiment"].unique()) if len(runs) else []
-    todo = plan(comparisons, [e for e in found if selected is None or e in selected])
+    tuning = [e for e in tuning_experiments(runs) if selected is None or e in selected]  # trials, not training runs
+    todo = plan(comparisons, [e for e in found if (selected is None or e in selected) and e not in tuning])
     _check_comparisons(todo)
     store = Store(uri) if uri else None
     try:
         ctx = Context(runs=runs, selected=selected, store=store, n_boot=int(bootstrap), seed=int(seed),
                       selection=selection, conf_dir=conf, baseline=baseline)
         sections = [_section(ctx, cmp) for cmp in todo]
+        if tuning:
+            sections.append(_run_section(lambda c: tuning_section(c, tuning), ctx, "tuning"))
         counts = run_counts(runs)
         date = (now or _dt.datetime.now(_dt.timezone.utc)).strftime("%Y-%m-%d %H:%M UTC")
         cmd = command or "python -m pipelines.report"

@@ -6,7 +6,8 @@ convergence criteria), `table4_family` (Table 4 over a family of env2), `reading
 sensitivities), `ablation` (ladder and leave-one-out, ending with `effects`), `baselines`, `movingai`, `scaling`,
 `design_breaks` (where Eq. 9-10's optimum misses the goal), `beyond` (the map-aware presets) and
 `generalisation` (the same on held-out maps), `transplant` (the paper's improvements added to the classical
-planners) and `tuned` (Tables 1-3 with tuned configs). A comparison without a renderer is drawn by the engine
+planners) and `tuned` (Tables 1-3 with tuned configs); `tuning` (the tuning studies' trials, which no comparison
+reads as training runs) is added by the build itself. A comparison without a renderer is drawn by the engine
 (`qpp.report.compare.section`). What they share (the `Context` and `Section`, per-variant statistics,
 markdown helpers, figures) is in `qpp.report` itself.
 """
