@@ -129,3 +129,4 @@ def test_tuning_trials_get_a_section_of_their_own_not_a_comparison(tmp_path):
     row = md_tables(section(text, "## Tuning studies"))[0][0]
     assert row["study"] == "tune_q" and row["trials"] == "4"
     assert row["objective, the preset's own values"] == "245.20" and row["best objective"] == "96.50"
+    assert row["tuned preset"] == "conf/algorithm/tuned_q.yaml"

@@ -49,7 +49,7 @@ def tuning_section(ctx: Context, names: Sequence[str]) -> Section:
                       "objective_own": own.iloc[0] if len(own) else float("nan"), "objective_best": best})
         rows.append([esc(name), esc(preset), esc(", ".join(sorted(set(part["map"].astype(str))))), str(len(part)),
                      fmt(own.iloc[0]) if len(own) else "–", fmt(best),
-                     f"`conf/algorithm/tuned_{esc(preset)}.yaml`" if "," not in preset else "–"])
+                     esc(f"conf/algorithm/tuned_{preset}.yaml") if "," not in preset else "–"])
     md = [f"## {TITLE}", "",
           "Experiments of `python -m pipelines.tune`: one run per Optuna trial, whose objective is the mean episodes "
           "to convergence over the trial's seeds (a censored run counts twice its episode cap; lower is better). "
