@@ -13,6 +13,16 @@ into the buffer when case i replaces it. (The current chain is never the one cas
 on it has a subscript below k.) Each state has a binary min-heap of keys ``subscript << 32 | chain rank``
 (a segment of one pool array) with lazy deletion: an entry is live iff its subscript is within its chain's
 length, as in the builder.
+
+The copy that case i makes of l^m's prefix gets no keys: at each of its subscripts p the state's key is never
+the smallest live one. While the chain it copies (or, for a copy of a copy, the chain first holding the state
+there) keeps p, that chain's key has the same subscript and a lower rank. A chain loses subscripts only when
+case iii cuts it before s (s at subscript `index` > k); the states it loses, at p >= index, are then in the
+chains case iii adds (current + s + the cut tail, loop-erased) at subscripts of at most k + p - index < p,
+and when one of those loses a state in turn, the chains added then hold it lower still. So some live key
+below (p, copy) always exists, and l^m is what the builder finds. Leaving the copies' keys out (four in five of
+all keys at side 256: 83 of 105 M in sspfq's longest episode there) made the kernel 2-3x faster and its heaps
+a fifth of their size, with the same chains (the tests against the builder, the golden records).
 """
 
 from __future__ import annotations
@@ -134,13 +144,8 @@ def _chain_set_kernel(path, n_states):
             length = _grow(length, n_chains + 1)
             cur_id = n_chains
             n_chains += 1
-            cur[:index] = tmp[:index]
+            cur[:index] = tmp[:index]  # its states keep their keys in l^m, which outrank its own (docstring)
             cur_len = index
-            for p in range(index):
-                x = cur[p]
-                if hsize[x] == hcap[x]:
-                    pool, pool_used = _relocate(pool, pool_used, hbase, hcap, hsize, x)
-                _push(pool, hbase, hsize, x, ((p + 1) << _SHIFT) | cur_id)
             continue
         if m >= 0 and k < index:  # iii) l^m cut before s; current + s + its tail, loop-erased, added
             a = start[m]
@@ -190,6 +195,7 @@ def _chain_set_kernel(path, n_states):
             pool, pool_used = _relocate(pool, pool_used, hbase, hcap, hsize, s)
         _push(pool, hbase, hsize, s, (cur_len << _SHIFT) | cur_id)
 
+    pool = np.empty(0, np.int64)  # the heaps' memory goes back before the output is built
     # all chains in creation order, the current one from its own array
     offsets = np.empty(n_chains + 1, np.int64)
     offsets[0] = 0
