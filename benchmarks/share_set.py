@@ -6,7 +6,7 @@ The step is: the episode's single-chain set, then adding its new chains to the s
 Trajectories are recorded from real runs (ladder_08_E on room-32-32-4 and sspfq on env1, seed 0); both paths
 replay them in one process and must end with the same share-set (checked). "python" is the store of before
 (chain_set's Python wrapper, a blake2b digest per chain, a chain_actions call per chain); "numba" is today's
-(`episode_chains` + `ChainStore.add_flat`: one kernel call an episode).
+(`episode_chains` + `ChainStore.add_forest`: one kernel call an episode, as a rule).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from hydra import compose, initialize_config_dir
 from qpp.config import register_configs
 from qpp.learn import train, warmup
 from qpp.learn.chains import drop_self_loops, episode_chains
-from qpp.learn.chains.kernel import _chain_set_kernel
+from qpp.learn.chains.kernel import _chain_set_kernel, _forest_chains
 from qpp.learn.pieces import share_set
 from qpp.learn.pieces.share_set import ChainStore, chain_actions
 from qpp.maps import load_map
@@ -70,7 +70,7 @@ class PythonStore:
 def python_chain_set(states) -> list[np.ndarray]:
     """`qpp.learn.chains.chain_set` as it was: Python drops the self-loops and the repeated chains around the kernel."""
     path = np.asarray(drop_self_loops(np.asarray(states, dtype=np.int64).tolist())[::-1], dtype=np.int64)
-    flat, offsets = _chain_set_kernel(path, int(path.max()) + 1)
+    flat, offsets = _forest_chains(*_chain_set_kernel(path, int(path.max()) + 1))
     out, seen = [], set()
     for c in range(offsets.shape[0] - 1):
         chain = flat[offsets[c]: offsets[c + 1]]
@@ -114,8 +114,7 @@ def replay_python(tables, trajectories) -> PythonStore:
 def replay_numba(tables, trajectories) -> ChainStore:
     store = ChainStore(tables.next_state, tables.start)
     for traj in trajectories:
-        flat, offsets = episode_chains(traj, traj.shape[0])
-        store.add_flat(flat, offsets)
+        store.add_forest(*episode_chains(traj, traj.shape[0]))
     return store
 
 

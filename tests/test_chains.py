@@ -338,17 +338,23 @@ def test_numba_chain_set_on_the_documented_cases(traj):
     assert _kernel_chains(traj) == single_chain_set(traj)
 
 
-@pytest.mark.parametrize("seed", range(3))
-def test_numba_chain_set_on_long_random_walks(seed):
-    """5000-step walks on a 20 x 20 grid (hundreds of chains, deep heaps, many case i and iii)."""
+def _random_walk(seed, steps, side):
+    """A random walk of 4 moves on an empty side x side grid from cell 0 (a move off the grid stays)."""
     rng = np.random.default_rng(seed)
     x = y = 0
     traj = [0]
-    for move in rng.integers(0, 4, 5000):
+    for move in rng.integers(0, 4, steps):
         dx, dy = ((1, 0), (-1, 0), (0, 1), (0, -1))[move]
-        if 0 <= x + dx < 20 and 0 <= y + dy < 20:
+        if 0 <= x + dx < side and 0 <= y + dy < side:
             x, y = x + dx, y + dy
-        traj.append(x * 20 + y)
+        traj.append(x * side + y)
+    return traj
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_numba_chain_set_on_long_random_walks(seed):
+    """5000-step walks on a 20 x 20 grid (hundreds of chains, many case i and iii)."""
+    traj = _random_walk(seed, 5000, 20)
     expected = single_chain_set(traj)
     assert len(expected) > 500
     assert _kernel_chains(traj) == expected
@@ -385,7 +391,7 @@ def _walk(tables, rng, n):
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 10_000), st.lists(st.integers(1, 60), min_size=1, max_size=6))
 def test_share_set_from_episode_chains_equals_a_dict_of_single_chain_sets(seed, lengths):
-    """Episodes fed to the share-set through `episode_chains` + `add_flat` leave it holding exactly the distinct
+    """Episodes fed to the share-set through `episode_chains` + `add_forest` leave it holding exactly the distinct
     chains of 2+ states of their single_chain_sets, first seen first, with each state's chain count, each
     chain's actions and the start-goal chains counted."""
     from qpp.learn.chains import episode_chains
@@ -401,8 +407,8 @@ def test_share_set_from_episode_chains_equals_a_dict_of_single_chain_sets(seed, 
         for chain in single_chain_set(traj):
             if len(chain) >= 2:
                 expected.setdefault(chain, None)
-        flat, offsets = episode_chains(np.asarray(traj + [0] * 3, dtype=np.int64), len(traj))
-        assert store.add_flat(flat, offsets) == len(expected) - before
+        forest = episode_chains(np.asarray(traj + [0] * 3, dtype=np.int64), len(traj))
+        assert store.add_forest(*forest) == len(expected) - before
     chains = list(expected)
     states, actions, offsets = store.arrays()
     assert len(store) == len(chains) and store.total_length == sum(map(len, chains))
@@ -451,3 +457,20 @@ def test_share_set_grows_its_table_and_arrays():
     assert len(seen) > 1000
     states, _, offsets = store.arrays()
     assert [tuple(states[offsets[c]: offsets[c + 1]].tolist()) for c in range(len(store))] == list(seen)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_episode_chains_hold_case_i_copies_once(seed):
+    """A long walk's chain forest stores far fewer states than its chains hold (case i's copies of l^m's prefix
+    are read from the chain they copy) and writes every chain out as single_chain_set has it."""
+    from qpp.learn.chains.kernel import _forest_chains, episode_chains
+
+    traj = _random_walk(seed, 20_000, 30)
+    forest = episode_chains(np.asarray(traj, dtype=np.int64), len(traj))
+    states, start, length, parent, pre = forest
+    assert states.shape[0] < length.sum() / 4
+    assert (parent < np.arange(len(parent))).all() and (pre[parent < 0] == 0).all() and (pre[parent >= 0] > 0).all()
+    flat, offsets = _forest_chains(*forest)
+    chains = [tuple(flat[offsets[c]: offsets[c + 1]].tolist()) for c in range(len(length))]
+    kept = list(dict.fromkeys(c for c in chains if len(c) >= 2))
+    assert kept == single_chain_set(traj)

@@ -7,22 +7,31 @@ reference; it spent ~3 us a state in per-element heap and list work (half of an 
 on 5000-step random walks on a 20 x 20 grid: this kernel 0.4 us a state, `chain_set` with its Python
 wrapper 0.8 us; sspfq on env1 went from 0.29 s to 0.16 s a run, with bit-identical results.
 
-Layout inside the kernel: chains other than the current one live in one growing buffer (`buf`,
-`start[c]`, `length[c]`); the current chain, the only one that grows, has an array of its own and is copied
-into the buffer when case i replaces it. (The current chain is never the one case iii truncates: a state
-on it has a subscript below k.) Each state has a binary min-heap of keys ``subscript << 32 | chain rank``
-(a segment of one pool array) with lazy deletion: an entry is live iff its subscript is within its chain's
-length, as in the builder.
+Layout inside the kernel: the chains form a forest. A chain made by case i starts with a copy of l^m's
+prefix; it records m (`parent[c]`) and the prefix's length (`pre[c]`) and stores only the states after it, in
+one growing buffer (`buf`, from `start[c]`; `length[c]` is the whole chain's length). The current chain, the
+only one that grows, has an array of its own (the copied prefix written out) and its own states go to the
+buffer when case i replaces it. (The current chain is never the one case iii truncates: a state on it has a
+subscript below k.) A chain's states never change once stored; case iii only lowers its length, so a copy
+still reads its prefix from its parent.
 
-The copy that case i makes of l^m's prefix gets no keys: at each of its subscripts p the state's key is never
-the smallest live one. While the chain it copies (or, for a copy of a copy, the chain first holding the state
-there) keeps p, that chain's key has the same subscript and a lower rank. A chain loses subscripts only when
-case iii cuts it before s (s at subscript `index` > k); the states it loses, at p >= index, are then in the
-chains case iii adds (current + s + the cut tail, loop-erased) at subscripts of at most k + p - index < p,
-and when one of those loses a state in turn, the chains added then hold it lower still. So some live key
-below (p, copy) always exists, and l^m is what the builder finds. Leaving the copies' keys out (four in five of
-all keys at side 256: 83 of 105 M in sspfq's longest episode there) made the kernel 2-3x faster and its heaps
-a fifth of their size, with the same chains (the tests against the builder, the golden records).
+l^m needs no heap: each state keeps one key, ``subscript << 32 | chain rank``, the smallest of the entries
+the kernel records for it (`low`), and that key is always live (its subscript within its chain's length),
+so it is the smallest live (subscript, rank) the builder looks for. Why:
+- A chain loses subscripts only when case iii cuts l^m before s (s at subscript `index` > k). Every state it
+  loses, at a subscript p >= index, is on the walk case iii loop-erases (current + s + the cut tail, where
+  it sits at k + p - index < p) and so on one of the chains case iii adds, at a subscript no larger. So
+  when a state's smallest key dies, a smaller one is recorded in the same step; a key that is not the
+  smallest can die without changing it.
+- Case i's copy of l^m's prefix records no entries: at each of its subscripts p the copied chain (or the
+  chain it copied from, and so on) holds the same state at the same p with a lower rank while it keeps p,
+  and once it loses p the chains case iii added hold the state below p (above). Its entries are never the
+  smallest live ones.
+The kernel checks the first point as it goes (a dead smallest key raises). Measured on sspfq's longest
+episode at side 256 (480,977 steps, 105 M chain states, 83 M of them copied prefixes): the heaps this
+replaces (a heap of keys a state, in one pool) took 15.4 s and 3.2 GB there; this kernel 1.4 s and no
+memory beyond the chains and a few arrays a state, with the same chains (tests against the builder, the
+golden records, that episode and the four next longest replayed bit for bit).
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["chain_set", "episode_chains"]
+__all__ = ["chain_set", "episode_chains", "fill_chain"]
 
 _SHIFT = 32
 _LOW = (1 << _SHIFT) - 1
@@ -46,72 +55,54 @@ def _grow(a, need):
 
 
 @njit(cache=True)
-def _sift_up(pool, base, i):
-    while i > 0:
-        parent = (i - 1) >> 1
-        if pool[base + parent] <= pool[base + i]:
-            break
-        pool[base + parent], pool[base + i] = pool[base + i], pool[base + parent]
-        i = parent
+def _record(low, x, key):
+    """Keep `key` as state x's smallest if it is."""
+    if low[x] < 0 or key < low[x]:
+        low[x] = key
 
 
 @njit(cache=True)
-def _pop(pool, base, size):
-    """Remove the smallest key of the heap pool[base:base + size]; returns size - 1."""
-    size -= 1
-    pool[base] = pool[base + size]
-    i = 0
-    while True:
-        left = 2 * i + 1
-        if left >= size:
-            break
-        child = left
-        if left + 1 < size and pool[base + left + 1] < pool[base + left]:
-            child = left + 1
-        if pool[base + i] <= pool[base + child]:
-            break
-        pool[base + i], pool[base + child] = pool[base + child], pool[base + i]
-        i = child
-    return size
+def _new_chain(start, length, parent, pre, c):
+    """Room for chain c in the per-chain arrays; c starts as a chain of its own (no parent, no copied prefix)."""
+    start = _grow(start, c + 1)
+    length = _grow(length, c + 1)
+    parent = _grow(parent, c + 1)
+    pre = _grow(pre, c + 1)
+    parent[c] = -1
+    pre[c] = 0
+    return start, length, parent, pre
 
 
 @njit(cache=True)
-def _relocate(pool, used, hbase, hcap, hsize, x):
-    """Move state x's full heap to a segment twice its size at the end of the pool (grown if needed);
-    returns (pool, used). Rare: a heap moves O(log size) times."""
-    cap = max(4, 2 * hcap[x])
-    pool = _grow(pool, used + cap)
-    pool[used: used + hsize[x]] = pool[hbase[x]: hbase[x] + hsize[x]]
-    hbase[x] = used
-    hcap[x] = cap
-    return pool, used + cap
-
-
-@njit(cache=True)
-def _push(pool, hbase, hsize, x, key):
-    """Push `key` on state x's heap, which has room."""
-    pool[hbase[x] + hsize[x]] = key
-    _sift_up(pool, hbase[x], hsize[x])
-    hsize[x] += 1
+def fill_chain(states, start, parent, pre, c, lo, hi, out, at):
+    """out[at:at + hi - lo] = chain c's states at subscripts lo + 1..hi of a chain forest (`episode_chains`): its
+    own states, and those it copied from its parent, and so on up."""
+    while hi > lo:
+        own = pre[c]
+        if hi > own:
+            a = max(lo, own)
+            out[at + a - lo: at + hi - lo] = states[start[c] + a - own: start[c] + hi - own]
+            hi = a
+        c = parent[c]
 
 
 @njit(cache=True)
 def _chain_set_kernel(path, n_states):
-    """All chains of the state-chain `path` (goal first, no self-loops), in creation order: (flat, offsets)."""
+    """All chains of the state-chain `path` (goal first, no self-loops), in creation order, as a chain forest
+    (states, start, length, parent, pre): see `episode_chains`."""
     n = path.shape[0]
-    buf = np.empty(max(16, 2 * n), np.int32)
+    buf = np.empty(max(16, n), np.int32)  # every chain's own states (those after its copied prefix)
     used = 0
     start = np.empty(16, np.int64)
     length = np.zeros(16, np.int64)
+    parent = np.empty(16, np.int64)
+    pre = np.empty(16, np.int64)
+    start, length, parent, pre = _new_chain(start, length, parent, pre, 0)
     n_chains = 1
     cur_id = 0
     cur = np.empty(max(1, n), np.int32)
     cur_len = 0
-    pool = np.empty(max(64, 8 * n), np.int64)  # every state's heap is a segment of the pool
-    pool_used = 0
-    hbase = np.zeros(n_states, np.int64)
-    hcap = np.zeros(n_states, np.int64)
-    hsize = np.zeros(n_states, np.int64)
+    low = np.full(n_states, -1, np.int64)  # each state's smallest key (docstring); -1: none yet
     where = np.full(n_states, -1, np.int64)  # loop-erasure scratch: position of a state on the walk
     walk = np.empty(max(1, n), np.int32)
     tmp = np.empty(max(1, n), np.int32)
@@ -120,40 +111,38 @@ def _chain_set_kernel(path, n_states):
         s = path[t]
         index = 0
         m = -1
-        while hsize[s] > 0:  # the smallest live (subscript, rank) of s: l^m
-            key = pool[hbase[s]]
-            pos = key >> _SHIFT
-            cid = key & _LOW
-            if pos <= (cur_len if cid == cur_id else length[cid]):
-                index = pos
-                m = cid
-                break
-            hsize[s] = _pop(pool, hbase[s], hsize[s])
+        key = low[s]
+        if key >= 0:  # the smallest live (subscript, rank) of s: l^m
+            index = key >> _SHIFT
+            m = key & _LOW
+            if index > (cur_len if m == cur_id else length[m]):
+                raise AssertionError("episode_chains: a state's smallest key is not live (module docstring)")
         k = cur_len + 1
         if m >= 0 and k > index:  # i) a copy of l^m up to s becomes the current chain
             if m == cur_id:
                 tmp[:index] = cur[:index]
             else:
-                tmp[:index] = buf[start[m]: start[m] + index]
-            buf = _grow(buf, used + cur_len)  # the old current chain goes to the buffer
-            buf[used: used + cur_len] = cur[:cur_len]
+                fill_chain(buf, start, parent, pre, m, 0, index, tmp, 0)
+            own = cur_len - pre[cur_id]  # the old current chain's own states go to the buffer
+            buf = _grow(buf, used + own)
+            buf[used: used + own] = cur[pre[cur_id]: cur_len]
             start[cur_id] = used
             length[cur_id] = cur_len
-            used += cur_len
-            start = _grow(start, n_chains + 1)
-            length = _grow(length, n_chains + 1)
+            used += own
+            start, length, parent, pre = _new_chain(start, length, parent, pre, n_chains)
+            parent[n_chains] = m  # the new chain's first `index` states are m's
+            pre[n_chains] = index
             cur_id = n_chains
             n_chains += 1
-            cur[:index] = tmp[:index]  # its states keep their keys in l^m, which outrank its own (docstring)
+            cur[:index] = tmp[:index]  # no entries for the copy (docstring)
             cur_len = index
             continue
         if m >= 0 and k < index:  # iii) l^m cut before s; current + s + its tail, loop-erased, added
-            a = start[m]
             total = cur_len + 1 + length[m] - index
             tmp = _grow(tmp, total)
             tmp[:cur_len] = cur[:cur_len]
             tmp[cur_len] = s
-            tmp[cur_len + 1: total] = buf[a + index: a + length[m]]
+            fill_chain(buf, start, parent, pre, m, index, length[m], tmp, cur_len + 1)
             length[m] = index - 1
             walk = _grow(walk, total)
             w = 0
@@ -169,15 +158,11 @@ def _chain_set_kernel(path, n_states):
                         continue
                 buf = _grow(buf, used + w)  # emit walk[:w] as a new chain
                 buf[used: used + w] = walk[:w]
-                start = _grow(start, n_chains + 1)
-                length = _grow(length, n_chains + 1)
+                start, length, parent, pre = _new_chain(start, length, parent, pre, n_chains)
                 start[n_chains] = used
                 length[n_chains] = w
                 for p in range(w):
-                    y = walk[p]
-                    if hsize[y] == hcap[y]:
-                        pool, pool_used = _relocate(pool, pool_used, hbase, hcap, hsize, y)
-                    _push(pool, hbase, hsize, y, ((p + 1) << _SHIFT) | n_chains)
+                    _record(low, walk[p], ((p + 1) << _SHIFT) | n_chains)
                 used += w
                 n_chains += 1
                 if last:
@@ -191,31 +176,28 @@ def _chain_set_kernel(path, n_states):
         # (1), ii) and iii): s joins the current chain
         cur[cur_len] = s
         cur_len += 1
-        if hsize[s] == hcap[s]:
-            pool, pool_used = _relocate(pool, pool_used, hbase, hcap, hsize, s)
-        _push(pool, hbase, hsize, s, (cur_len << _SHIFT) | cur_id)
+        _record(low, s, (cur_len << _SHIFT) | cur_id)
 
-    pool = np.empty(0, np.int64)  # the heaps' memory goes back before the output is built
-    # all chains in creation order, the current one from its own array
-    offsets = np.empty(n_chains + 1, np.int64)
-    offsets[0] = 0
-    for c in range(n_chains):
-        offsets[c + 1] = offsets[c] + (cur_len if c == cur_id else length[c])
-    flat = np.empty(offsets[n_chains], np.int32)
-    for c in range(n_chains):
-        if c == cur_id:
-            flat[offsets[c]: offsets[c + 1]] = cur[:cur_len]
-        else:
-            flat[offsets[c]: offsets[c + 1]] = buf[start[c]: start[c] + length[c]]
-    return flat, offsets
+    own = cur_len - pre[cur_id]  # the current chain's own states too
+    buf = _grow(buf, used + own)
+    buf[used: used + own] = cur[pre[cur_id]: cur_len]
+    start[cur_id] = used
+    length[cur_id] = cur_len
+    used += own
+    return buf[:used], start[:n_chains], length[:n_chains], parent[:n_chains], pre[:n_chains]
 
 
 @njit(cache=True)
 def episode_chains(traj, n):
-    """The single-chain set of the episode traj[:n] (states >= 0, start first, goal last) as (flat, offsets), each
-    chain goal first, in creation order, straight from the trajectory: what the training loop calls after each
-    goal-reaching episode. It may hold chains of fewer than 2 states and repeats, which `chain_set` and the
-    share-set (`qpp.learn.pieces.share_set.ChainStore.add_flat`) leave out."""
+    """The single-chain set of the episode traj[:n] (states >= 0, start first, goal last), each chain goal first,
+    in creation order, straight from the trajectory: what the training loop calls after each goal-reaching
+    episode. It may hold chains of fewer than 2 states and repeats, which `chain_set` and the share-set
+    (`qpp.learn.pieces.share_set.ChainStore.add_forest`) leave out.
+
+    Returned as a chain forest ``(states, start, length, parent, pre)``: chain c has length[c] states, of which
+    the first pre[c] are those of chain parent[c] (case i's copy of l^m's prefix; pre 0 and parent -1 for a
+    chain of its own) and the rest are ``states[start[c]:]``; `fill_chain` writes them out. Most chain states
+    of a long episode are copied prefixes (four in five at side 256), which the forest holds once."""
     path = np.empty(max(1, n), np.int64)
     m = 0
     top = 0
@@ -228,6 +210,20 @@ def episode_chains(traj, n):
     return _chain_set_kernel(path[:m], top + 1)
 
 
+@njit(cache=True)
+def _forest_chains(states, start, length, parent, pre):
+    """The forest's chains written out one after another: (flat, offsets)."""
+    n_chains = start.shape[0]
+    offsets = np.empty(n_chains + 1, np.int64)
+    offsets[0] = 0
+    for c in range(n_chains):
+        offsets[c + 1] = offsets[c] + length[c]
+    flat = np.empty(offsets[n_chains], np.int32)
+    for c in range(n_chains):
+        fill_chain(states, start, parent, pre, c, 0, length[c], flat, offsets[c])
+    return flat, offsets
+
+
 def chain_set(states) -> list[np.ndarray]:
     """The single-chain set of an episode's states (ints >= 0, start first, goal last) as int32 arrays,
     each chain goal first: `qpp.learn.chains.reference.single_chain_set`'s chains, in its order, without tuples
@@ -235,7 +231,7 @@ def chain_set(states) -> list[np.ndarray]:
     traj = np.asarray(states, dtype=np.int64).ravel()
     if traj.size and traj.min() < 0:
         raise ValueError("chain_set takes states >= 0")
-    flat, offsets = episode_chains(traj, traj.shape[0])
+    flat, offsets = _forest_chains(*episode_chains(traj, traj.shape[0]))
     out, seen = [], set()
     for c in range(offsets.shape[0] - 1):
         chain = flat[offsets[c]: offsets[c + 1]]

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from qpp.learn.chains.kernel import _grow, episode_chains
+from qpp.learn.chains.kernel import _grow, episode_chains, fill_chain
 from qpp.learn.core import MAX, max_q, q_update
 from qpp.tracking import schema as S
 
@@ -152,36 +152,41 @@ def _rehash(slots, hashes, n):
 
 
 @njit(cache=True)
-def _add_flat(flat, offsets, min_len, unique, next_state, start, st, ac, off, hashes, slots, holding, n):
-    """Append the chains flat[offsets[c]:offsets[c+1]] of at least `min_len` states to the store (st, ac, off,
-    hashes, slots: grown when full) of n chains, with `unique` skipping those it holds already.
+def _add_forest(states, start, length, parent, pre, c, min_len, unique, next_state, goal_start, st, ac, off, hashes,
+                slots, holding, n):
+    """Append the chains c, c+1, ... of a chain forest (`episode_chains`) of at least `min_len` states to the store
+    (st, ac: filled, never grown here; off, hashes, slots: grown when full) of n chains, with `unique` skipping
+    those it holds already. Stops before the first chain that does not fit in st, for the caller to grow it.
 
-    Returns (st, ac, off, hashes, slots, chains now, chains added, added chains whose far end is `start`)."""
+    Returns (next chain, off, hashes, slots, chains now, chains added, added chains whose far end is the start)."""
     added = 0
     joining = 0
-    for c in range(offsets.shape[0] - 1):
-        a, b = offsets[c], offsets[c + 1]
-        length = b - a
-        if length < min_len:
+    n_forest = start.shape[0]
+    while c < n_forest:
+        size = length[c]
+        if size < min_len:
+            c += 1
             continue
-        h = _chain_hash(flat, a, b)
+        end = off[n]
+        if end + size > st.shape[0]:
+            break
+        chain = st[end: end + size]  # written out where it would be stored; kept only if new
+        fill_chain(states, start, parent, pre, c, 0, size, chain, 0)
+        c += 1
+        h = _chain_hash(chain, 0, size)
         slot = -1
         if unique:
-            k, slot = _find(slots, hashes, st, off, flat, a, b, h)
+            k, slot = _find(slots, hashes, st, off, chain, 0, size, h)
             if k >= 0:
                 continue
-        end = off[n]
-        st = _grow(st, end + length)
-        ac = _grow(ac, end + length)
-        st[end: end + length] = flat[a:b]
-        chain_actions(next_state, st[end: end + length], ac[end: end + length])
+        chain_actions(next_state, chain, ac[end: end + size])
         off = _grow(off, n + 2)
         hashes = _grow(hashes, n + 1)
-        off[n + 1] = end + length
+        off[n + 1] = end + size
         hashes[n] = h
-        for j in range(a, b):
-            holding[flat[j]] += 1
-        if flat[b - 1] == start:
+        for j in range(size):
+            holding[chain[j]] += 1
+        if chain[size - 1] == goal_start:
             joining += 1
         n += 1
         added += 1
@@ -189,14 +194,20 @@ def _add_flat(flat, offsets, min_len, unique, next_state, start, st, ac, off, ha
             slots[slot] = n - 1
             if 2 * n > slots.shape[0]:
                 slots = _rehash(slots, hashes, n)
-    return st, ac, off, hashes, slots, n, added, joining
+    return c, off, hashes, slots, n, added, joining
+
+
+GROWTH = 1.25
+"""The share-set's states and actions grow by this factor, in place (`numpy.ndarray.resize`: the old states are
+not copied, and a grown array is touched only as far as it is written), so that at benchmark size its growth
+does not hold two copies of it at once."""
 
 
 class ChainStore:
     """Chains as flat, growing arrays; with ``unique=True`` it is the share-set (identical chains once).
 
     The arrays and the identity check (a hash table of the stored chains, compared state by state) live in
-    numba kernels: one `add_flat` call a goal-reaching episode.
+    numba kernels: one `add_forest` call a goal-reaching episode.
     """
 
     def __init__(self, next_state: np.ndarray, start: int, unique: bool = True) -> None:
@@ -222,23 +233,34 @@ class ChainStore:
         """Total number of states over all chains."""
         return int(self._offsets[self._n])
 
-    def add_flat(self, flat: np.ndarray, offsets: np.ndarray, min_len: int = 2) -> int:
-        """Add the chains ``flat[offsets[c]:offsets[c+1]]`` (goal first) of at least `min_len` states; returns
-        how many were new."""
-        (self._states, self._actions, self._offsets, self._hashes, self._slots, self._n, added,
-         joining) = _add_flat(flat, offsets, min_len, self._unique, self._next_state, self._start, self._states,
-                              self._actions, self._offsets, self._hashes, self._slots, self.holding, self._n)
-        self.n_joining += joining
-        return added
+    def add_forest(self, states, start, length, parent, pre, min_len: int = 2) -> int:
+        """Add the chains of a chain forest (`episode_chains`) of at least `min_len` states, in its order; returns
+        how many were new. It grows the store in place, which numpy refuses while a view from `arrays` is alive."""
+        added = 0
+        c = 0
+        while True:
+            (c, self._offsets, self._hashes, self._slots, self._n, new, joining) = _add_forest(
+                states, start, length, parent, pre, c, min_len, self._unique, self._next_state, self._start,
+                self._states, self._actions, self._offsets, self._hashes, self._slots, self.holding, self._n)
+            added += new
+            self.n_joining += joining
+            if c == start.shape[0]:
+                return added
+            need = int(self._offsets[self._n]) + int(length[c])
+            size = max(need, int(GROWTH * self._states.shape[0]))
+            self._states.resize(size)  # refused (ValueError) while a view from `arrays` is alive
+            self._actions.resize(size)
 
     def add(self, chains) -> int:
         """Add chains (sequences of ints, goal first); returns how many were new."""
-        arrays = [np.asarray(chain, dtype=np.int64).ravel() for chain in chains]
+        arrays = [np.asarray(chain, dtype=STATE).ravel() for chain in chains]
         if not arrays:
             return 0
-        offsets = np.zeros(len(arrays) + 1, dtype=np.int64)
-        offsets[1:] = np.cumsum([len(a) for a in arrays])
-        return self.add_flat(np.concatenate(arrays), offsets, min_len=1)
+        length = np.array([len(a) for a in arrays], dtype=np.int64)
+        start = np.zeros(len(arrays), dtype=np.int64)
+        start[1:] = np.cumsum(length)[:-1]
+        none = np.full(len(arrays), -1, dtype=np.int64)
+        return self.add_forest(np.concatenate(arrays), start, length, none, np.zeros_like(none), min_len=1)
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(states, actions, offsets) views for the kernels."""
@@ -254,7 +276,7 @@ class ShareSet:
 
     def __init__(self, tables) -> None:
         self.store = ChainStore(tables.next_state, tables.start)
-        self.chains: tuple[np.ndarray, np.ndarray] | None = None
+        self.chains: tuple[np.ndarray, ...] | None = None
         self.contributing = 0
 
     def after_episode(self, run) -> int:
@@ -263,7 +285,7 @@ class ShareSet:
         if run.reached:
             self.chains = episode_chains(run.mem.traj_s, run.steps + 1)
             joining = self.store.n_joining
-            self.store.add_flat(*self.chains)
+            self.store.add_forest(*self.chains)
             self.contributing += self.store.n_joining > joining
         run.record(S.SHARE_SET_SIZE, len(self.store))
         run.record(S.SHARE_SET_LENGTH, self.store.total_length)
@@ -294,7 +316,7 @@ class ChainUpdate:
         if run.share.chains is None:
             return 0
         store = ChainStore(self.tables.next_state, self.tables.start)
-        store.add_flat(*run.share.chains)
+        store.add_forest(*run.share.chains)
         return _sq(run, store)
 
 
