@@ -118,7 +118,7 @@ MUTANTS: list[Mutant] = [
     Mutant("C-direction", L + "pieces/share_set.py", "q_update(Q, u, earlier, a, states[j - 1], obs_reward[earlier, a])",
            "q_update(Q, u, earlier, a, states[j + 1] if j + 1 < offsets[c + 1] else states[j - 1], obs_reward[earlier, a])",
            "C (3.2): each pair bootstraps from the state farther from the goal"),
-    Mutant("S-joining", L + "pieces/share_set.py", "if flat[b - 1] == start:", "if flat[a] == start:",
+    Mutant("S-joining", L + "pieces/share_set.py", "if chain[size - 1] == goal_start:", "if chain[0] == goal_start:",
            "E/S: start-goal chains counted by their goal end instead of their far end"),
     Mutant("S-unique", L + "pieces/share_set.py", "            if k >= 0:\n                continue", "            if k >= 0 and k < 0:\n                continue",
            "S (Algorithm 3.2): the share-set stores a chain it already holds again"),
@@ -191,6 +191,11 @@ MUTANTS: list[Mutant] = [
            "3.1 case i in the kernel: k = index + 1 appends s instead of copying l^m up to s"),
     Mutant("chainset-case-iii-cut", L + "chains/kernel.py", "            length[m] = index - 1\n", "            length[m] = index\n",
            "3.1 case iii in the kernel: l^m keeps s instead of being cut before it"),
+    Mutant("chainset-smallest-key", L + "chains/kernel.py", "    if low[x] < 0 or key < low[x]:",
+           "    if low[x] < 0 or key > low[x]:", "3.1 l^m in the kernel: a state keeps its largest key, not its smallest"),
+    Mutant("chainset-copied-prefix", L + "chains/kernel.py", "            parent[n_chains] = m  #",
+           "            parent[n_chains] = cur_id  #", "3.1 case i in the kernel: a copy reads its prefix from the current "
+           "chain instead of l^m"),
     # ---- environment (readings §1, switch R) --------------------------------------------------------------------
     Mutant("R-gamma-clip", "qpp/env.py", "gamma = np.clip(gamma, 0.0, 1.0)", "gamma = np.clip(gamma, -np.inf, 1.0)",
            "R (Eq. 10): gamma left unclipped below 0 (once survived)"),

@@ -21,6 +21,11 @@ REPORT = Path(__file__).resolve().parent.parent / "qpp" / "report"
 SUBSECTIONS = {"effects"}
 """Section modules that are a part of another section (the Ablations section ends with the effects table)."""
 
+FOUND_BY_THE_BUILD = {"tuning"}
+"""Section modules the build adds for what it finds in the store, with no declaration: the tuning studies (the
+experiments whose every run is an Optuna trial, tag qpp.tune.protocol), which no comparison may read as training
+runs."""
+
 
 def _runs(name: str, **params: str) -> pd.DataFrame:
     return pd.DataFrame([{"run_id": "r1", "used": True, "map": name, "outcome": "converged", "experiment": "table2",
@@ -29,7 +34,8 @@ def _runs(name: str, **params: str) -> pd.DataFrame:
 
 def test_every_section_module_is_one_renderer_that_a_declaration_names():
     """Each module of qpp/report/sections/ defines one public ``*_section`` renderer, registered in RENDERERS and
-    named by a comparison of conf/report/comparisons/; every module is under 300 lines."""
+    named by a comparison of conf/report/comparisons/ (or, for a section the build adds for what it finds, called
+    by the build and in no declaration); every module is under 300 lines."""
     import importlib
 
     from qpp.report.compare import read_declarations
@@ -42,7 +48,9 @@ def test_every_section_module_is_one_renderer_that_a_declaration_names():
         module = importlib.import_module(f"qpp.report.sections.{path.stem}")
         entries = [n for n in module.__all__ if n.endswith("_section") or n == "ablation_effects"]
         assert len(entries) == 1, (path.stem, entries)
-        if path.stem not in SUBSECTIONS:
+        if path.stem in FOUND_BY_THE_BUILD:  # no declaration names it: the build itself calls it
+            assert entries[0] in (REPORT / "build.py").read_text() and entries[0] not in RENDERERS, path.stem
+        elif path.stem not in SUBSECTIONS:
             name = next(k for k, fn in RENDERERS.items() if fn is getattr(module, entries[0]))
             assert name in named, path.stem
     for path in sorted(REPORT.rglob("*.py")):

@@ -41,7 +41,7 @@ def tuning_section(ctx: Context, names: Sequence[str]) -> Section:
         part = ctx.runs[(ctx.runs["experiment"] == name) & (ctx.runs["status"] == "FINISHED")]
         col = f"metrics.{schema.TUNE_OBJECTIVE}"
         objective = pd.to_numeric(part[col], errors="coerce") if col in part else pd.Series(float("nan"), index=part.index)
-        run_names = part.get("tags.mlflow.runName", pd.Series("", index=part.index)).astype(str)
+        run_names = part.get(f"tags.{schema.RUN_NAME}", pd.Series("", index=part.index)).astype(str)
         own = objective[run_names.str.endswith(_TRIAL0)]
         best = objective.min() if objective.notna().any() else float("nan")
         preset = ", ".join(sorted(set(part["preset"].astype(str))))
