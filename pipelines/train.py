@@ -103,9 +103,22 @@ def cli() -> int:
                          os_error=sweep.folder_error, status=sweep.exit_status, cleanup=sweep.SWEEP.stop)
 
 
+def _program() -> int:
+    """`cli` as the program (``python -m pipelines.train``): then this process's workers (`qpp.sweep.pool`), idle
+    now or still importing (a sweep whose every job was skipped before launch sent them none), are ended rather than
+    waited for (~10 s of imports on 2 cores). `pipelines.reproduce` calls `cli` itself and keeps them for its
+    next sweep."""
+    from qpp.sweep import pool
+
+    try:
+        return cli()
+    finally:
+        pool.shutdown(kill=True)
+
+
 if __name__ == "__main__":
     # Re-import under the package name, so that the task function and the callback that joblib and
     # submitit pickle are `pipelines.train.*` (importable in the workers), not `__main__.*`.
-    from pipelines.train import cli as _cli
+    from pipelines.train import _program
 
-    shell.main_block(_cli)
+    shell.main_block(_program)

@@ -518,13 +518,15 @@ def test_tiny_sweep_hides_the_launcher_and_per_run_lines(tiny_sweep):
 
 
 def test_rerunning_the_sweep_skips_every_job(tiny_sweep):
-    """The same sweep again logs nothing and says it skipped both jobs (with -v: and Hydra's launcher lines)."""
+    """The same sweep again logs nothing, launches no job (both are skipped before launch, `qpp.sweep.prefilter`)
+    and says it skipped both (with -v: each run's line too)."""
     uri, _, _, work = tiny_sweep
     before = {r.info.run_id for r in all_runs(uri)}
     proc = run_pipeline(["-m", *TINY, f"tracking.uri={uri}", f"hydra.sweep.dir={work / 'again'}", "-v"], cwd=work)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert sweep_done(proc.stderr).items() >= {"run": 0, "skipped": 2}.items()
-    assert "Launching 2 jobs locally" in proc.stdout + proc.stderr and "#1 : " in proc.stdout + proc.stderr
+    assert "2 of 2 jobs have a FINISHED run of their run key: skipped before launch" in proc.stderr
+    assert "Launching" not in proc.stdout + proc.stderr  # Hydra's launcher line (-v): no job was launched
     assert "-env1-s0: skipped, FINISHED run" in proc.stdout + proc.stderr  # -v: the per-run lines too
     assert {r.info.run_id for r in all_runs(uri)} == before
 
@@ -590,12 +592,13 @@ def test_a_run_is_checked_and_its_experiment_opened_once(tmp_path):
 
 def test_each_job_of_a_sweep_is_checked_once(tmp_path):
     """A sweep of two jobs: qpp's sweeper checks each job once before the first starts, and the jobs do not check
-    again; the sweep resolves its URI once, and each job once more for its run; the experiment is ensured once,
-    its jobs in the same process reuse it (`qpp.tracking.open_experiment`; a worker process opens it once)."""
+    again; the sweep resolves its URI once, its check for finished jobs once more (`qpp.sweep.prefilter`, once a
+    sweep), and each job once more for its run; the experiment is ensured once, its jobs in the same process reuse
+    it (`qpp.tracking.open_experiment`; a worker process opens it once)."""
     proc = run_pipeline(["-m", *TINY, "train.max_episodes=20", f"tracking.uri=sqlite:///{tmp_path}/s.db",
                          f"hydra.sweep.dir={tmp_path}/sw"], cwd=tmp_path, code=COUNTING)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert _calls(proc) == {"check_ranges": 2, "ensure_experiment": 1, "resolve_uri": 3}
+    assert _calls(proc) == {"check_ranges": 2, "ensure_experiment": 1, "resolve_uri": 4}
 
 
 def test_importing_the_entry_points_registers_nothing():

@@ -21,7 +21,7 @@ module                 concern
 ``storefile``          what a file at a store's path is: created whole, refused unless a whole store
 ``locks``              the creation lock and file identity (resolved path, inode), `retry_busy`
 ``experiments``        `Target`, `target`, `open_experiment`, `ensure_experiment`, `known_experiment`
-``identity``           `run_key`, `flatten_params`, `git_commit`, `find_runs`
+``identity``           `run_key`, `flatten_params`, `git_commit`, `find_runs`, `finished_keys`
 ``log``                `log_params`, `metric_rows`, `series_rows`, `log_rows`
 ``lease``              run ownership: one job per run key, stale RUNNING runs
 ``processes``          a run's owner (its tags) and whether it is provably gone
@@ -41,8 +41,8 @@ from qpp.tracking.environment import configure_environment
 from qpp.tracking.experiments import (CHECKED_TAG, Target, artifact_location_for, ensure_experiment,
                                       experiment_artifact_location, experiment_name, foreign_artifacts, forget,
                                       known_experiment, open_experiment, target, warn_foreign_artifacts)
-from qpp.tracking.identity import (PARAM_MAX_CHARS, RUN_KEY_EXCLUDED, find_runs, flatten_params, git_commit,
-                                   mark_stale_running, param_value, run_key)
+from qpp.tracking.identity import (PARAM_MAX_CHARS, RUN_KEY_EXCLUDED, find_runs, finished_keys, flatten_params,
+                                   git_commit, mark_stale_running, param_value, run_key)
 from qpp.tracking.log import log_metrics, log_params, log_rows, log_series, metric_rows, series_rows
 from qpp.tracking.store import SQLITE_TIMEOUT, StoreError, check_store, client, retry_busy, store_message
 from qpp.tracking.uri import (DEFAULT_STORE_VAR, TrackingError, check_server, default_store_uri, is_server,
@@ -68,6 +68,7 @@ __all__ = [
     "experiment_artifact_location",
     "experiment_name",
     "find_runs",
+    "finished_keys",
     "flatten_params",
     "foreign_artifacts",
     "forget",

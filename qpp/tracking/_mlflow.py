@@ -33,7 +33,8 @@ QUIET_LOGGERS = ("alembic", "mlflow.store.db.utils", "mlflow.store.tracking.sqla
 """MLflow's loggers that print a line per store start (schema checks, migrations): WARNING and up only."""
 
 TABLES = {
-    "runs": ("run_uuid", "experiment_id", "status", "start_time", "end_time", "artifact_uri", "lifecycle_stage"),
+    "runs": ("run_uuid", "experiment_id", "status", "start_time", "end_time", "artifact_uri", "lifecycle_stage",
+             "name"),
     "params": ("run_uuid", "key", "value"),
     "tags": ("run_uuid", "key", "value"),
     "latest_metrics": ("run_uuid", "key", "value", "is_nan"),
@@ -42,7 +43,7 @@ TABLES = {
     "experiment_tags": ("experiment_id", "key", "value"),
     "alembic_version": ("version_num",),
 }
-"""MLflow's tables and the columns of each that the SQL here reads."""
+"""MLflow's tables and the columns of each that the SQL here and in `qpp.tracking._mlflow_sqlite` reads."""
 
 METRIC_KEY = re.compile(r"^[\w\-. /:]{1,250}$")
 """Metric names MLflow accepts (alphanumerics, ``_ - . / :`` and spaces, at most 250 characters), when

@@ -116,6 +116,65 @@ def find_runs(c: Any, experiment_id: str, key: str, statuses: Iterable[str] = ("
     return [r for r in found if r.info.status in statuses]  # the filter grammar has no OR on status
 
 
+def finished_keys(uri: str, experiment: str) -> tuple[str, dict[str, tuple[str, str, dict[str, float]]]] | None:
+    """(experiment id, {run key: (run id, run name, latest metrics)}) of the newest FINISHED run of each run key of
+    MLflow experiment `experiment` that has no RUNNING run: what a resumed sweep's jobs would find, in one query
+    (`qpp.sweep.prefilter`). A SQLite store is read with sqlite3 (no MLflow import, ~ms for thousands of runs),
+    anything else through the client; None when it cannot tell (no such experiment yet, a locked or foreign store,
+    a server that does not answer)."""
+    import sqlite3
+
+    from qpp.tracking import _mlflow_sqlite
+    from qpp.tracking.experiments import known_experiment
+    from qpp.tracking.uri import resolve_uri, sqlite_path
+
+    uri = resolve_uri(uri)
+    if sqlite_path(uri) is not None:
+        known = known_experiment(uri, experiment)
+        if known is None:
+            return None
+        try:
+            return known[0], _mlflow_sqlite.finished_keys(sqlite_path(uri), known[0], schema.RUN_KEY)
+        except sqlite3.Error:
+            return None
+    try:
+        from qpp.tracking.store import client
+
+        return finished_keys_of(client(uri), experiment)
+    except Exception:  # noqa: BLE001 - the jobs ask the store themselves, and say what is wrong
+        return None
+
+
+def finished_keys_of(c: Any, experiment: str) -> tuple[str, dict[str, tuple[str, str, dict[str, float]]]] | None:
+    """`finished_keys` through an MLflow client (``search_runs``, a page of 1,000 runs a call)."""
+    found = c.get_experiment_by_name(experiment)
+    if found is None or found.lifecycle_stage != "active":
+        return None
+    runs: list = []
+    for status in ("FINISHED", "RUNNING"):
+        token = None
+        while True:
+            page = c.search_runs([found.experiment_id], filter_string=f"attributes.status = '{status}'",
+                                 max_results=1000, page_token=token)
+            runs.extend(page)
+            token = page.token
+            if not token:
+                break
+    newest: dict[str, Any] = {}
+    running = set()
+    for r in runs:
+        key = r.data.tags.get(schema.RUN_KEY)
+        if key is None:
+            continue
+        if r.info.status == "RUNNING":
+            running.add(key)
+        elif key not in newest or (r.info.start_time or 0) > (newest[key].info.start_time or 0):
+            newest[key] = r
+    return str(found.experiment_id), {
+        key: (r.info.run_id, r.info.run_name or "", dict(r.data.metrics))
+        for key, r in newest.items() if key not in running}
+
+
 def mark_stale_running(c: Any, experiment_id: str, key: str, reason: str) -> list[str]:
     """Mark RUNNING runs with this run key KILLED (left over by a killed sweep); return their ids.
 

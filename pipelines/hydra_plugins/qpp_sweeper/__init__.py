@@ -24,6 +24,10 @@ jobs then skip those checks (`qpp.sweep.task.sweep_job`): each job's config is c
 Before the first batch it records which jobs draw the run's pictures by default (the lowest seed of each
 variant and map, `qpp.sweep.first_seeds`) in the sweep folder, for the jobs to read.
 
+A resumed sweep's jobs whose run key has a FINISHED run end SKIPPED before launch (`qpp.sweep.prefilter`): qpp's
+joblib launcher leaves them out itself, and Hydra's basic launcher is wrapped to (`SkippingLauncher`); other
+launchers (submitit) launch every job, and each finds its FINISHED run itself.
+
 Everything else (``params``, ``max_batch_size``, the cartesian product, batches, launching) is the basic
 sweeper's, except that a set ``maps.dir`` turns the sweep's maps into the folder's Moving AI files
 (`qpp.sweep.expand_maps_dir`). Selected by ``hydra/sweeper: qpp`` (conf/hydra/sweeper/qpp.yaml) in qpp's config.yaml.
@@ -46,7 +50,8 @@ from omegaconf import DictConfig
 
 from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper, apply_overrides, overrides_dirname
 
-__all__ = ["CachingConfigLoader", "QppSweeper", "forget_composed", "job_check", "validate_batch"]
+__all__ = ["CachingConfigLoader", "QppSweeper", "SkippingLauncher", "forget_composed", "job_check",
+           "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
@@ -56,15 +61,29 @@ class QppSweeper(BasicSweeper):
 
     _arguments: list[str] | None = None
     _firsts_recorded: bool = False
+    _checked: int = 0
+    """Jobs checked so far (the next batch's first job number)."""
+    _basic: bool = False
+    _skips: bool = False
+    """Whether the launcher skips the jobs `qpp.sweep.prefilter` finds FINISHED (qpp's joblib, Hydra's basic)."""
 
     def setup(self, *, hydra_context: Any, task_function: Any, config: DictConfig) -> None:
         from hydra.types import HydraContext
 
+        from qpp.sweep import prefilter
+
         forget_composed()
+        prefilter.forget()
+        self._checked = 0
         loader = hydra_context.config_loader
         if not isinstance(loader, CachingConfigLoader):
             hydra_context = HydraContext(config_loader=CachingConfigLoader(loader), callbacks=hydra_context.callbacks)
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
+        self._basic = type(self.launcher).__name__ == "BasicLauncher"
+        if self._basic or type(self.launcher).__name__ == "QppLauncher":  # (QppLauncher skips them itself)
+            self._skips = True
+            if self._basic:
+                self.launcher = SkippingLauncher(self.launcher)
 
     def sweep(self, arguments: list[str]) -> Any:
         from qpp.sweep import expand_maps_dir
@@ -77,14 +96,51 @@ class QppSweeper(BasicSweeper):
         return list(self._arguments) if self._arguments is not None else super()._parse_config()
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
+        from qpp.sweep import prefilter
+
         assert self.hydra_context is not None and self.config is not None
         loader = self.hydra_context.config_loader
-        validate_batch(getattr(loader, "inner", loader), self.config, batch, check=job_check())
+        note = prefilter.noter(self._checked, self._basic) if self._skips else None
+        validate_batch(getattr(loader, "inner", loader), self.config, batch, check=job_check(), note=note)
+        self._checked += len(batch)
         if not self._firsts_recorded:  # every batch is known by now (BasicSweeper.sweep split them first)
             from qpp.sweep.first_seeds import record
 
             record(self.config.hydra.sweep.dir, [job for chunk in self.overrides for job in chunk])
             self._firsts_recorded = True
+
+
+class SkippingLauncher:
+    """Hydra's basic launcher (jobs one after the other, in this process), less the jobs whose run key has a
+    FINISHED run (`qpp.sweep.prefilter`): the others are launched in runs of consecutive job numbers, so that each
+    keeps its number."""
+
+    def __init__(self, inner: Any):
+        self.inner = inner
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Any:
+        from qpp.sweep.prefilter import job_returns
+
+        inner = self.inner
+        jobs = [(initial_job_idx + i, list(o)) for i, o in enumerate(job_overrides)]
+        done = job_returns(inner.config, jobs, Path(str(inner.config.hydra.sweep.dir)))
+        returns: list[Any] = []
+        run: list[tuple[int, list[str]]] = []
+        for job in [*jobs, None]:
+            if job is not None and job[0] not in done:
+                run.append(job)
+                continue
+            if run:
+                returns.extend(inner.launch([o for _, o in run], initial_job_idx=run[0][0]))
+                run = []
+            if job is not None:
+                returns.append(done[job[0]])
+        return returns
 
 
 def _is_value_override(override: Any, is_group: Any) -> bool:
@@ -97,10 +153,12 @@ def _is_value_override(override: Any, is_group: Any) -> bool:
 
 
 def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Sequence[str]],
-                   check: Callable[[int, Sequence[str], DictConfig], None] | None = None) -> None:
+                   check: Callable[[int, Sequence[str], DictConfig], None] | None = None,
+                   note: Callable[[int, list, DictConfig], None] | None = None) -> None:
     """Raise what composing each job of `batch` would raise (Hydra's exception and message), composing
-    in full only the first job of each combination of config-group overrides (see the module doc); then
-    ``check(job number, overrides, composed config)`` on each job (`job_check`: qpp's own checks)."""
+    in full only the first job of each combination of config-group overrides and value-override keys (see the
+    module doc); then ``check(job number, overrides, composed config)`` on each job (`job_check`: qpp's own
+    checks), and ``note(job number, parsed overrides, composed config)`` (`qpp.sweep.prefilter.noter`)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
     apply = apply_overrides
@@ -116,7 +174,8 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
     for num, overrides in enumerate(batch):
         parsed = parser.parse_overrides(list(overrides))
         values = [o for o in parsed if _is_value_override(o, is_group)]
-        shape = tuple(o.input_line for o in parsed if not _is_value_override(o, is_group))
+        shape = (tuple(o.input_line for o in parsed if not _is_value_override(o, is_group)),
+                 tuple(o.key_or_group for o in values))
         cfg = composed.get(shape)
         if cfg is None or apply is None:
             cfg = loader.load_sweep_config(master_config=master_config, sweep_overrides=list(overrides))
@@ -125,6 +184,8 @@ def validate_batch(loader: Any, master_config: DictConfig, batch: Sequence[Seque
             apply(values, cfg)
         if check is not None:
             check(num, overrides, cfg)
+        if note is not None:
+            note(num, parsed, cfg)
 
 
 def job_check() -> Callable[[int, Sequence[str], DictConfig], None]:

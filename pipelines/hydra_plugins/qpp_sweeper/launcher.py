@@ -85,15 +85,22 @@ class QppLauncher(JoblibLauncher):
         for idx, overrides in enumerate(job_overrides):
             log.info("\t#{} : {}".format(initial_job_idx + idx, " ".join(filter_overrides(overrides))))
         jobs = [(initial_job_idx + idx, list(overrides)) for idx, overrides in enumerate(job_overrides)]
-        if n == 1:
+        from qpp.sweep.prefilter import job_returns
+
+        done = job_returns(self.config, jobs, sweep_dir)  # a resumed sweep's finished jobs
+        todo = [job for job in jobs if job[0] not in done]
+        if n == 1 or not todo:
             state = (self.hydra_context, self.config, self.task_function)
-            return [execute_job(state, idx, overrides) for idx, overrides in jobs]
-        from hydra.core.singleton import Singleton
+            ran = [execute_job(state, idx, overrides) for idx, overrides in todo]
+        else:
+            from hydra.core.singleton import Singleton
 
-        from qpp.run import warm_worker
+            from qpp.run import warm_worker
 
-        shared = pool.pack((self.hydra_context, self.config, self.task_function, Singleton.get_state()))
-        return pool.run(n, _worker_job, shared, jobs, load=_load, warm=warm_worker)
+            shared = pool.pack((self.hydra_context, self.config, self.task_function, Singleton.get_state()))
+            ran = pool.run(n, _worker_job, shared, todo, load=_load, warm=warm_worker)
+        returns = dict(zip((idx for idx, _ in todo), ran))
+        return [returns[idx] if idx in returns else done[idx] for idx, _ in jobs]
 
 
 def _load(value: tuple) -> None:
