@@ -9,8 +9,8 @@ sqlite3 on ``experiments``, ``experiment_tags``        `checked_experiment` (no 
                                                        MLflow import, ~ms)
 sqlite3 on ``sqlite_master``, ``alembic_version``,     `inspect`: what a file holds  none: needed before MLflow
 ``runs``, ``experiments``                              (read-only)                   opens (and changes) a file
-sqlite3 on ``runs``, ``tags``, ``latest_metrics``      `finished_keys`: a resumed        the client's ``search_runs``
-                                                       sweep's skips before launch
+sqlite3 on ``runs``, ``tags``, ``latest_metrics``      `key_runs`, `latest_metrics`:     the client's ``search_runs``
+                                                       a resumed sweep's skips
 ``mlflow/store/db_migrations/versions/*.py``,          `head_revision`               MLflow's own function
 ``mlflow.store.db.utils._get_latest_schema_revision``
 ``mlflow.store.db.utils.create_sqlalchemy_engine``,    `create_schema` in a given    ``MlflowClient(...)`` on the
@@ -174,36 +174,36 @@ def checked_experiment(db: Path, name: str, tag: str, value: str) -> tuple[str, 
     return (str(row[0]), str(row[1])) if row else None
 
 
-def finished_keys(db: Path, experiment_id: str, key_tag: str) -> dict[str, tuple[str, str, dict[str, float]]]:
-    """{run key: (run id, run name, latest metrics)} of the newest FINISHED active run of each run key (tag
-    `key_tag`) of experiment `experiment_id` in SQLite store `db`, for the keys with no RUNNING active run; read
-    read-only with sqlite3 (no MLflow import). sqlite3.Error propagates (a locked or foreign database)."""
+def key_runs(db: Path, experiment_id: str, key_tag: str) -> list[tuple[str, str, int, tuple[str, str]]]:
+    """(run key, status, start time, (run id, run name)) of every FINISHED or RUNNING active run of experiment
+    `experiment_id` in SQLite store `db` that has tag `key_tag`, read read-only with sqlite3 (no MLflow import).
+    sqlite3.Error propagates (a locked or foreign database)."""
     con = sqlite3.connect(f"{db.as_uri()}?mode=ro", uri=True, timeout=5)
     try:
         rows = con.execute(
-            "SELECT r.run_uuid, r.name, r.status, r.start_time, t.value FROM runs r JOIN tags t "
+            "SELECT t.value, r.status, r.start_time, r.run_uuid, r.name FROM runs r JOIN tags t "
             "ON t.run_uuid = r.run_uuid WHERE r.experiment_id = ? AND r.lifecycle_stage = 'active' AND t.key = ? "
             "AND r.status IN ('FINISHED', 'RUNNING')", (int(experiment_id), key_tag)).fetchall()
-        newest: dict[str, tuple[str, str, int]] = {}
-        running = set()
-        for run_id, name, status, start, key in rows:
-            if status == "RUNNING":
-                running.add(key)
-            elif key not in newest or (start or 0) > newest[key][2]:
-                newest[key] = (str(run_id), str(name or ""), start or 0)
-        for key in running:
-            newest.pop(key, None)
-        ids = [run_id for run_id, _, _ in newest.values()]
-        metrics: dict[str, dict[str, float]] = {}
-        for i in range(0, len(ids), 500):  # SQLite's bound on a statement's parameters
-            chunk = ids[i: i + 500]
+    finally:
+        con.close()
+    return [(key, status, start or 0, (str(run_id), str(name or ""))) for key, status, start, run_id, name in rows]
+
+
+def latest_metrics(db: Path, run_ids: list[str]) -> dict[str, dict[str, float]]:
+    """{run id: {metric: its latest value}} of the runs `run_ids` of SQLite store `db` (``latest_metrics``: what
+    MLflow's ``run.data.metrics`` holds), read read-only with sqlite3. sqlite3.Error propagates."""
+    metrics: dict[str, dict[str, float]] = {}
+    con = sqlite3.connect(f"{db.as_uri()}?mode=ro", uri=True, timeout=5)
+    try:
+        for i in range(0, len(run_ids), 500):  # SQLite's bound on a statement's parameters
+            chunk = run_ids[i: i + 500]
             for run_id, key, value, is_nan in con.execute(
                     "SELECT run_uuid, key, value, is_nan FROM latest_metrics WHERE run_uuid IN "
                     f"({', '.join('?' * len(chunk))})", chunk):
                 metrics.setdefault(run_id, {})[key] = float("nan") if is_nan else float(value)
     finally:
         con.close()
-    return {key: (run_id, name, metrics.get(run_id, {})) for key, (run_id, name, _) in newest.items()}
+    return metrics
 
 
 # --------------------------------------------------------------------------------------------------

@@ -133,10 +133,13 @@ def finished_keys(uri: str, experiment: str) -> tuple[str, dict[str, tuple[str, 
         known = known_experiment(uri, experiment)
         if known is None:
             return None
+        db = sqlite_path(uri)
         try:
-            return known[0], _mlflow_sqlite.finished_keys(sqlite_path(uri), known[0], schema.RUN_KEY)
+            chosen = newest_finished(_mlflow_sqlite.key_runs(db, known[0], schema.RUN_KEY))
+            metrics = _mlflow_sqlite.latest_metrics(db, [run_id for run_id, _ in chosen.values()])
         except sqlite3.Error:
             return None
+        return known[0], {key: (run_id, name, metrics.get(run_id, {})) for key, (run_id, name) in chosen.items()}
     try:
         from qpp.tracking.store import client
 
@@ -160,19 +163,24 @@ def finished_keys_of(c: Any, experiment: str) -> tuple[str, dict[str, tuple[str,
             token = page.token
             if not token:
                 break
-    newest: dict[str, Any] = {}
+    rows = [(r.data.tags[schema.RUN_KEY], r.info.status, r.info.start_time or 0, r) for r in runs
+            if schema.RUN_KEY in r.data.tags]
+    return str(found.experiment_id), {key: (r.info.run_id, r.info.run_name or "", dict(r.data.metrics))
+                                      for key, r in newest_finished(rows).items()}
+
+
+def newest_finished(rows: Iterable[tuple[str, str, int, Any]]) -> dict[str, Any]:
+    """{run key: item} of the newest FINISHED row of each key with no RUNNING row, from rows (run key, status,
+    start time, item): the run a job of that key would skip to (`qpp.tracking.lease.claim`); a key with a RUNNING
+    run is left to its job, which waits for it or reaps it."""
+    newest: dict[str, tuple[int, Any]] = {}
     running = set()
-    for r in runs:
-        key = r.data.tags.get(schema.RUN_KEY)
-        if key is None:
-            continue
-        if r.info.status == "RUNNING":
+    for key, status, start, item in rows:
+        if status == "RUNNING":
             running.add(key)
-        elif key not in newest or (r.info.start_time or 0) > (newest[key].info.start_time or 0):
-            newest[key] = r
-    return str(found.experiment_id), {
-        key: (r.info.run_id, r.info.run_name or "", dict(r.data.metrics))
-        for key, r in newest.items() if key not in running}
+        elif key not in newest or start > newest[key][0]:
+            newest[key] = (start, item)
+    return {key: item for key, (_, item) in newest.items() if key not in running}
 
 
 def mark_stale_running(c: Any, experiment_id: str, key: str, reason: str) -> list[str]:
