@@ -33,25 +33,22 @@ OFF_VAR = "QPP_SKIP_BEFORE_LAUNCH"
 _FOUND: dict[int, dict[str, Any]] = {}
 """This sweep's jobs to skip: job number -> its outcome, with ``lines``, the job's overrides as the sweeper had them."""
 
-_KEYS: dict[tuple[str, str], Any] = {}
-"""This sweep's `qpp.tracking.finished_keys` of each (tracking URI, experiment)."""
-
-_WHERE: dict[tuple[str, str], tuple[str, str]] = {}
-"""This sweep's (tracking URI resolved, experiment) of each (``tracking.uri`` as configured, experiment)."""
+_STORES: dict[tuple[str, str], tuple[tuple[str, str], Any]] = {}
+"""This sweep's ((tracking URI resolved, experiment), `qpp.tracking.finished_keys` of them) of each
+(``tracking.uri`` as configured, experiment): the URI resolved and the store asked once a sweep, not once a job."""
 
 
 def forget() -> None:
     """Start of a sweep: nothing found yet (a process runs several sweeps: `pipelines.reproduce`)."""
     _FOUND.clear()
-    _KEYS.clear()
-    _WHERE.clear()
+    _STORES.clear()
 
 
 def noter(first: int, basic: bool) -> Callable[[int, list, DictConfig], None]:
     """``note(number in the batch, parsed overrides, composed config)`` for the sweeper's check of a batch whose
     first job is number `first`: records the job if its run key has a FINISHED run and no RUNNING one. `basic`:
     Hydra's basic launcher's job ids (the number), else joblib's (``<name>_<number>``)."""
-    from hydra_plugins.qpp_sweeper._hydra_private import overrides_dirname
+    from hydra_plugins.qpp_sweeper import set_task_overrides
 
     from qpp import tracking
 
@@ -63,28 +60,20 @@ def noter(first: int, basic: bool) -> Callable[[int, list, DictConfig], None]:
             if bool(cfg.get("rerun", False)):
                 return
             named = (str(OmegaConf.select(cfg, "tracking.uri")), tracking.experiment_name(cfg))
-            if named not in _WHERE:  # the URI resolved once a sweep, not once a job
+            if named not in _STORES:
                 target = tracking.target(cfg)
-                _WHERE[named] = (target.uri, target.experiment)
-            where = _WHERE[named]
-            if where not in _KEYS:
-                _KEYS[where] = tracking.finished_keys(*where)
-            found = _KEYS[where]
+                where = (target.uri, target.experiment)
+                _STORES[named] = (where, tracking.finished_keys(*where))
+            where, found = _STORES[named]
             if not found or not found[1]:
                 return
             key = tracking.run_key(OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"]))
             if key not in found[1]:
                 return
-            task = [o for o in parsed if not o.is_hydra_override()]
             with open_dict(cfg.hydra):  # the job's own fields, as its launcher sets them, for its folder's name
                 cfg.hydra.job.num = idx
                 cfg.hydra.job.id = idx if basic else f"{cfg.hydra.job.name}_{idx}"
-                cfg.hydra.overrides.task = [o.input_line for o in task]
-                if overrides_dirname is not None:
-                    dirname = cfg.hydra.job.config.override_dirname
-                    cfg.hydra.job.override_dirname = overrides_dirname(
-                        overrides=task, kv_sep=dirname.kv_sep, item_sep=dirname.item_sep,
-                        exclude_keys=dirname.exclude_keys)
+            task = set_task_overrides(cfg, parsed)
             out = Path(str(OmegaConf.select(cfg, "hydra.sweep.dir"))) / str(OmegaConf.select(cfg,
                                                                                   "hydra.sweep.subdir"))
         except Exception as e:  # noqa: BLE001 - the job itself will say what is wrong

@@ -51,7 +51,7 @@ from omegaconf import DictConfig
 from hydra_plugins.qpp_sweeper._hydra_private import BasicSweeper, apply_overrides, overrides_dirname
 
 __all__ = ["CachingConfigLoader", "QppSweeper", "SkippingLauncher", "forget_composed", "job_check",
-           "validate_batch"]
+           "set_task_overrides", "validate_batch"]
 
 
 class QppSweeper(BasicSweeper):
@@ -79,11 +79,11 @@ class QppSweeper(BasicSweeper):
         if not isinstance(loader, CachingConfigLoader):
             hydra_context = HydraContext(config_loader=CachingConfigLoader(loader), callbacks=hydra_context.callbacks)
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
-        self._basic = type(self.launcher).__name__ == "BasicLauncher"
-        if self._basic or type(self.launcher).__name__ == "QppLauncher":  # (QppLauncher skips them itself)
-            self._skips = True
-            if self._basic:
-                self.launcher = SkippingLauncher(self.launcher)
+        launcher = type(self.launcher).__name__
+        self._basic = launcher == "BasicLauncher"
+        self._skips = self._basic or launcher == "QppLauncher"  # (qpp's launcher leaves them out itself)
+        if self._basic:
+            self.launcher = SkippingLauncher(self.launcher)
 
     def sweep(self, arguments: list[str]) -> Any:
         from qpp.sweep import expand_maps_dir
@@ -245,7 +245,7 @@ class CachingConfigLoader:
 
     def load_sweep_config(self, master_config: DictConfig, sweep_overrides: list[str]) -> DictConfig:
         from hydra.core.override_parser.overrides_parser import OverridesParser
-        from omegaconf import OmegaConf, open_dict
+        from omegaconf import OmegaConf
 
         apply = apply_overrides if overrides_dirname is not None else None
         parser = OverridesParser.create(config_loader=self.inner)
@@ -266,11 +266,22 @@ class CachingConfigLoader:
             return cfg
         cfg = copy.deepcopy(cached)
         apply(values, cfg)
-        task = [o for o in parsed if not o.is_hydra_override()]
-        with open_dict(cfg.hydra):
-            cfg.hydra.overrides.task = [o.input_line for o in task]
+        set_task_overrides(cfg, parsed)
+        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
+        return cfg
+
+
+def set_task_overrides(cfg: DictConfig, parsed: list) -> list:
+    """Set ``hydra.overrides.task`` and ``hydra.job.override_dirname`` of a job's config from its parsed
+    overrides, as a full compose sets them (the dirname only where Hydra's function is found); returns the task
+    overrides (those not of ``hydra``)."""
+    from omegaconf import open_dict
+
+    task = [o for o in parsed if not o.is_hydra_override()]
+    with open_dict(cfg.hydra):
+        cfg.hydra.overrides.task = [o.input_line for o in task]
+        if overrides_dirname is not None:
             dirname = cfg.hydra.job.config.override_dirname
             cfg.hydra.job.override_dirname = overrides_dirname(
                 overrides=task, kv_sep=dirname.kv_sep, item_sep=dirname.item_sep, exclude_keys=dirname.exclude_keys)
-        OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
-        return cfg
+    return task
