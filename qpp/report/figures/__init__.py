@@ -14,7 +14,6 @@ from qpp.report.figures.compare import across_figure, curves_panels, drawable, e
 from qpp.report.figures.paper import MIN_RUNS, maps, per_run, steps_curve, table_figure
 from qpp.report.figures.studies import beyond_episodes, ratio_family, scaling, share_set
 
-__all__ = ["DPI", "MIN_RUNS", "ablation", "across_figure", "beyond_episodes", "curves_panels", "effects",
-           "drawable", "episodes_panels", "figure", "maps", "mean_band", "palette", "panel_grid", "pareto_figure", "per_run",
-           "ratio_family", "save",
-           "scaling", "share_set", "steps_curve", "style", "table_figure"]
+__all__ = ["DPI", "MIN_RUNS", "ablation", "across_figure", "beyond_episodes", "curves_panels", "drawable", "effects",
+           "episodes_panels", "figure", "maps", "mean_band", "palette", "panel_grid", "pareto_figure", "per_run",
+           "ratio_family", "save", "scaling", "share_set", "steps_curve", "style", "table_figure"]
